@@ -1,0 +1,417 @@
+"""Plain frozen dataclasses the numerical core receives.
+
+The YAML configuration is validated by pydantic in :mod:`rotorid.config` and then
+converted into these objects (SI units everywhere, angles in radians). Nothing in the
+numerical core re-validates: by the time a spec exists its values are physical.
+
+Frames and sign conventions (see ``docs/model.md``)
+---------------------------------------------------
+* Fixed (inertial) frame: ``z`` up along the shaft, gravity along ``-z``.
+* The hub turns about ``+z`` at ``omega``; blade ``b`` (0-based) sits at azimuth
+  ``psi_b(t) = omega t + 2 pi b / n_blades``.
+* Hub-rotating frame of blade ``b``: ``i1`` radial outward, ``i3 = z``,
+  ``i2 = i3 x i1`` (the direction the blade moves in).
+* Blade section frame: ``x`` along the span (outward), ``y`` along the chord towards
+  the leading edge, ``z`` normal to the chord.
+* Hinges, in the order they appear from the hub: ``lag`` is a rotation about the local
+  ``+z`` axis (positive = lead, towards ``+i2``); ``flap`` a rotation about the local
+  ``-y`` axis (positive = tip up); ``pitch`` a rotation about the local ``+x`` axis
+  (positive = nose up), held at the collective.
+* Spanwise coordinate ``s`` runs from the blade root (the pitch bearing, radius
+  ``root_radius``) to the tip; the rotor radius is ``root_radius + length``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+HingeKind = Literal["lag", "flap", "pitch"]
+Quantity = Literal["position", "velocity"]
+Direction = Literal["x", "y", "z"]
+Frame = Literal["fixed", "rotating"]
+
+
+@dataclass(frozen=True)
+class HingeSpec:
+    """One root hinge.
+
+    Attributes
+    ----------
+    kind : {"lag", "flap", "pitch"}
+    offset : float, m
+        Distance of the hinge from the hub centre along the undeformed blade axis.
+    damping : float, N m s/rad
+        Linear viscous damper on the hinge rotation (ignored for ``pitch``, which is
+        held at the collective).
+    """
+
+    kind: HingeKind
+    offset: float
+    damping: float = 0.0
+
+
+@dataclass(frozen=True)
+class BladeSpec:
+    """Structural blade properties, tabulated along the span.
+
+    All arrays have shape ``(n_s,)`` and are sampled at ``span`` (m, from the blade root
+    at the pitch bearing, strictly increasing, first value 0, last value ``length``);
+    properties are linearly interpolated in between. A uniform blade has two rows.
+
+    Attributes
+    ----------
+    length : float, m
+    span : ndarray, shape (n_s,), m
+    mass_per_length : ndarray, kg/m
+    chord : ndarray, m
+    EA : ndarray, N
+    GAy, GAz : ndarray, N
+        Shear stiffness in the chordwise (y) and normal (z) directions.
+    GJ : ndarray, N m^2
+    EIyy, EIzz : ndarray, N m^2
+        Bending stiffness about the section y axis (flap bending) and z axis (lag bending).
+    inertia_x, inertia_y, inertia_z : ndarray, kg m
+        Section mass moments of inertia per unit length about the section axes.
+    """
+
+    length: float
+    span: np.ndarray
+    mass_per_length: np.ndarray
+    chord: np.ndarray
+    EA: np.ndarray
+    GAy: np.ndarray
+    GAz: np.ndarray
+    GJ: np.ndarray
+    EIyy: np.ndarray
+    EIzz: np.ndarray
+    inertia_x: np.ndarray
+    inertia_y: np.ndarray
+    inertia_z: np.ndarray
+
+    def at(self, name: str, s: np.ndarray | float) -> np.ndarray:
+        """Linearly interpolate property ``name`` at span positions ``s`` (m from root)."""
+        return np.interp(s, self.span, getattr(self, name))
+
+    @property
+    def mass(self) -> float:
+        """Total blade mass, kg."""
+        return float(np.trapezoid(self.mass_per_length, self.span))
+
+
+@dataclass(frozen=True)
+class RotorSpec:
+    """Rotor geometry and flight condition.
+
+    Attributes
+    ----------
+    n_blades : int
+    root_radius : float, m
+        Radius of the blade root (the outermost hinge, normally the pitch bearing).
+    radius : float, m
+        Rotor radius ``R = root_radius + blade.length``.
+    hinges : tuple of HingeSpec
+        Ordered from the hub outwards (increasing offset).
+    blade : BladeSpec
+    omega : float, rad/s
+        Rotor speed.
+    collective : float, rad
+        Collective pitch angle theta.
+    gravity : float, m/s^2
+        Magnitude of gravity (acts along -z).
+    air_density : float, kg/m^3
+    advance_ratio : float
+        mu of seed eq. 18 (0 in hover).
+    """
+
+    n_blades: int
+    root_radius: float
+    radius: float
+    hinges: tuple[HingeSpec, ...]
+    blade: BladeSpec
+    omega: float
+    collective: float
+    gravity: float
+    air_density: float
+    advance_ratio: float = 0.0
+
+    @property
+    def disk_area(self) -> float:
+        """Rotor disk area ``pi R^2``, m^2."""
+        return float(np.pi * self.radius**2)
+
+    def hinge(self, kind: HingeKind) -> HingeSpec | None:
+        """The hinge of the given kind, or None."""
+        for h in self.hinges:
+            if h.kind == kind:
+                return h
+        return None
+
+
+@dataclass(frozen=True)
+class PolarSpec:
+    """Tabulated airfoil polar.
+
+    Attributes
+    ----------
+    alpha : ndarray, shape (n,), rad
+        Strictly increasing angle of attack.
+    cl, cd : ndarray, shape (n,)
+        Lift and drag coefficients.
+    source : str
+        Citation of the data.
+    """
+
+    alpha: np.ndarray
+    cl: np.ndarray
+    cd: np.ndarray
+    source: str = ""
+
+
+@dataclass(frozen=True)
+class AeroSpec:
+    """Blade-element aerodynamics (seed Section 4).
+
+    Attributes
+    ----------
+    lift_model : {"linear", "polar"}
+        ``linear``: C_L = lift_slope * alpha (the seed); ``polar``: interpolate ``polar``.
+    lift_slope : float, 1/rad
+    drag_model : {"constant", "polar"}
+    drag_coefficient : float
+        Constant profile drag coefficient C_D0 (used when ``drag_model == "constant"``).
+    polar : PolarSpec or None
+    inflow_tolerance : float
+        Absolute tolerance on lambda_i for the Newton iteration on seed eq. 18.
+    inflow_max_iterations : int
+    inflow_time_constant : float, s
+        First-order lag on lambda_i (0: no lag, lambda_i follows the thrust each step).
+    """
+
+    lift_model: Literal["linear", "polar"] = "linear"
+    lift_slope: float = 2.0 * np.pi
+    drag_model: Literal["constant", "polar"] = "constant"
+    drag_coefficient: float = 0.0
+    polar: PolarSpec | None = None
+    inflow_tolerance: float = 1e-12
+    inflow_max_iterations: int = 50
+    inflow_time_constant: float = 0.0
+
+
+@dataclass(frozen=True)
+class UserModelSpec:
+    """Finite-segment user model settings (seed Sections 3 and 5).
+
+    Attributes
+    ----------
+    bodies_per_blade : int
+        N_b rigid bodies per blade, named ``elem1`` ... ``elemN_b`` root to tip.
+    bdf_order : {1, 2}
+    structural_damping : float, s
+        Stiffness-proportional damping coefficient beta: D = beta K on every elastic element.
+    newton_tolerance : float
+        Convergence tolerance on the scaled Newton residual.
+    newton_max_iterations : int
+    """
+
+    bodies_per_blade: int = 4
+    bdf_order: Literal[1, 2] = 1
+    structural_damping: float = 1e-4
+    newton_tolerance: float = 1e-10
+    newton_max_iterations: int = 20
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """Time grid and load ramps.
+
+    Attributes
+    ----------
+    dt : float, s
+    duration : float, s
+    gravity_ramp : float, s
+        Gravity rises from 0 to full along a C1 ramp over this time.
+    aero_ramp : float, s
+        Aerodynamic loads rise from 0 to full along a C1 ramp over this time.
+    """
+
+    dt: float
+    duration: float
+    gravity_ramp: float
+    aero_ramp: float
+
+    @property
+    def n_steps(self) -> int:
+        """Number of time steps (the time grid has ``n_steps + 1`` points)."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def time(self) -> np.ndarray:
+        """Time grid, shape (n_steps + 1,), s."""
+        return np.arange(self.n_steps + 1) * self.dt
+
+
+def c1_ramp(t: np.ndarray | float, t_ramp: float) -> np.ndarray | float:
+    """C1 smooth ramp from 0 (t <= 0) to 1 (t >= t_ramp): 3 x^2 - 2 x^3 with x = t / t_ramp.
+
+    Both the user model and the reference model use exactly this ramp for gravity and
+    aerodynamics, so that their transients are comparable.
+    """
+    if t_ramp <= 0.0:
+        return np.ones_like(t) if isinstance(t, np.ndarray) else 1.0
+    x = np.clip(np.asarray(t, dtype=float) / t_ramp, 0.0, 1.0)
+    y = x * x * (3.0 - 2.0 * x)
+    return y if isinstance(t, np.ndarray) else float(y)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """One sensor channel, replicated on every blade.
+
+    Attributes
+    ----------
+    body : str
+        ``elem1`` ... ``elemN_b``.
+    quantity : {"position", "velocity"}
+        Of the body's centre of mass (on the blade axis).
+    direction : {"x", "y", "z"}
+    frame : {"fixed", "rotating"}
+        ``fixed``: inertial axes (as the seed); ``rotating``: the blade's hub-rotating
+        axes i1, i2, i3.
+    """
+
+    body: str
+    quantity: Quantity
+    direction: Direction
+    frame: Frame = "fixed"
+
+    @property
+    def body_index(self) -> int:
+        """0-based body index along the blade."""
+        return int(self.body.removeprefix("elem")) - 1
+
+    def channel_name(self, blade: int) -> str:
+        """Unique channel name, e.g. ``blade0/elem3/position/z/fixed``."""
+        return f"blade{blade}/{self.body}/{self.quantity}/{self.direction}/{self.frame}"
+
+
+@dataclass(frozen=True)
+class LayoutSpec:
+    """A named sensor layout (e.g. the seed's Table 2 or Table 3)."""
+
+    name: str
+    sensors: tuple[SensorSpec, ...]
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Gaussian measurement noise.
+
+    Attributes
+    ----------
+    position_std : float, m
+    velocity_std : float, m/s
+    seed : int
+        Seed of the ``numpy.random.Generator`` that draws the noise.
+    """
+
+    position_std: float
+    velocity_std: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """Augmented Kalman filter tuning (seed Sections 2 and 3.1).
+
+    Attributes
+    ----------
+    unknown_inputs : tuple of str
+        Bodies whose lift force is estimated (on every blade), e.g. ("elem3", "elem4").
+    q_position, q_velocity : float
+        Process-noise variance per step of position-level (m^2 or rad^2) and
+        velocity-level (m^2/s^2 or rad^2/s^2) states.
+    q_input : float, N^2
+        Random-walk variance per step of each unknown input (eq. 10-11).
+    r_scale : float
+        R = r_scale * diag(noise std^2).
+    p0_position, p0_velocity : float
+        Initial covariance of position- and velocity-level states.
+    p0_input : float, N^2
+    initial_input : float, N
+        Initial guess of each unknown input.
+    dummy_measurements : bool
+        Add zero-displacement dummy measurements (Naets et al. 2015).
+    dummy_std : float, m
+    """
+
+    unknown_inputs: tuple[str, ...] = ("elem3", "elem4")
+    q_position: float = 1e-12
+    q_velocity: float = 1e-8
+    q_input: float = 1.0
+    r_scale: float = 1.0
+    p0_position: float = 1e-6
+    p0_velocity: float = 1e-4
+    p0_input: float = 1e4
+    initial_input: float = 0.0
+    dummy_measurements: bool = False
+    dummy_std: float = 1e-2
+
+
+@dataclass(frozen=True)
+class LiftSpec:
+    """Lift reconstruction (seed Section 5.3).
+
+    Attributes
+    ----------
+    n_stations : int
+        Stations from the blade root to the tip at which dL(r) is evaluated.
+    """
+
+    n_stations: int = 50
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """Independent-engine reference model.
+
+    Attributes
+    ----------
+    engine : {"exudyn"}
+    nodes_per_blade : int
+        Beam nodes per blade (5 as the seed's MBDyn model).
+    aero_gauss_points : int
+        Gauss points per beam element at which the aerodynamic loads are evaluated.
+    spectral_radius : float
+        Generalized-alpha spectral radius at infinity.
+    """
+
+    engine: Literal["exudyn"] = "exudyn"
+    nodes_per_blade: int = 5
+    aero_gauss_points: int = 4
+    spectral_radius: float = 0.8
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything the numerical core needs, assembled from one validated config."""
+
+    rotor: RotorSpec
+    aero: AeroSpec
+    user_model: UserModelSpec
+    reference: ReferenceSpec
+    simulation: SimulationSpec
+    layouts: tuple[LayoutSpec, ...] = field(default_factory=tuple)
+    noise: NoiseSpec | None = None
+    filter: FilterSpec = field(default_factory=FilterSpec)
+    lift: LiftSpec = field(default_factory=LiftSpec)
+
+    def layout(self, name: str) -> LayoutSpec:
+        """The layout called ``name`` (KeyError naming the known ones otherwise)."""
+        for lay in self.layouts:
+            if lay.name == name:
+                return lay
+        known = ", ".join(lay.name for lay in self.layouts) or "none"
+        raise KeyError(f"unknown sensor layout {name!r}; the config defines: {known}")
