@@ -1,0 +1,145 @@
+"""The ``rotorid`` command line (Typer). Thin: parse, load the config, call one stage."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+from rich.table import Table
+
+from rotorid import __version__
+from rotorid.artefacts import ArtefactError
+from rotorid.config import Config, ConfigError, load_config, to_problem
+from rotorid.progress import console
+from rotorid.stages.base import StageContext
+
+app = typer.Typer(
+    name="rotorid",
+    help="Kalman-based identification of states and distributed aerodynamic loads on a "
+    "rotating helicopter blade (reproducing Cumbo et al.).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+config_app = typer.Typer(help="Show, validate and describe configuration files.", no_args_is_help=True)
+app.add_typer(config_app, name="config")
+
+DEFAULT_CONFIG = Path("configs/paper.yaml")
+
+ConfigOpt = Annotated[
+    Path, typer.Option("--config", "-c", help="YAML config file.", show_default=True)
+]
+WorkdirOpt = Annotated[
+    Path | None,
+    typer.Option("--workdir", "-w", help="Work directory (default data/runs/<config stem>/)."),
+]
+ForceOpt = Annotated[bool, typer.Option("--force", "-f", help="Rerun even if up to date.")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or status lines.")]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"rotorid {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """rotorid: simulate, estimate, reconstruct, report."""
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+def render_config_error(err: ConfigError) -> None:
+    """Print a short table of offending fields."""
+    table = Table(title=f"invalid config: {err.path}", title_justify="left", show_lines=False)
+    table.add_column("field", style="bold red")
+    table.add_column("given")
+    table.add_column("reason")
+    for loc, value, reason in err.problems:
+        table.add_row(loc, value, reason)
+    console.print(table)
+
+
+def _load(path: Path) -> Config:
+    try:
+        return load_config(path)
+    except ConfigError as err:
+        render_config_error(err)
+        raise typer.Exit(2) from None
+
+
+def _context(config: Path, workdir: Path | None, force: bool, quiet: bool) -> StageContext:
+    cfg = _load(config)
+    try:
+        to_problem(cfg)  # resolves referenced files (polar) before anything runs
+    except ConfigError as err:
+        render_config_error(err)
+        raise typer.Exit(2) from None
+    wd = workdir if workdir is not None else Path("data/runs") / config.stem
+    return StageContext(config=cfg, config_path=config, workdir=wd, force=force, quiet=quiet)
+
+
+def _guard(fn: Callable[[], Any]) -> Any:
+    """Run a stage, turning expected failures into one clear line and a non-zero exit."""
+    try:
+        return fn()
+    except ArtefactError as err:
+        console.print(f"[bold red]error:[/] {err}")
+        raise typer.Exit(1) from None
+    except ConfigError as err:
+        render_config_error(err)
+        raise typer.Exit(2) from None
+    except KeyError as err:  # unknown layout names
+        console.print(f"[bold red]error:[/] {err.args[0]}")
+        raise typer.Exit(2) from None
+    except KeyboardInterrupt:
+        console.print("[bold red]interrupted[/]: no artefact was written by the interrupted stage")
+        raise typer.Exit(130) from None
+    except RuntimeError as err:  # diverging filter, Newton failure, missing engine
+        console.print(f"[bold red]error:[/] {err}")
+        raise typer.Exit(1) from None
+
+
+# ----------------------------------------------------------------------------- config
+
+
+@config_app.command("show")
+def config_show(config: ConfigOpt = DEFAULT_CONFIG) -> None:
+    """Print the validated config with every default filled in."""
+    cfg = _load(config)
+    typer.echo(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), nl=False)
+
+
+@config_app.command("validate")
+def config_validate(
+    config: Annotated[Path, typer.Argument(help="YAML config file to validate.")],
+) -> None:
+    """Validate a config file (exit status 2 and a list of problems if invalid)."""
+    cfg = _load(config)
+    try:
+        to_problem(cfg)
+    except ConfigError as err:
+        render_config_error(err)
+        raise typer.Exit(2) from None
+    console.print(f"[green]✓[/] {config} is valid")
+
+
+@config_app.command("schema")
+def config_schema() -> None:
+    """Print the JSON Schema of the config file."""
+    typer.echo(json.dumps(Config.model_json_schema(), indent=2))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,28 @@
+"""Shared fixtures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def paper_dict() -> dict:
+    """The paper config as a plain dict (mutate freely)."""
+    return yaml.safe_load((ROOT / "configs" / "paper.yaml").read_text())
+
+
+@pytest.fixture
+def write_config(tmp_path):
+    """Write a dict as YAML into tmp_path and return the path."""
+
+    def _write(data: dict, name: str = "case.yaml") -> Path:
+        p = tmp_path / name
+        p.write_text(yaml.safe_dump(data, sort_keys=False))
+        return p
+
+    return _write
