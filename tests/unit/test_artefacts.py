@@ -75,7 +75,9 @@ def test_truncated_file_is_reported(tmp_path):
     with pytest.raises(ArtefactError) as exc:
         artefacts.read_provenance(out, "simulate-reference", 3)
     msg = str(exc.value)
-    assert str(out) in msg and "rotorid simulate-reference" in msg and "\n" not in msg
+    assert str(out) in msg
+    assert "rotorid simulate-reference" in msg
+    assert "\n" not in msg
 
 
 def test_foreign_hdf5_is_reported(tmp_path):

@@ -98,7 +98,9 @@ def test_malformed_yaml_names_line(tmp_path):
     with pytest.raises(ConfigError) as exc:
         load_config(p)
     (loc, where, reason), = exc.value.problems
-    assert loc == "<yaml>" and "line" in where and "malformed YAML" in reason
+    assert loc == "<yaml>"
+    assert "line" in where
+    assert "malformed YAML" in reason
 
 
 def test_section_hash_only_sees_read_sections(paper_dict):
