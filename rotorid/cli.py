@@ -141,5 +141,22 @@ def config_schema() -> None:
     typer.echo(json.dumps(Config.model_json_schema(), indent=2))
 
 
+# ----------------------------------------------------------------------------- stages
+
+
+@app.command("simulate-reference")
+def simulate_reference_cmd(
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Simulate the Exudyn reference model (both load cases) and sample the sensors."""
+    from rotorid.stages.reference import simulate_reference_stage
+
+    ctx = _context(config, workdir, force, quiet)
+    _guard(lambda: simulate_reference_stage(ctx))
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()
