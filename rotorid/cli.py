@@ -158,5 +158,23 @@ def simulate_reference_cmd(
     _guard(lambda: simulate_reference_stage(ctx))
 
 
+@app.command("run")
+def run_cmd(
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run every stage, for every sensor layout of the config."""
+    ctx = _context(config, workdir, force, quiet)
+    _guard(lambda: _run_all(ctx))
+
+
+def _run_all(ctx: StageContext) -> None:
+    from rotorid.stages.reference import simulate_reference_stage
+
+    simulate_reference_stage(ctx)
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

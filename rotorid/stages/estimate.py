@@ -1,0 +1,116 @@
+"""Stage ``estimate``: the augmented Kalman filter on one sensor layout (seed 5.2).
+
+The stage reads only the *measurement* datasets of ``reference.h5`` (``sensors/names``
+and ``sensors/measured``), exactly what a test rig would deliver; the reference's true
+kinematics and loads are never read here.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rotorid import artefacts
+from rotorid.progress import progress_bar
+from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
+from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
+
+SCHEMA_VERSION = 1
+
+
+def estimate_output(ctx: StageContext, layout: str) -> Path:
+    """Path of ``estimate_<layout>.h5``."""
+    return ctx.path(f"estimate_{layout}.h5")
+
+
+def read_measurements(path: Path, names: list[str]) -> np.ndarray:
+    """The measured channels ``names`` from ``reference.h5``, shape (n_t, len(names)).
+
+    Raises
+    ------
+    ArtefactError
+        If the file is missing/foreign or lacks a channel.
+    """
+    d = artefacts.read_datasets(
+        path, "simulate-reference", REFERENCE_SCHEMA, ["sensors/names", "sensors/measured"]
+    )
+    have = {str(n): i for i, n in enumerate(d["sensors/names"])}
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise artefacts.ArtefactError(
+            f"{path}: no measured channel {missing[0]!r} (and {len(missing) - 1} more); "
+            "rerun `rotorid simulate-reference --force` with this config's layouts"
+        )
+    return d["sensors/measured"][:, [have[n] for n in names]]
+
+
+def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
+    """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``."""
+    lay = ctx.problem.layout(layout)
+    src = ctx.path(REFERENCE_OUTPUT)
+    artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+
+    def compute():
+        from rotorid.estimation.rotor_filter import run_rotor_filter
+
+        pb = ctx.problem
+        names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
+        ys = read_measurements(src, names)
+        n_steps = pb.simulation.n_steps
+        if ys.shape[0] != n_steps + 1:
+            raise artefacts.ArtefactError(
+                f"{src}: {ys.shape[0]} samples but the config's time grid has {n_steps + 1}; "
+                "rerun `rotorid simulate-reference --force`"
+            )
+        t0 = time.perf_counter()
+        with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
+            est = run_rotor_filter(pb, lay, ys, progress=adv)
+        wall = time.perf_counter() - t0
+        for w in est.warnings:
+            ctx.say(f"[yellow]warning[/] [{layout}]: {w}")
+        sim_seconds = n_steps * pb.simulation.dt
+        datasets: dict[str, Any] = {
+            "time": (pb.simulation.time, "s"),
+            "x": (est.x, "mixed (state_names)"),
+            "p": (est.p, "N"),
+            "input_bodies": (np.array(pb.filter.unknown_inputs, dtype=str), "-"),
+            "state_names": (np.array(est.state_names, dtype=str), "-"),
+            "P_diag": (est.P_diag, "mixed"),
+            "P_input": (est.P_input, "N^2"),
+            "channels": {
+                "names": (np.array(names, dtype=str), "-"),
+                "measured": (ys, "m or m/s"),
+                "predicted": (est.y_pred, "m or m/s"),
+                "estimated": (est.y_post, "m or m/s"),
+            },
+            "innovations": (est.innovations, "m or m/s"),
+            "nis": (est.nis, "-"),
+            "bodies": {
+                "radius": (est.body_radius, "m"),
+                "position_fixed": (est.position_fixed, "m"),
+                "velocity_fixed": (est.velocity_fixed, "m/s"),
+                "position_rotating": (est.position_rotating, "m"),
+                "velocity_rotating": (est.velocity_rotating, "m/s"),
+                "velocity_cov_rotating": (est.velocity_cov_rotating, "m^2/s^2"),
+            },
+        }
+        attrs = {
+            "layout": layout,
+            "wall_seconds_filter": wall,
+            "steps_per_second": n_steps / wall,
+            "realtime_factor": sim_seconds / wall,
+            "nis_mean": float(np.nanmean(est.nis[1:])),
+            "n_measurements": len(names),
+            "warnings": list(est.warnings),
+        }
+        return datasets, attrs
+
+    return run_cached(
+        ctx, stage="estimate", schema_version=SCHEMA_VERSION,
+        output=estimate_output(ctx, layout), inputs={"reference": src}, compute=compute,
+        layout=layout,
+    )
