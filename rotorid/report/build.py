@@ -1,0 +1,153 @@
+"""Build the whole report: metrics, figures and ``index.html``, replaced atomically.
+
+Everything is written into a temporary folder next to ``out_dir``, which is renamed over
+``out_dir`` only at the end: a failure anywhere leaves the previous report intact.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from rich.table import Table
+
+from rotorid.report.figures import FIGURES, ReportStyle
+from rotorid.report.html import format_value, render_index
+from rotorid.report.inputs import SCHEMA_VERSIONS, load_inputs
+from rotorid.report.metrics import compute_metrics
+
+FIGURES_DIR = "figures"
+INDEX = "index.html"
+METRICS = "metrics.json"
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`build_report` wrote (paths inside the final ``out_dir``).
+
+    Attributes
+    ----------
+    metrics : dict
+        The content of ``metrics.json``.
+    figures : list of Path
+        ``out_dir/figures/fig06_*.png`` ... ``fig16_*.png``.
+    index : Path
+        ``out_dir/index.html``.
+    """
+
+    metrics: dict
+    figures: list[Path]
+    index: Path
+
+
+def omega_from_config(config_yaml: str) -> float:
+    """Rotor speed, rad/s, from the config text (``flight.rotor_speed_rpm``)."""
+    try:
+        rpm = float(yaml.safe_load(config_yaml)["flight"]["rotor_speed_rpm"])
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(
+            f"report: cannot read flight.rotor_speed_rpm from the config text ({exc!r}); "
+            "pass omega explicitly"
+        ) from None
+    return rpm * 2.0 * math.pi / 60.0
+
+
+def _caption(fn) -> str:
+    return " ".join((fn.__doc__ or fn.__name__).split("\n\n")[0].split())
+
+
+def _replace_dir(tmp: Path, out_dir: Path) -> None:
+    """Rename ``tmp`` over ``out_dir`` (moving the old one aside first, then deleting it)."""
+    backup = None
+    if out_dir.exists():
+        backup = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
+        backup.rmdir()
+        os.replace(out_dir, backup)
+    try:
+        os.replace(tmp, out_dir)
+    except BaseException:
+        if backup is not None:
+            os.replace(backup, out_dir)
+        raise
+    if backup is not None:
+        shutil.rmtree(backup, ignore_errors=True)
+
+
+def build_report(
+    workdir: Path,
+    out_dir: Path,
+    config_yaml: str,
+    style: ReportStyle,
+    *,
+    omega: float | None = None,
+    layouts: Sequence[str] | None = None,
+    schema_versions: Mapping[str, int] = SCHEMA_VERSIONS,
+) -> ReportResult:
+    """Read the artefacts of ``workdir`` and write the report into ``out_dir``.
+
+    Parameters
+    ----------
+    workdir : Path
+        Work directory with ``reference.h5``, ``user_model.h5``, ``estimate_<layout>.h5``
+        and ``lift_<layout>.h5``.
+    out_dir : Path
+        Report folder: ``index.html``, ``metrics.json``, ``figures/fig06_*.png`` ...
+        Replaced atomically (a failure leaves the previous report intact).
+    config_yaml : str
+        The YAML text of the config used (shown on the page; ``flight.rotor_speed_rpm``
+        gives the rotor speed unless ``omega`` is passed).
+    style : ReportStyle
+    omega : float, optional, rad/s
+        Rotor speed; default from ``config_yaml``.
+    layouts : sequence of str, optional
+        Default: every ``estimate_<layout>.h5`` present.
+    schema_versions : mapping of stage name to int
+
+    Raises
+    ------
+    rotorid.artefacts.ArtefactError
+        A missing or outdated artefact.
+    rotorid.report.metrics.MetricError
+        A metric that is not finite.
+    """
+    workdir, out_dir = Path(workdir), Path(out_dir)
+    w = omega if omega is not None else omega_from_config(config_yaml)
+    inputs = load_inputs(workdir, layouts, schema_versions)
+    metrics = compute_metrics(inputs, w)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp.", dir=out_dir.parent))
+    try:
+        tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
+        (tmp / METRICS).write_text(json.dumps(metrics, indent=2) + "\n")
+        paths = [f(inputs, w, style, tmp / FIGURES_DIR) for f in FIGURES]
+        rel = [(f"{FIGURES_DIR}/{p.name}", _caption(f)) for p, f in zip(paths, FIGURES, strict=True)]
+        html = render_index(metrics, rel, config_yaml, inputs.provenance)
+        (tmp / INDEX).write_text(html, encoding="utf-8")
+        _replace_dir(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return ReportResult(
+        metrics=metrics,
+        figures=[out_dir / FIGURES_DIR / p.name for p in paths],
+        index=out_dir / INDEX,
+    )
+
+
+def metrics_table(metrics: Mapping[str, Mapping[str, float]]) -> Table:
+    """A rich table of every metric, for the CLI's end-of-run summary."""
+    table = Table(title="rotorid report: metrics", title_justify="left")
+    table.add_column("metric", style="bold")
+    table.add_column("key")
+    table.add_column("value", justify="right")
+    for key, sub in metrics.items():
+        for i, (name, value) in enumerate(sub.items()):
+            table.add_row(key if i == 0 else "", name, format_value(value))
+    return table

@@ -1,0 +1,151 @@
+"""``index.html``: one self-contained page (plain HTML and a little CSS; no JS, no network).
+
+The figures sit beside the page and are linked relatively (``figures/fig06_...png``).
+The page holds the results table (every metric), the config used (its YAML text) and
+the provenance of every artefact.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from html import escape
+
+from rotorid.artefacts import Provenance
+
+_CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px;
+       color: #222; line-height: 1.4; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em;
+       border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left;
+         vertical-align: top; }
+th { background: #f3f3f3; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
+figure { margin: 1.5em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: 0.9em; color: #555; }
+code { font-size: 0.9em; }
+"""
+
+#: One-line meaning of each metric (see docs/metrics.md).
+METRIC_DESCRIPTIONS: dict[str, str] = {
+    "thrust_N": "steady rotor thrust, N",
+    "inflow_lambda_i": "steady uniform inflow ratio, -",
+    "tip_displacement_z_m": "steady vertical displacement at the outermost body centre, m",
+    "displacement_rel_error_pct": "distribution error of the steady vertical displacement "
+                                  "at the body centres, %",
+    "velocity_y_rel_error_pct": "RMS error of the fixed-frame y-velocity of elem3/elem4 over "
+                                "the last two revolutions / reference RMS, %",
+    "lift_direct_rel_error_pct": "largest relative error of the steady direct lift estimate "
+                                 "on an input body, %",
+    "lift_reconstructed_rel_error_pct": "distribution error of the steady reconstructed lift, %",
+    "lift_band_coverage": "fraction of stations whose reference lies inside the ±2σ band, -",
+    "stage_seconds": "wall time of each stage's last run, s",
+    "filter_steps_per_second": "filter steps per wall-clock second, 1/s",
+    "filter_realtime_factor": "simulated seconds filtered per wall-clock second, -",
+}
+
+
+def format_value(value: float) -> str:
+    """Compact number formatting for the tables."""
+    a = abs(value)
+    if a != 0.0 and (a < 1e-3 or a >= 1e5):
+        return f"{value:.4e}"
+    return f"{value:.5g}"
+
+
+def _metrics_rows(metrics: Mapping[str, Mapping[str, float]]) -> str:
+    rows = []
+    for key, sub in metrics.items():
+        desc = escape(METRIC_DESCRIPTIONS.get(key, ""))
+        for i, (name, value) in enumerate(sub.items()):
+            head = (f'<td rowspan="{len(sub)}"><code>{escape(key)}</code><br>'
+                    f'<small>{desc}</small></td>') if i == 0 else ""
+            rows.append(
+                f'<tr data-metric="{escape(key)}" data-key="{escape(name)}">{head}'
+                f'<td><code>{escape(name)}</code></td>'
+                f'<td class="num">{escape(format_value(value))}</td></tr>'
+            )
+    return "\n".join(rows)
+
+
+def _provenance_rows(provenance: Mapping[str, Provenance]) -> str:
+    rows = []
+    for file_name, p in provenance.items():
+        inputs = "<br>".join(f"{escape(role)}: <code>{escape(h[:16])}…</code>"
+                             for role, h in sorted(p.input_hashes.items())) or "—"
+        extra = escape(json.dumps(p.extra, sort_keys=True))
+        rows.append(
+            "<tr>"
+            f"<td><code>{escape(file_name)}</code></td><td>{escape(p.stage)}</td>"
+            f"<td>{escape(p.version)}</td><td class=\"num\">{p.schema_version}</td>"
+            f"<td><code title=\"{escape(p.config_hash)}\">{escape(p.config_hash[:16])}…</code></td>"
+            f"<td>{inputs}</td><td>{escape(p.created)}</td>"
+            f"<td class=\"num\">{escape(format_value(p.wall_seconds))}</td>"
+            f"<td><small>{extra}</small></td></tr>"
+        )
+    return "\n".join(rows)
+
+
+def render_index(
+    metrics: Mapping[str, Mapping[str, float]],
+    figures: Sequence[tuple[str, str]],
+    config_yaml: str,
+    provenance: Mapping[str, Provenance],
+    title: str = "rotorid report",
+) -> str:
+    """The HTML text of ``index.html``.
+
+    Parameters
+    ----------
+    metrics : ``{key: {sub-key: float}}`` (the content of ``metrics.json``).
+    figures : ``(relative path, caption)`` per figure, e.g. ``("figures/fig06_x.png", "...")``.
+    config_yaml : the YAML text of the config used.
+    provenance : ``{artefact file name: Provenance}``.
+    title : page title.
+    """
+    figs = "\n".join(
+        f'<figure><a href="{escape(src)}"><img src="{escape(src)}" alt="{escape(cap)}"></a>'
+        f"<figcaption>{escape(cap)}</figcaption></figure>"
+        for src, cap in figures
+    )
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{escape(title)}</title>
+<style>{_CSS}</style>
+</head>
+<body>
+<h1>{escape(title)}</h1>
+<p>Reproduction of Cumbo et al., Kalman-based identification of distributed aerodynamic
+loads on a rotating blade, Section 5 (Figs. 6-16). Definitions of every metric:
+<code>docs/metrics.md</code>; raw values: <a href="metrics.json">metrics.json</a>.</p>
+
+<h2>Results</h2>
+<table id="results">
+<thead><tr><th>metric</th><th>key</th><th>value</th></tr></thead>
+<tbody>
+{_metrics_rows(metrics)}
+</tbody>
+</table>
+
+<h2>Figures</h2>
+{figs}
+
+<h2>Provenance</h2>
+<table id="provenance">
+<thead><tr><th>artefact</th><th>stage</th><th>version</th><th>schema</th><th>config SHA-256</th>
+<th>input SHA-256</th><th>created</th><th>wall [s]</th><th>extra</th></tr></thead>
+<tbody>
+{_provenance_rows(provenance)}
+</tbody>
+</table>
+
+<h2>Config</h2>
+<pre id="config">{escape(config_yaml)}</pre>
+</body>
+</html>
+"""

@@ -1,0 +1,289 @@
+"""The report's numbers (``metrics.json``): pure functions of the loaded artefacts.
+
+Definitions are in ``docs/metrics.md``. In short: "steady" is the mean over the last full
+revolution (:func:`rotorid.lift.last_revolution_mean`); a *distribution error* is the
+largest absolute difference over the stations divided by the largest absolute reference
+value over the same stations, in percent (:func:`distribution_error_pct`). This is the
+only place where the estimates meet the reference's truth (house rule).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rotorid.lift import last_revolution_mean
+from rotorid.report.inputs import EstimateData, ReportInputs
+
+#: The top-level keys of ``metrics.json``, in order.
+METRIC_KEYS: tuple[str, ...] = (
+    "thrust_N",
+    "inflow_lambda_i",
+    "tip_displacement_z_m",
+    "displacement_rel_error_pct",
+    "velocity_y_rel_error_pct",
+    "lift_direct_rel_error_pct",
+    "lift_reconstructed_rel_error_pct",
+    "lift_band_coverage",
+    "stage_seconds",
+    "filter_steps_per_second",
+    "filter_realtime_factor",
+)
+
+
+class MetricError(ValueError):
+    """A metric that cannot be computed or is not finite (names the key)."""
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+def distribution_error_pct(reference: np.ndarray, other: np.ndarray) -> float:
+    """Distribution error of ``other`` against ``reference``, percent.
+
+    Parameters
+    ----------
+    reference, other : ndarray, shape (..., n_s)
+        Distributions over the same stations (last axis); leading axes (e.g. blades) are
+        evaluated separately and the largest error is returned.
+
+    Returns
+    -------
+    float
+        ``max over leading axes of 100 max_s |other - reference| / max_s |reference|``.
+    """
+    ref = np.atleast_2d(np.asarray(reference, dtype=float))
+    oth = np.atleast_2d(np.asarray(other, dtype=float))
+    ref = ref.reshape(-1, ref.shape[-1])
+    oth = np.broadcast_to(oth.reshape(-1, oth.shape[-1]), ref.shape)
+    num = np.max(np.abs(oth - ref), axis=-1)
+    den = np.max(np.abs(ref), axis=-1)
+    return float(np.max(100.0 * num / den))
+
+
+def pointwise_error_pct(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Signed ``100 (other - reference) / max_s |reference|`` per station (the figures' error).
+
+    Its largest absolute value is :func:`distribution_error_pct`.
+    """
+    ref = np.asarray(reference, dtype=float)
+    return 100.0 * (np.asarray(other, dtype=float) - ref) / np.max(
+        np.abs(ref), axis=-1, keepdims=True
+    )
+
+
+def rms_error_pct(reference: np.ndarray, other: np.ndarray) -> float:
+    """``100 RMS(other - reference) / RMS(reference)`` over every element."""
+    ref = np.asarray(reference, dtype=float)
+    err = np.asarray(other, dtype=float) - ref
+    return float(100.0 * np.sqrt(np.mean(err**2)) / np.sqrt(np.mean(ref**2)))
+
+
+def band_coverage(reference: np.ndarray, estimate: np.ndarray, std: np.ndarray) -> float:
+    """Fraction of entries with ``|reference - estimate| <= 2 std`` (inside the ±2σ band).
+
+    NaN standard deviations count as outside.
+    """
+    ref, est, sd = (np.asarray(a, dtype=float) for a in (reference, estimate, std))
+    inside = np.abs(ref - est) <= 2.0 * sd
+    return float(np.mean(inside))
+
+
+def interp_along(r_new: np.ndarray, r: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear interpolation of ``values[..., n]`` given at radii ``r`` (n,) onto ``r_new``.
+
+    Returns shape ``values.shape[:-1] + r_new.shape``.
+    """
+    r = np.asarray(r, dtype=float)
+    order = np.argsort(r, kind="stable")
+    r, v = r[order], np.asarray(values, dtype=float)[..., order]
+    flat = v.reshape(-1, v.shape[-1])
+    out = np.stack([np.interp(r_new, r, row) for row in flat])
+    return out.reshape(v.shape[:-1] + np.shape(r_new))
+
+
+def last_revolutions(time: np.ndarray, omega: float, n_rev: float) -> np.ndarray:
+    """Boolean mask of the time points in the last ``n_rev`` revolutions."""
+    return time >= time[-1] - n_rev * 2.0 * np.pi / omega - 1e-12
+
+
+def velocity_bodies(n_bodies: int) -> list[int]:
+    """0-based indices of the bodies of the y-velocity comparison.
+
+    ``elem3`` and ``elem4`` (indices 2, 3) when the blade has at least four bodies (the
+    seed's Figs. 12-13), otherwise the two outermost bodies (or the only one).
+    """
+    if n_bodies >= 4:
+        return [2, 3]
+    return list(range(max(0, n_bodies - 2), n_bodies))
+
+
+def body_index(name: str) -> int:
+    """0-based index of body ``elemK``."""
+    return int(name.removeprefix("elem")) - 1
+
+
+# ----------------------------------------------------------------------------- derived fields
+
+
+def estimate_steady_displacement_z(est: EstimateData, omega: float) -> np.ndarray:
+    """Steady vertical displacement of the estimated body centres, shape (n_bl, n_b), m."""
+    return last_revolution_mean(est.time, est.position_fixed[..., 2], omega)
+
+
+def reference_velocity_y_at_bodies(inputs: ReportInputs, r_bodies: np.ndarray) -> np.ndarray:
+    """Reference fixed-frame y-velocity at body radii, shape (n_t, n_bl, n_b), m/s."""
+    case = inputs.reference.aero
+    return interp_along(r_bodies, case.node_radius, case.velocity_fixed[..., 1])
+
+
+def reference_lift_at(inputs: ReportInputs, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Steady reference lift at radii ``r`` inside the reference station range.
+
+    Returns
+    -------
+    mask : ndarray of bool, shape (n_s,)
+        Stations inside ``[min, max]`` of the reference stations.
+    lift : ndarray, shape (n_bl, n_in), N/m
+        Reference steady lift interpolated at ``r[mask]``.
+    """
+    ref = inputs.reference
+    lo, hi = ref.station_radius[0], ref.station_radius[-1]
+    mask = (r >= lo - 1e-12) & (r <= hi + 1e-12)
+    return mask, interp_along(r[mask], ref.station_radius, ref.steady_lift)
+
+
+def stage_label(file_name: str, stage: str) -> str:
+    """``estimate [table2]`` for per-layout artefacts, else the stage name."""
+    if stage in ("estimate", "reconstruct-lift"):
+        layout = Path(file_name).stem.split("_", 1)[1]
+        return f"{stage} [{layout}]"
+    return stage
+
+
+# ----------------------------------------------------------------------------- metrics
+
+
+def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, float]]:
+    """All the report's metrics (the content of ``metrics.json``).
+
+    Parameters
+    ----------
+    inputs : ReportInputs
+    omega : float, rad/s
+        Rotor speed (the revolution over which "steady" values are averaged).
+
+    Returns
+    -------
+    dict
+        ``{key: {sub-key: float}}`` with exactly the keys of :data:`METRIC_KEYS`; every
+        value a finite float.
+
+    Raises
+    ------
+    MetricError
+        A value that is not finite, or an input needed by a metric that is missing.
+    """
+    ref, um = inputs.reference, inputs.user_model
+    steady = lambda t, x: last_revolution_mean(t, x, omega)  # noqa: E731
+    m: dict[str, dict[str, Any]] = {k: {} for k in METRIC_KEYS}
+
+    m["thrust_N"] = {"reference": steady(ref.time, ref.thrust),
+                     "user_model": steady(um.time, um.thrust)}
+    m["inflow_lambda_i"] = {"reference": steady(ref.time, ref.lambda_i),
+                            "user_model": steady(um.time, um.lambda_i)}
+
+    # Displacements at the user-model body centres; blades averaged for the tip value.
+    r_tip = float(um.aero.body_radius[-1])
+    tip = m["tip_displacement_z_m"]
+    disp = m["displacement_rel_error_pct"]
+    for case in ("gravity", "aero"):
+        rc, uc = ref.case(case), um.case(case)
+        tip[f"reference_{case}"] = np.mean(
+            interp_along(np.array([r_tip]), rc.node_radius, rc.steady_displacement_z)
+        )
+        tip[f"user_model_{case}"] = np.mean(uc.steady_displacement_z[:, -1])
+        ref_at = interp_along(uc.body_radius, rc.node_radius, rc.steady_displacement_z)
+        disp[f"user_model_{case}"] = distribution_error_pct(ref_at, uc.steady_displacement_z)
+    rc = ref.aero
+    for lay, est in inputs.estimates.items():
+        z_est = estimate_steady_displacement_z(est, omega)
+        tip[f"estimate_{lay}"] = np.mean(z_est[:, -1])
+        ref_at = interp_along(est.body_radius, rc.node_radius, rc.steady_displacement_z)
+        disp[f"estimate_{lay}"] = distribution_error_pct(ref_at, z_est)
+
+    for lay, est in inputs.estimates.items():
+        if est.time.shape != ref.time.shape or not np.allclose(est.time, ref.time, rtol=0, atol=1e-9):
+            raise MetricError(
+                f"velocity_y_rel_error_pct: estimate_{lay}.h5 and reference.h5 have "
+                "different time grids"
+            )
+        idx = velocity_bodies(est.body_radius.size)
+        sel = last_revolutions(est.time, omega, 2.0)
+        v_ref = reference_velocity_y_at_bodies(inputs, est.body_radius[idx])[sel]
+        v_est = est.velocity_fixed[sel][..., idx, 1]
+        m["velocity_y_rel_error_pct"][lay] = rms_error_pct(v_ref, v_est)
+
+        p_steady = steady(est.time, est.p)  # (n_bl, n_p)
+        body_steady = steady(ref.time, ref.body_lift)  # (n_bl, n_b)
+        errs = []
+        for j, name in enumerate(est.input_bodies):
+            b = body_index(name)
+            if not 0 <= b < body_steady.shape[1]:
+                raise MetricError(f"lift_direct_rel_error_pct: input body {name!r} not in reference")
+            ref_b = body_steady[:, b]
+            errs.append(np.max(100.0 * np.abs(p_steady[:, j] - ref_b) / np.abs(ref_b)))
+        if not errs:
+            raise MetricError(f"lift_direct_rel_error_pct: estimate_{lay}.h5 has no input")
+        m["lift_direct_rel_error_pct"][lay] = max(errs)
+
+    for lay, lift in inputs.lifts.items():
+        mask, ref_lift = reference_lift_at(inputs, lift.station_radius)
+        if not np.any(mask):
+            raise MetricError(
+                f"lift_reconstructed_rel_error_pct: lift_{lay}.h5 has no station inside "
+                "the reference station range"
+            )
+        m["lift_reconstructed_rel_error_pct"][lay] = distribution_error_pct(
+            ref_lift, lift.steady_lift[:, mask]
+        )
+        m["lift_band_coverage"][lay] = band_coverage(
+            ref_lift, lift.steady_lift[:, mask], lift.steady_lift_std[:, mask]
+        )
+
+    for file_name, prov in inputs.provenance.items():
+        m["stage_seconds"][stage_label(file_name, prov.stage)] = prov.wall_seconds
+    for lay in inputs.layouts:
+        extra = inputs.provenance[f"estimate_{lay}.h5"].extra
+        for key, attr in (("filter_steps_per_second", "steps_per_second"),
+                          ("filter_realtime_factor", "realtime_factor")):
+            if attr not in extra:
+                raise MetricError(f"{key}: estimate_{lay}.h5 has no extra attribute {attr!r}")
+            m[key][lay] = extra[attr]
+    return check_finite(m)
+
+
+def check_finite(metrics: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
+    """Convert every value to a float and check it is finite.
+
+    Raises
+    ------
+    MetricError
+        Naming the ``key.sub-key`` of the first non-finite or non-numeric value.
+    """
+    out: dict[str, dict[str, float]] = {}
+    for key, sub in metrics.items():
+        out[key] = {}
+        for name, value in sub.items():
+            try:
+                v = float(np.asarray(value).item())
+            except (TypeError, ValueError):
+                raise MetricError(f"{key}.{name}: not a number ({value!r})") from None
+            if not math.isfinite(v):
+                raise MetricError(f"{key}.{name}: not finite ({v})")
+            out[key][name] = v
+    return out
