@@ -158,6 +158,89 @@ def simulate_reference_cmd(
     _guard(lambda: simulate_reference_stage(ctx))
 
 
+LayoutOpt = Annotated[str, typer.Option("--layout", "-l", help="Sensor layout name from the config.")]
+
+
+@app.command("simulate-user-model")
+def simulate_user_model_cmd(
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Simulate the finite-segment user model (gravity and aero load cases)."""
+    from rotorid.stages.user_model import simulate_user_model_stage
+
+    ctx = _context(config, workdir, force, quiet)
+    _guard(lambda: simulate_user_model_stage(ctx))
+
+
+@app.command("simulate")
+def simulate_cmd(
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Simulate both the reference and the user model."""
+    from rotorid.stages.reference import simulate_reference_stage
+    from rotorid.stages.user_model import simulate_user_model_stage
+
+    ctx = _context(config, workdir, force, quiet)
+    _guard(lambda: (simulate_reference_stage(ctx), simulate_user_model_stage(ctx)))
+
+
+@app.command("estimate")
+def estimate_cmd(
+    layout: LayoutOpt,
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run the augmented Kalman filter on one sensor layout (reads reference.h5)."""
+    from rotorid.stages.estimate import estimate_stage
+
+    ctx = _context(config, workdir, force, quiet)
+    _guard(lambda: estimate_stage(ctx, layout))
+
+
+@app.command("reconstruct-lift")
+def reconstruct_lift_cmd(
+    layout: LayoutOpt,
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Reconstruct the distributed lift from an estimate (reads estimate_<layout>.h5)."""
+    from rotorid.stages.lift import reconstruct_lift_stage
+
+    ctx = _context(config, workdir, force, quiet)
+    _guard(lambda: reconstruct_lift_stage(ctx, layout))
+
+
+app.command("reconstruct", help="Alias of reconstruct-lift.")(reconstruct_lift_cmd)
+
+
+@app.command("report")
+def report_cmd(
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Build the report (figures 6-16, metrics.json, index.html) from the artefacts."""
+    from rotorid.stages.report import report_stage
+
+    ctx = _context(config, workdir, force, quiet)
+    res = _guard(lambda: report_stage(ctx))
+    if not quiet:
+        from rotorid.report.build import metrics_table
+
+        console.print(metrics_table(res.metrics))
+
+
 @app.command("run")
 def run_cmd(
     config: ConfigOpt = DEFAULT_CONFIG,
@@ -171,9 +254,22 @@ def run_cmd(
 
 
 def _run_all(ctx: StageContext) -> None:
+    from rotorid.report.build import metrics_table
+    from rotorid.stages.estimate import estimate_stage
+    from rotorid.stages.lift import reconstruct_lift_stage
     from rotorid.stages.reference import simulate_reference_stage
+    from rotorid.stages.report import report_stage
+    from rotorid.stages.user_model import simulate_user_model_stage
 
     simulate_reference_stage(ctx)
+    simulate_user_model_stage(ctx)
+    layouts = [lay.name for lay in ctx.problem.layouts]
+    for name in layouts:
+        estimate_stage(ctx, name)
+        reconstruct_lift_stage(ctx, name)
+    res = report_stage(ctx, layouts)
+    console.print(metrics_table(res.metrics))
+    console.print(f"report: [bold]{res.index}[/]")
 
 
 if __name__ == "__main__":  # pragma: no cover
