@@ -1,0 +1,91 @@
+"""Wall time and convergence figures of the Exudyn reference models.
+
+Usage::
+
+    python bench/bench_reference.py                 # timings, paper case, 4 s per case
+    python bench/bench_reference.py --duration 12   # the paper's full 12 s
+    python bench/bench_reference.py --nodes         # steady tip vs beam nodes (5, 9, 17)
+    python bench/bench_reference.py --dt            # steady state at dt and dt / 2
+    python bench/bench_reference.py --segment       # also time the finite-segment model
+
+Prints figures only; nothing is asserted and nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+from rotorid.config import load_problem, repo_root
+from rotorid.reference.exudyn_model import simulate_reference
+from rotorid.reference.segment_model import simulate_segment_reference
+
+
+def _last_rev(res, omega):
+    return res.time >= res.time[-1] - 2.0 * np.pi / omega
+
+
+def _steady(res, omega):
+    last = _last_rev(res, omega)
+    tip = res.position_rotating[last, 0, -1].mean(axis=0)
+    hinges = res.hinge_angles[last, 0].mean(axis=0)
+    return tip, hinges, res.thrust[last].mean(), res.lambda_i[last].mean()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(repo_root() / "configs" / "paper.yaml"))
+    ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
+    ap.add_argument("--nodes", action="store_true", help="node convergence 5, 9, 17")
+    ap.add_argument("--dt", action="store_true", help="time-step convergence dt, dt/2")
+    ap.add_argument("--segment", action="store_true", help="time the finite-segment model")
+    args = ap.parse_args()
+
+    p = load_problem(args.config)
+    sim = dataclasses.replace(p.simulation, duration=args.duration)
+    omega = p.rotor.omega
+    print(f"case {args.config}: {p.rotor.n_blades} blades, {p.reference.nodes_per_blade} nodes, "
+          f"dt = {sim.dt:g} s, {sim.duration:g} s simulated per run")
+    for case in ("gravity", "aero"):
+        res = simulate_reference(p.rotor, p.aero, p.reference, sim, case)
+        tip, hinges, thrust, lam = _steady(res, omega)
+        print(f"beam    {case:8s} wall {res.wall_time:7.2f} s = "
+              f"{res.wall_time / sim.duration:5.2f} s per simulated s; steady tip (i1,i2,i3) "
+              f"{np.array2string(tip, precision=5)} m, lag/flap "
+              f"{np.array2string(hinges[:2], precision=5)} rad, T {thrust:.2f} N, "
+              f"lambda_i {lam:.5f}")
+        if args.segment:
+            seg = simulate_segment_reference(p.rotor, p.aero, sim, p.user_model.bodies_per_blade,
+                                             case,
+                                             structural_damping=p.user_model.structural_damping)
+            last = _last_rev(seg, omega)
+            print(f"segment {case:8s} wall {seg.wall_time:7.2f} s = "
+                  f"{seg.wall_time / sim.duration:5.2f} s per simulated s; steady tip "
+                  f"{np.array2string(seg.tip_position_rotating[last, 0].mean(axis=0), precision=5)}"
+                  f" m, lag/flap "
+                  f"{np.array2string(seg.hinge_angles[last, 0, :2].mean(axis=0), precision=5)}"
+                  f" rad, T {seg.thrust[last].mean():.2f} N")
+    if args.nodes:
+        for case in ("gravity", "aero"):
+            for n in (5, 9, 17):
+                ref = dataclasses.replace(p.reference, nodes_per_blade=n)
+                res = simulate_reference(p.rotor, p.aero, ref, sim, case)
+                tip, hinges, thrust, _ = _steady(res, omega)
+                print(f"nodes {n:2d} {case:8s} steady tip {np.array2string(tip, precision=6)} m, "
+                      f"lag/flap {np.array2string(hinges[:2], precision=6)} rad, "
+                      f"T {thrust:.3f} N, wall {res.wall_time:.1f} s")
+    if args.dt:
+        for case in ("gravity", "aero"):
+            for dt in (sim.dt, 0.5 * sim.dt):
+                res = simulate_reference(p.rotor, p.aero, p.reference,
+                                         dataclasses.replace(sim, dt=dt), case)
+                tip, hinges, thrust, _ = _steady(res, omega)
+                print(f"dt {dt:.1e} {case:8s} steady tip {np.array2string(tip, precision=7)} m, "
+                      f"lag/flap {np.array2string(hinges[:2], precision=7)} rad, "
+                      f"T {thrust:.4f} N, wall {res.wall_time:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,500 @@
+"""Reference model: the rotor with geometrically exact beam blades in Exudyn.
+
+The seed (Cumbo et al., Section 5.1) takes its reference data from an MBDyn model whose
+blades are finite-volume beams on 5 nodes, so that the filter's finite-segment user model
+carries genuine model error. Here Exudyn plays that part: each blade is a chain of
+``ObjectBeamGeometricallyExact`` elements (shear-deformable, geometrically exact, on
+``NodeRigidBodyEP`` nodes), on the hub and root hinges of :mod:`rotorid.reference.chain`,
+integrated by Exudyn's own generalized-alpha solver. Nothing comes from
+:mod:`rotorid.multibody`; only the shared pure aerodynamics of :mod:`rotorid.aero` is used.
+
+See ``docs/reference_model.md``.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from rotorid.reference import chain
+from rotorid.reference.aero_loads import (
+    AeroState,
+    consistent_nodal_forces,
+    evaluate_aero,
+    gauss_stations,
+    interpolate_stations,
+    per_segment_sum,
+    segment_stations,
+)
+from rotorid.reference.frames import (
+    euler_parameters_to_matrix,
+    tait_bryan_xyz_to_matrix,
+    to_rotating,
+)
+from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec, SimulationSpec, c1_ramp
+
+__all__ = ["ReferenceResult", "simulate_reference", "LoadCase", "NodeStates"]
+
+LoadCase = Literal["gravity", "aero"]
+Progress = Callable[[int], None] | None
+
+
+@dataclass(frozen=True)
+class ReferenceResult:
+    """Time histories of the beam reference model.
+
+    ``n`` time steps (``n + 1`` grid points), ``n_b`` blades, ``n_nodes`` beam nodes per
+    blade, ``n_st`` aerodynamic stations per blade, ``N_b`` user-model bodies per blade.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n + 1,), s
+        The ``SimulationSpec`` grid.
+    load_case : {"gravity", "aero"}
+        ``gravity``: rotation and gravity; ``aero``: rotation, gravity and aerodynamics.
+    node_s : ndarray, shape (n_nodes,), m
+        Spanwise positions of the nodes from the blade root (pitch bearing).
+    node_radius : ndarray, shape (n_nodes,), m
+        Undeformed radii ``root_radius + node_s``.
+    azimuth : ndarray, shape (n + 1, n_b), rad
+        ``psi_b(t) = omega t + 2 pi b / n_b``.
+    position, velocity : ndarray, shape (n + 1, n_b, n_nodes, 3), m and m/s
+        Node (beam axis) positions and absolute velocities, fixed frame.
+    position_rotating, velocity_rotating : ndarray, shape (n + 1, n_b, n_nodes, 3)
+        The same vectors in components along the blade's hub-rotating axes (i1, i2, i3).
+        The velocity is the absolute (inertial) velocity, not the rate of the rotating
+        components: its i2 component is about ``omega r``.
+    rotation : ndarray, shape (n + 1, n_b, n_nodes, 3, 3)
+        Section frames (columns x span, y chord to the leading edge, z normal; fixed
+        components).
+    hinge_kinds : tuple of str
+        ``RotorSpec.hinges`` kinds, in that order.
+    hinge_angles : ndarray, shape (n + 1, n_b, n_hinges), rad
+        Lag (positive lead), flap (positive up) and pitch (held at the collective).
+    station_s, station_radius, station_dr : ndarray, shape (n_st,), m
+        Aerodynamic Gauss stations (``aero_gauss_points`` per beam element).
+    lift_per_length, drag_per_length : ndarray, shape (n + 1, n_b, n_st), N/m
+        Lift and drag per unit span at the stations (zero for ``gravity``).
+    lift_per_length_mean, drag_per_length_mean : ndarray, shape (n_b, n_st), N/m
+        Their mean over the last full revolution.
+    bodies_per_blade : int
+    body_lift : ndarray, shape (n + 1, n_b, N_b), N
+        Lift integrated over each user-model body's span ``[(i-1) L/N_b, i L/N_b]``
+        (``aero_gauss_points`` Gauss points per body span).
+    thrust : ndarray, shape (n + 1,), N
+        Rotor thrust (vertical aerodynamic force).
+    lambda_i : ndarray, shape (n + 1,)
+        Induced inflow ratio.
+    wall_time : float, s
+        Wall-clock time of the Exudyn run.
+    """
+
+    time: np.ndarray
+    load_case: str
+    node_s: np.ndarray
+    node_radius: np.ndarray
+    azimuth: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    position_rotating: np.ndarray
+    velocity_rotating: np.ndarray
+    rotation: np.ndarray
+    hinge_kinds: tuple[str, ...]
+    hinge_angles: np.ndarray
+    station_s: np.ndarray
+    station_radius: np.ndarray
+    station_dr: np.ndarray
+    lift_per_length: np.ndarray
+    drag_per_length: np.ndarray
+    lift_per_length_mean: np.ndarray
+    drag_per_length_mean: np.ndarray
+    bodies_per_blade: int
+    body_lift: np.ndarray
+    thrust: np.ndarray
+    lambda_i: np.ndarray
+    wall_time: float
+
+
+@dataclass
+class NodeStates:
+    """Reads rigid-body node states from Exudyn's ODE2 coordinate vectors (numpy only).
+
+    Built after ``mbs.Assemble()``; :meth:`frames` turns coordinate vectors into positions,
+    rotation matrices and velocities of the given nodes.
+    """
+
+    frames: list
+    index: np.ndarray  # (n, 7) ODE2 indices (EP) or (n, 6) (Rxyz)
+    ref_pos: np.ndarray
+    ref_par: np.ndarray
+    kind: str
+
+    @classmethod
+    def build(cls, mbs, frames: list, kind: str = "EP") -> NodeStates:
+        ncoord = 7 if kind == "EP" else 6
+        index = np.array([mbs.GetNodeODE2Index(f.node) + np.arange(ncoord) for f in frames])
+        ref = np.array([mbs.GetNodeParameter(f.node, "referenceCoordinates") for f in frames],
+                       dtype=float)
+        return cls(frames, index, ref[:, :3], ref[:, 3:], kind)
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray):
+        """Positions (..., n, 3), rotations (..., n, 3, 3), velocities (..., n, 3)."""
+        qn = q[..., self.index]
+        pos = self.ref_pos + qn[..., :3]
+        par = self.ref_par + qn[..., 3:]
+        if self.kind == "EP":
+            # unit Euler parameters (a no-op on Exudyn's states, which keep the norm
+            # constraint; needed on extrapolated states)
+            par = par / np.linalg.norm(par, axis=-1, keepdims=True)
+            rot = euler_parameters_to_matrix(par)
+        else:
+            rot = tait_bryan_xyz_to_matrix(par)
+        return pos, rot, v[..., self.index[:, :3]]
+
+
+def _section(blade, s0: float, s1: float):
+    """Exudyn BeamSection with the element mean of the tabulated properties."""
+    exudyn = chain.import_exudyn()
+    x, w = np.polynomial.legendre.leggauss(4)
+    s = 0.5 * (s0 + s1) + 0.5 * (s1 - s0) * x
+    w = 0.5 * w
+
+    def mean(name: str) -> float:
+        return float(np.dot(w, blade.at(name, s)))
+
+    sec = exudyn.BeamSection()
+    # Exudyn's section stiffness order [EA, GAy, GAz, GJ, EIy, EIz] in the beam's local
+    # (x span, y, z) frame, which the node orientations make the blade section frame.
+    sec.stiffnessMatrix = np.diag([mean(n) for n in ("EA", "GAy", "GAz", "GJ", "EIyy", "EIzz")])
+    sec.massPerLength = mean("mass_per_length")
+    sec.inertia = np.diag([mean("inertia_x"), mean("inertia_y"), mean("inertia_z")])
+    return sec
+
+
+@dataclass
+class _Blade:
+    nodes: list  # RigidFrame per beam node
+    beams: list
+    hinges: list  # HingeRecord
+    psi0: float
+
+
+def _build(mbs, rotor: RotorSpec, reference: ReferenceSpec, hinge_rates):
+    """Hub, hinges and beam blades; returns the hub frame and the blades."""
+    exudyn = chain.import_exudyn()
+    ii = exudyn.itemInterface
+    hub, hub_body = chain.add_hub(mbs, rotor.omega)
+    n_nodes = reference.nodes_per_blade
+    node_s = np.linspace(0.0, rotor.blade.length, n_nodes)
+    blades = []
+    for b in range(rotor.n_blades):
+        psi0 = 2.0 * np.pi * b / rotor.n_blades
+        frames = chain.free_hinge_frames(rotor, psi0)
+        rot = chain.blade_section_rotation(rotor, psi0)
+        i1 = np.array([np.cos(psi0), np.sin(psi0), 0.0])
+        nodes = []
+        for s in node_s:
+            p = (rotor.root_radius + s) * i1
+            v, w = chain.rigid_initial_velocity(p, rotor.omega, frames, hinge_rates)
+            nodes.append(chain.RigidFrame(chain.add_ep_node(mbs, p, rot, v, w), p, rot))
+        beams = []
+        for k in range(n_nodes - 1):
+            beams.append(mbs.AddObject(ii.ObjectBeamGeometricallyExact(
+                nodeNumbers=[nodes[k].node, nodes[k + 1].node],
+                length=float(node_s[k + 1] - node_s[k]),
+                sectionData=_section(rotor.blade, node_s[k], node_s[k + 1]))))
+        # A massless rigid body on the root node carries the hinge marker at an offset
+        # (MarkerNodeRigid allows no translation in its localHT).
+        root_body = mbs.AddObject(ii.ObjectRigidBody(nodeNumber=nodes[0].node, mass=0.0,
+                                                     inertia=[0.0] * 6))
+        hinges = chain.add_hinge_chain(mbs, rotor, b, hub, hub_body, nodes[0], root_body,
+                                       hinge_rates)
+        blades.append(_Blade(nodes, beams, hinges, psi0))
+    return hub, blades, node_s
+
+
+def _settings(exudyn, reference: ReferenceSpec, sim: SimulationSpec):
+    s = exudyn.SimulationSettings()
+    s.solution.file.write = False
+    s.solution.sensors.writePeriod = sim.dt
+    ti = s.timeIntegration
+    ti.numberOfSteps = sim.n_steps
+    ti.endTime = sim.n_steps * sim.dt
+    ti.verboseMode = 0
+    ti.adaptiveStep = False  # a fixed grid: one pre-step call per SimulationSpec step
+    ti.generalizedAlpha.spectralRadius = reference.spectral_radius
+    ti.newton.useModifiedNewton = True
+    ti.newton.relativeTolerance = 1e-8
+    # Residuals are forces (N): 1e-6 per coordinate is far below the loads (1e2-1e4 N) and
+    # above the round-off of springs of 1e9 N/m, which a non-rotating start (tiny initial
+    # residual, so no relative goal) would otherwise never get under.
+    ti.newton.absoluteTolerance = 1e-6
+    # Sparse LU: about half the wall time of the dense default on the 2-blade rotor.
+    s.linearSolver.solverType = exudyn.LinearSolverType.EigenSparse
+    return s
+
+
+def _hinge_angles(rotor: RotorSpec, blades, hub_states: NodeStates, blade_states,
+                  q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(n_t, n_b, n_hinges) hinge angles from the body rotations."""
+    n_t = q.shape[0]
+    out = np.zeros((n_t, rotor.n_blades, len(rotor.hinges)))
+    _, hub_rot, _ = hub_states.evaluate(q, v)
+    for b, bl in enumerate(blades):
+        _, rots, _ = blade_states[b].evaluate(q, v)
+        by_node = {f.node: rots[:, i] for i, f in enumerate(blade_states[b].frames)}
+        by_node[hub_states.frames[0].node] = hub_rot[:, 0]
+        for h in bl.hinges:
+            rel = np.swapaxes(by_node[h.prev.node] @ h.rot_prev, -1, -2) @ (
+                by_node[h.next.node] @ h.rot_next)
+            out[:, b, h.spec_index] = chain.hinge_angle(h.kind, rel)
+        for k, spec in enumerate(rotor.hinges):
+            if spec.kind == "pitch":
+                out[:, b, k] = rotor.collective
+    return out
+
+
+def _last_revolution_mean(time: np.ndarray, values: np.ndarray, omega: float) -> np.ndarray:
+    """Mean over the last full revolution (over all samples if the run is shorter)."""
+    if omega <= 0.0 or time[-1] < 2.0 * np.pi / omega:
+        return values.mean(axis=0)
+    mask = time >= time[-1] - 2.0 * np.pi / omega
+    # trapezoidal mean over exactly one period of samples
+    t = time[mask]
+    return np.trapezoid(values[mask], t, axis=0) / (t[-1] - t[0])
+
+
+def simulate_reference(
+    rotor: RotorSpec,
+    aero: AeroSpec,
+    reference: ReferenceSpec,
+    sim: SimulationSpec,
+    load_case: LoadCase,
+    progress: Progress = None,
+    bodies_per_blade: int = 4,
+    hinge_rates: dict[str, float] | None = None,
+) -> ReferenceResult:
+    """Run the Exudyn beam reference model.
+
+    Parameters
+    ----------
+    rotor : RotorSpec
+    aero : AeroSpec
+    reference : ReferenceSpec
+        ``nodes_per_blade`` beam nodes per blade, ``aero_gauss_points`` per element,
+        generalized-alpha ``spectral_radius``.
+    sim : SimulationSpec
+        Time grid and the gravity and aerodynamic ramps.
+    load_case : {"gravity", "aero"}
+        ``gravity``: rotation and gravity; ``aero``: rotation, gravity and aerodynamics.
+    progress : callable, optional
+        Called as ``progress(k)`` after step ``k`` (1 ... n).
+    bodies_per_blade : int
+        ``N_b`` of the user model, for :attr:`ReferenceResult.body_lift`.
+    hinge_rates : dict, optional
+        Initial hinge rates (rad/s) by kind, e.g. ``{"flap": 0.01}`` (verification runs).
+
+    Returns
+    -------
+    ReferenceResult
+
+    Notes
+    -----
+    The rotor turns at ``omega`` from ``t = 0`` with straight blades moving rigidly with
+    the hub; gravity ``-g c1(t, gravity_ramp) e_z`` (and, for ``aero``, the strip loads
+    times ``c1(t, aero_ramp)``) are the only excitation. The loads of step
+    ``t_k -> t_{k+1}`` are computed once, in a pre-step user function, on the state
+    extrapolated from ``t_k`` to ``t_{k+1}`` with the velocities and accelerations
+    (second order in dt) and with the ramps at ``t_{k+1}``; the recorded lift, drag,
+    thrust and inflow at ``t_{k+1}`` are those applied loads.
+    """
+    if load_case not in ("gravity", "aero"):
+        raise ValueError(f"load_case must be 'gravity' or 'aero', not {load_case!r}")
+    exudyn = chain.import_exudyn()
+    ii = exudyn.itemInterface
+    sc = exudyn.SystemContainer()
+    mbs = sc.AddSystem()
+    hub, blades, node_s = _build(mbs, rotor, reference, hinge_rates)
+    n_nodes = len(node_s)
+
+    gravity_loads = []
+    for bl in blades:
+        for beam in bl.beams:
+            m = mbs.AddMarker(ii.MarkerBodyMass(bodyNumber=beam))
+            gravity_loads.append(mbs.AddLoad(ii.LoadMassProportional(markerNumber=m,
+                                                                     loadVector=[0.0, 0.0, 0.0])))
+    aero_loads = []
+    if load_case == "aero":
+        for bl in blades:
+            row = []
+            for f in bl.nodes:
+                m = mbs.AddMarker(ii.MarkerNodePosition(nodeNumber=f.node))
+                row.append(mbs.AddLoad(ii.LoadForceVector(markerNumber=m,
+                                                          loadVector=[0.0, 0.0, 0.0])))
+            aero_loads.append(row)
+
+    chord_fn = lambda s: rotor.blade.at("chord", s)  # noqa: E731
+    stations = gauss_stations(node_s, reference.aero_gauss_points, node_s, chord_fn)
+    body_st = segment_stations(reference.aero_gauss_points, bodies_per_blade,
+                               rotor.blade.length, node_s, chord_fn)
+    # Bodies spanning whole elements see the very stations the loads use.
+    same_stations = body_st.s.shape == stations.s.shape and np.allclose(body_st.s, stations.s)
+
+    mbs.Assemble()
+    hub_states = NodeStates.build(mbs, [hub], "Rxyz")
+    blade_states = [NodeStates.build(mbs, bl.nodes + [h.next for h in bl.hinges
+                                                      if h.next.node != bl.nodes[0].node])
+                    for bl in blades]
+    beam_states = NodeStates.build(mbs, [f for bl in blades for f in bl.nodes])
+
+    n = sim.n_steps
+    n_q = mbs.systemData.ODE2Size()
+    q_hist = np.zeros((n + 1, n_q))
+    v_hist = np.zeros((n + 1, n_q))
+    n_st = len(stations.s)
+    lift = np.zeros((n + 1, rotor.n_blades, n_st))
+    drag = np.zeros_like(lift)
+    body_lift = np.zeros((n + 1, rotor.n_blades, bodies_per_blade))
+    thrust = np.zeros(n + 1)
+    lam_hist = np.zeros(n + 1)
+    state = {"lambda": 0.0}
+
+    def aero_step(k: int, q: np.ndarray, v: np.ndarray) -> AeroState:
+        pos, rot, vel = beam_states.evaluate(q, v)
+        rot = rot.reshape(rotor.n_blades, n_nodes, 3, 3)
+        vel = vel.reshape(rotor.n_blades, n_nodes, 3)
+        scale = float(c1_ramp(k * sim.dt, sim.aero_ramp))
+        v_st, r_st = interpolate_stations(stations, vel, rot)
+        st = evaluate_aero(rotor, aero, stations, v_st, r_st, scale, state["lambda"], sim.dt)
+        state["lambda"] = st.lambda_i
+        if same_stations:
+            diag = st
+        else:
+            vb, rb = interpolate_stations(body_st, vel, rot)
+            diag = evaluate_aero(rotor, aero, body_st, vb, rb, scale, st.lambda_i, sim.dt,
+                                 solve_inflow=False, lambda_fixed=st.lambda_i)
+        lift[k] = st.lift / stations.dr
+        drag[k] = st.drag / stations.dr
+        body_lift[k] = per_segment_sum(diag.lift, reference.aero_gauss_points)
+        thrust[k] = st.thrust
+        lam_hist[k] = st.lambda_i
+        return st
+
+    def pre_step(mbs_, t: float) -> bool:
+        # Exudyn passes the END time t_{k+1} of the step; the state is the one at t_k.
+        k = int(round(t / sim.dt)) - 1
+        q = np.asarray(mbs_.systemData.GetODE2Coordinates())
+        v = np.asarray(mbs_.systemData.GetODE2Coordinates_t())
+        q_hist[k], v_hist[k] = q, v
+        g = [0.0, 0.0, -rotor.gravity * float(c1_ramp(t, sim.gravity_ramp))]
+        for load in gravity_loads:
+            mbs_.SetLoadParameter(load, "loadVector", g)
+        if aero_loads:
+            # The implicit step balances forces at t_{k+1}: evaluate the strip loads on the
+            # state predicted there from (q, v, a) at t_k, which makes the once-per-step
+            # load evaluation O(dt^2) accurate instead of the O(dt) of a plain hold.
+            a = np.asarray(mbs_.systemData.GetODE2Coordinates_tt())
+            h = sim.dt
+            st = aero_step(k + 1, q + h * v + 0.5 * h * h * a, v + h * a)
+            nodal = consistent_nodal_forces(stations, st.force, n_nodes)
+            for b, row in enumerate(aero_loads):
+                for i, load in enumerate(row):
+                    mbs_.SetLoadParameter(load, "loadVector", nodal[b, i].tolist())
+        if progress is not None and k > 0:
+            progress(k)
+        return True
+
+    mbs.SetPreStepUserFunction(pre_step)
+    settings = _settings(exudyn, reference, sim)
+    if aero_loads:
+        aero_step(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
+                  np.asarray(mbs.systemData.GetODE2Coordinates_t()))
+    t0 = _time.perf_counter()
+    ok = mbs.SolveDynamic(settings)
+    wall = _time.perf_counter() - t0
+    if ok is False:
+        raise RuntimeError("Exudyn's generalized-alpha solver failed on the reference model")
+    q_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates())
+    v_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates_t())
+    if progress is not None:
+        progress(n)
+
+    time = np.arange(n + 1) * sim.dt
+    pos, rot, vel = beam_states.evaluate(q_hist, v_hist)
+    shape = (n + 1, rotor.n_blades, n_nodes)
+    pos, vel, rot = pos.reshape(shape + (3,)), vel.reshape(shape + (3,)), rot.reshape(shape + (3, 3))
+    psi = rotor.omega * time[:, None] + 2.0 * np.pi * np.arange(rotor.n_blades) / rotor.n_blades
+    hinge = _hinge_angles(rotor, blades, hub_states, blade_states, q_hist, v_hist)
+    return ReferenceResult(
+        time=time,
+        load_case=load_case,
+        node_s=node_s,
+        node_radius=rotor.root_radius + node_s,
+        azimuth=psi,
+        position=pos,
+        velocity=vel,
+        position_rotating=to_rotating(pos, psi),
+        velocity_rotating=to_rotating(vel, psi),
+        rotation=rot,
+        hinge_kinds=tuple(h.kind for h in rotor.hinges),
+        hinge_angles=hinge,
+        station_s=stations.s,
+        station_radius=rotor.root_radius + stations.s,
+        station_dr=stations.dr,
+        lift_per_length=lift,
+        drag_per_length=drag,
+        lift_per_length_mean=_last_revolution_mean(time, lift, rotor.omega),
+        drag_per_length_mean=_last_revolution_mean(time, drag, rotor.omega),
+        bodies_per_blade=bodies_per_blade,
+        body_lift=body_lift,
+        thrust=thrust,
+        lambda_i=lam_hist,
+        wall_time=wall,
+    )
+
+
+
+def solve_static_reference(rotor: RotorSpec, reference: ReferenceSpec) -> np.ndarray:
+    """Static equilibrium of the non-rotating beam blades under full gravity.
+
+    An oracle check of the beam setup (section mapping, mass, clamping): with a clamped
+    root and ``omega = 0`` the tip deflection is the cantilever's ``w L^4 / (8 EI)``.
+
+    Parameters
+    ----------
+    rotor : RotorSpec
+        ``omega`` must be 0.
+    reference : ReferenceSpec
+
+    Returns
+    -------
+    ndarray, shape (n_blades, nodes_per_blade, 3), m
+        Node positions, fixed frame.
+    """
+    if rotor.omega != 0.0:
+        raise ValueError("the static reference solution needs omega = 0")
+    exudyn = chain.import_exudyn()
+    ii = exudyn.itemInterface
+    mbs = exudyn.SystemContainer().AddSystem()
+    hub, blades, node_s = _build(mbs, rotor, reference, None)
+    for bl in blades:
+        for beam in bl.beams:
+            m = mbs.AddMarker(ii.MarkerBodyMass(bodyNumber=beam))
+            mbs.AddLoad(ii.LoadMassProportional(markerNumber=m,
+                                                loadVector=[0.0, 0.0, -rotor.gravity]))
+    mbs.Assemble()
+    s = exudyn.SimulationSettings()
+    s.solution.file.write = False
+    s.staticSolver.verboseMode = 0
+    s.staticSolver.newton.relativeTolerance = 1e-7  # 1e-10 stagnates with EA ~ 1e9 N
+    s.linearSolver.solverType = exudyn.LinearSolverType.EigenSparse
+    if mbs.SolveStatic(s) is False:
+        raise RuntimeError("Exudyn's static solver failed on the reference model")
+    states = NodeStates.build(mbs, [f for bl in blades for f in bl.nodes])
+    q = np.asarray(mbs.systemData.GetODE2Coordinates())
+    pos, _, _ = states.evaluate(q, np.zeros_like(q))
+    return pos.reshape(rotor.n_blades, len(node_s), 3)
