@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from rich.markup import escape
 from rich.table import Table
 
 from rotorid.report.figures import FIGURES, ReportStyle
@@ -149,5 +150,5 @@ def metrics_table(metrics: Mapping[str, Mapping[str, float]]) -> Table:
     table.add_column("value", justify="right")
     for key, sub in metrics.items():
         for i, (name, value) in enumerate(sub.items()):
-            table.add_row(key if i == 0 else "", name, format_value(value))
+            table.add_row(key if i == 0 else "", escape(name), format_value(value))
     return table

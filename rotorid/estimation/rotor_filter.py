@@ -1,0 +1,474 @@
+"""The augmented Kalman filter on the finite-segment rotor (seed Sections 3.1 and 5.2).
+
+The filter's model is the user model **without** embedded aerodynamics: gravity, the
+prescribed hub rotation, and the unknown lift forces ``p`` on the bodies named in
+``FilterSpec.unknown_inputs`` (each along its body's local z axis at the aerodynamic
+centre), a zeroth-order random walk appended to the state (seed eq. 10-11). All other
+aerodynamic forces are left out and the filter must compensate, as in the seed.
+
+Structure exploited
+-------------------
+With the hub motion prescribed and no aerodynamic coupling in the filter's model, blades
+are dynamically independent; every blade carries its own sensors and inputs, and P0, Q, R
+are block-diagonal by blade. The augmented filter therefore decomposes *exactly* into one
+filter per blade (no approximation: the cross-covariances stay zero). Each blade filter has
+the state ``x_b = z_b = [q_b, v_b, mu_b]`` of seed eq. 9 (this formulation has no
+velocity-level constraint, see :mod:`rotorid.multibody.system`).
+
+Transition
+----------
+Prediction is one BDF step of the GGL residual with ``p`` held (Newton, reusing the
+previous step's factorisation); the step Jacobians come from the implicit function theorem
+on that same discrete residual with the exact analytic Jacobians:
+``F = -J_new^{-1} J_prev``, ``G = -J_new^{-1} J_p``.
+
+Constraints
+-----------
+The only position-level constraints are the Euler-parameter norms. The prediction
+satisfies them to the Newton tolerance; after each correction the corrected state is
+projected back onto the constraint manifold by normalising every body's Euler parameters
+(a first-order-neutral projection: the correction's component along ``p`` is removed), so
+the corrected state satisfies them to round-off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from rotorid.estimation.akf import FilterState, check_covariance, predict, update
+from rotorid.estimation.errors import FilterDiverged
+from rotorid.estimation.model import MeasureResult, StepResult
+from rotorid.estimation.observability import observability_report
+from rotorid.multibody.integrator import (
+    BDF_COEFFICIENTS,
+    Excitation,
+    _residual_only,
+    evaluate,
+)
+from rotorid.multibody.kinematics import body_kinematics, hub_matrix
+from rotorid.multibody.system import (
+    UserModel,
+    blade_azimuth,
+    blade_state_slices,
+    build_user_model,
+    initial_state,
+    mass_diagonal,
+)
+from rotorid.spec import LayoutSpec, Problem, SensorSpec
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+def _kinematics(model: UserModel, zb: np.ndarray, blade: int, t: float, frame: str):
+    """Body-centre positions/velocities with Jacobians; ``rotating`` = absolute vectors in
+    the blade's hub-rotating axes (i1, i2, i3), so that the in-plane velocity is ~ Omega r
+    (seed eq. 13 and Section 5.3), the convention of the reference's sensors."""
+    pos, vel, dpos, dvel = body_kinematics(model, zb, blade, t, "fixed")
+    if frame == "fixed":
+        return pos, vel, dpos, dvel
+    Rt = hub_matrix(blade_azimuth(model, blade, t)).T
+    return (
+        pos @ Rt.T,
+        vel @ Rt.T,
+        np.einsum("ab,nbk->nak", Rt, dpos),
+        np.einsum("ab,nbk->nak", Rt, dvel),
+    )
+
+
+class BladeFilterModel:
+    """One blade of the user model as a :class:`rotorid.estimation.model.DiscreteModel`.
+
+    Parameters
+    ----------
+    model : UserModel
+        Built with the filter's input bodies.
+    blade : int
+    sensors : tuple of SensorSpec
+        The layout's sensors (all on this blade).
+    dt : float, s
+    exc : Excitation
+        Gravity ramp; no aerodynamics.
+    """
+
+    def __init__(
+        self,
+        model: UserModel,
+        blade: int,
+        sensors: tuple[SensorSpec, ...],
+        dt: float,
+        exc: Excitation,
+    ):
+        self.um = model
+        self.blade = blade
+        self.sensors = sensors
+        self.dt = dt
+        self.exc = exc
+        self.n_x = model.n_blade_state
+        self.n_p = model.n_inputs_per_blade
+        self._sl = blade_state_slices(model)[blade]
+        self._E = mass_diagonal(model)
+        self._lu = None
+        self._dz: np.ndarray | None = None
+        self._nz = np.flatnonzero(self._E)
+        self._z = np.zeros(model.n_state)
+        self._zh = np.zeros(model.n_state)
+        self._p = np.zeros(model.n_inputs)
+        self._psl = slice(blade * self.n_p, (blade + 1) * self.n_p)
+        n_b = model.n_bodies
+        self.quat_index = (model.n_hinges + 7 * np.arange(n_b))[:, None] + 3 + np.arange(4)
+
+    # -- DiscreteModel -----------------------------------------------------------------
+    def step(self, x: np.ndarray, p: np.ndarray, k: int) -> StepResult:
+        """One BDF1 step from ``t_k`` with ``p`` held; F, G by the implicit function theorem."""
+        um, b, sl = self.um, self.blade, self._sl
+        h = self.dt
+        t_new = (k + 1) * h
+        a = BDF_COEFFICIENTS[1]
+        self._p[self._psl] = p
+        self._zh[sl] = x
+        # Predictor: the previous step's increment (O(h^2) first guess, 1-2 iterations).
+        zb = x + self._dz if self._dz is not None else x.copy()
+        g_eff = um.rotor.gravity * _ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
+        tol = um.spec.newton_tolerance
+        if self._lu is None:
+            self._z[sl] = zb
+            self._lu = sla.lu_factor(self._evaluate(t_new).J_new)
+        last = np.inf
+        for it in range(1, 4 * um.spec.newton_max_iterations + 1):
+            zdot = (a[0] * zb + a[1] * x) / h
+            r = _residual_only(um, zb, zdot, b, t_new, self._p, self.exc, g_eff)[0]
+            dz = -sla.lu_solve(self._lu, r)
+            zb += dz
+            size = float(np.max(np.abs(dz) / (1.0 + np.abs(zb))))
+            if size <= tol:
+                break
+            if size > 0.25 * last or it % 6 == 0:
+                self._z[sl] = zb
+                self._lu = sla.lu_factor(self._evaluate(t_new).J_new)
+            last = size
+        else:
+            raise FilterDiverged(f"user-model Newton did not converge (blade {b})", step=k)
+        # Exact Jacobians at the converged state; this factorisation is also the next
+        # step's modified-Newton matrix.
+        self._z[sl] = zb
+        self._dz = zb - x
+        ev = self._evaluate(t_new)
+        self._lu = sla.lu_factor(ev.J_new)
+        # J_prev = (a_1 / h) diag(E): only the differentiated states' columns are nonzero.
+        nz = self._nz
+        rhs = np.hstack([(a[1] / h) * np.diag(self._E)[:, nz], ev.J_p])
+        sol = -sla.lu_solve(self._lu, rhs)
+        F = np.zeros((self.n_x, self.n_x))
+        F[:, nz] = sol[:, : nz.size]
+        return StepResult(zb, F, sol[:, nz.size :])
+
+    def _evaluate(self, t_new: float):
+        return evaluate(
+            self.um, self._z, (self._zh,), t_new, self.dt, self._p, self.exc, blades=(self.blade,)
+        )[0]
+
+    def measure(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
+        """Sensor predictions with exact Jacobians ``H = [C, D]`` (D = 0)."""
+        t = k * self.dt
+        y = np.empty(len(self.sensors))
+        H = np.zeros((len(self.sensors), self.n_x))
+        cache: dict[str, tuple] = {}
+        for i, s in enumerate(self.sensors):
+            if s.frame not in cache:
+                cache[s.frame] = _kinematics(self.um, x, self.blade, t, s.frame)
+            pos, vel, dpos, dvel = cache[s.frame]
+            j, c = s.body_index, _AXIS[s.direction]
+            if s.quantity == "position":
+                y[i], H[i] = pos[j, c], dpos[j, c]
+            else:
+                y[i], H[i] = vel[j, c], dvel[j, c]
+        return MeasureResult(y, H, np.zeros((len(self.sensors), self.n_p)))
+
+    # -- constraint projection ---------------------------------------------------------
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Normalise every body's Euler parameters (the position-level constraints)."""
+        x = x.copy()
+        qp = x[self.quat_index]
+        x[self.quat_index] = qp / np.linalg.norm(qp, axis=1, keepdims=True)
+        return x
+
+    def state_names(self) -> list[str]:
+        """Human-readable names of the blade state components."""
+        um = self.um
+        names = [f"hinge{h}" for h in range(um.n_hinges)]
+        for i in range(um.n_bodies):
+            names += [f"elem{i + 1}.{c}" for c in ("x", "y", "z", "p0", "p1", "p2", "p3")]
+        names += [f"hinge{h}_rate" for h in range(um.n_hinges)]
+        for i in range(um.n_bodies):
+            names += [f"elem{i + 1}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+        names += [f"elem{i + 1}.mu" for i in range(um.n_bodies)]
+        return names
+
+
+def _ramp(t: float, t_ramp: float) -> float:
+    from rotorid.spec import c1_ramp
+
+    return float(c1_ramp(t, t_ramp))
+
+
+@dataclass(frozen=True)
+class RotorEstimate:
+    """Everything the estimate stage writes (see ``docs/artefacts.md``)."""
+
+    x: np.ndarray
+    p: np.ndarray
+    P_diag: np.ndarray
+    P_input: np.ndarray
+    y_pred: np.ndarray
+    y_post: np.ndarray
+    innovations: np.ndarray
+    nis: np.ndarray
+    body_radius: np.ndarray
+    position_fixed: np.ndarray
+    velocity_fixed: np.ndarray
+    position_rotating: np.ndarray
+    velocity_rotating: np.ndarray
+    velocity_cov_rotating: np.ndarray
+    state_names: list[str]
+    warnings: list[str]
+    constraint_residual: float
+
+
+def _covariances(pb: Problem, n_x: int, n_p: int, v0: int, mu0: int, n_y: int, sensors):
+    f = pb.filter
+    q = np.full(n_x + n_p, f.q_position)
+    q[v0:mu0] = f.q_velocity
+    q[mu0:n_x] = f.q_position
+    q[n_x:] = f.q_input
+    p0 = np.full(n_x + n_p, f.p0_position)
+    p0[v0:mu0] = f.p0_velocity
+    p0[mu0:n_x] = f.p0_position
+    p0[n_x:] = f.p0_input
+    assert pb.noise is not None
+    std = np.array(
+        [
+            pb.noise.position_std if s.quantity == "position" else pb.noise.velocity_std
+            for s in sensors
+        ]
+    )
+    return q, np.diag(p0), f.r_scale * std**2
+
+
+def run_rotor_filter(
+    pb: Problem,
+    layout: LayoutSpec,
+    ys: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+) -> RotorEstimate:
+    """Run the per-blade augmented Kalman filters on the measurements of ``layout``.
+
+    Parameters
+    ----------
+    pb : Problem
+    layout : LayoutSpec
+    ys : ndarray, shape (n_t, n_blades * n_sensors)
+        Measurements, blade-major (blade 0's channels in layout order first); row 0 is
+        at t = 0 and is not used (the filter starts from the initial state).
+    progress : callable, optional
+
+    Returns
+    -------
+    RotorEstimate
+
+    Raises
+    ------
+    FilterDiverged
+        Naming the blade, the step and the time.
+    """
+    from threadpoolctl import threadpool_limits
+
+    # Small dense matrices (~60): a threaded BLAS only adds synchronisation overhead.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run(pb, layout, ys, progress)
+
+
+def _run(pb, layout, ys, progress) -> RotorEstimate:
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    dt = pb.simulation.dt
+    exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
+    n_bl, n_b = um.n_blades, um.n_bodies
+    n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
+    n_s = len(layout.sensors)
+    n_t = ys.shape[0]
+    z0 = initial_state(um)
+    slices = blade_state_slices(um)
+    models = [BladeFilterModel(um, b, layout.sensors, dt, exc) for b in range(n_bl)]
+    v0, mu0 = um.n_q, um.n_q + um.n_v
+    Qd, P0, Rd = _covariances(pb, n_x, n_p, v0, mu0, n_s, layout.sensors)
+    states = [
+        FilterState(z0[slices[b]].copy(), np.full(n_p, pb.filter.initial_input), P0.copy())
+        for b in range(n_bl)
+    ]
+    warnings = _observability_warnings(models[0], states[0], Qd, Rd, layout, pb)
+    dummy = None
+    if pb.filter.dummy_measurements:
+        # Dummy zero-displacement measurements on the vertical displacement of the input
+        # bodies relative to the rigid rotor plane (Naets et al. 2015).
+        dummy = [um.q_index(i) + 2 for i in um.input_bodies]
+
+    X = np.empty((n_t, n_bl, n_x))
+    Pp = np.empty((n_t, n_bl, n_p))
+    Pdiag = np.empty((n_t, n_bl, n_x + n_p))
+    Pin = np.empty((n_t, n_bl, n_p, n_p))
+    ypred = np.full((n_t, n_bl * n_s), np.nan)
+    ypost = np.full((n_t, n_bl * n_s), np.nan)
+    innov = np.full((n_t, n_bl * n_s), np.nan)
+    nis = np.full(n_t, np.nan)
+    pos_f = np.empty((n_t, n_bl, n_b, 3))
+    vel_f = np.empty_like(pos_f)
+    pos_r = np.empty_like(pos_f)
+    vel_r = np.empty_like(pos_f)
+    vcov = np.empty((n_t, n_bl, 2 * n_b, 2 * n_b))
+    worst_constraint = 0.0
+
+    def record(k: int, b: int, st: FilterState) -> None:
+        nonlocal worst_constraint
+        X[k, b], Pp[k, b] = st.x, st.p
+        Pdiag[k, b] = np.diagonal(st.P)
+        Pin[k, b] = st.P[n_x:, n_x:]
+        t = k * dt
+        pf, vf, _, _ = _kinematics(um, st.x, b, t, "fixed")
+        pr, vr, _, dvr = _kinematics(um, st.x, b, t, "rotating")
+        pos_f[k, b], vel_f[k, b], pos_r[k, b], vel_r[k, b] = pf, vf, pr, vr
+        J = np.concatenate([dvr[:, 1, :], dvr[:, 2, :]], axis=0)
+        vcov[k, b] = J @ st.P[:n_x, :n_x] @ J.T
+        qp = st.x[models[b].quat_index]
+        worst_constraint = max(worst_constraint, float(np.max(np.abs((qp * qp).sum(1) - 1.0))))
+
+    for b in range(n_bl):
+        record(0, b, states[b])
+    for k in range(n_t - 1):
+        nis_k = 0.0
+        for b in range(n_bl):
+            cols = slice(b * n_s, (b + 1) * n_s)
+            try:
+                st = predict(states[b], models[b], Qd, k)
+                st, dg = update(
+                    st,
+                    ys[k + 1, cols],
+                    models[b],
+                    Rd,
+                    k + 1,
+                    dummy_indices=dummy,
+                    dummy_std=pb.filter.dummy_std,
+                )
+                st = FilterState(models[b].project(st.x), st.p, st.P)
+                if (k + 1) % 200 == 0:
+                    check_covariance(st.P, k + 1)
+            except FilterDiverged as exc_:
+                t_fail = None if exc_.step is None else exc_.step * dt
+                raise exc_.located(time=t_fail, block=b) from exc_.__cause__
+            states[b] = st
+            record(k + 1, b, st)
+            ypred[k + 1, cols] = dg.y_pred
+            innov[k + 1, cols] = dg.innovation
+            ypost[k + 1, cols] = models[b].measure(st.x, st.p, k + 1).y
+            nis_k += dg.nis
+        nis[k + 1] = nis_k
+        if progress is not None:
+            progress(k + 1)
+    return RotorEstimate(
+        x=X,
+        p=Pp,
+        P_diag=Pdiag,
+        P_input=Pin,
+        y_pred=ypred,
+        y_post=ypost,
+        innovations=innov,
+        nis=nis,
+        body_radius=pb.rotor.root_radius + um.bodies.s_cm,
+        position_fixed=pos_f,
+        velocity_fixed=vel_f,
+        position_rotating=pos_r,
+        velocity_rotating=vel_r,
+        velocity_cov_rotating=vcov,
+        state_names=models[0].state_names() + [f"p.{b}" for b in pb.filter.unknown_inputs],
+        warnings=warnings,
+        constraint_residual=worst_constraint,
+    )
+
+
+def tangent_basis(model: BladeFilterModel, x: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Basis of the independent state directions at ``x`` and their names.
+
+    Hinge angles, body positions and all velocities are independent; each body's Euler
+    parameters contribute the three tangent directions ``dp = L(p)^T dtheta / 2`` (small
+    body-frame rotations) and not their norm direction; the algebraic multipliers ``mu``
+    are left out (they carry no memory in the BDF step).
+
+    Returns
+    -------
+    T : ndarray, shape (n_x, n_min)
+    names : list of str, length n_min
+    """
+    um = model.um
+    names_all = model.state_names()
+    cols: list[np.ndarray] = []
+    names: list[str] = []
+    n_x = model.n_x
+    quat = set(model.quat_index.ravel().tolist())
+    for i in range(um.n_q + um.n_v):
+        if i in quat:
+            continue
+        e = np.zeros(n_x)
+        e[i] = 1.0
+        cols.append(e)
+        names.append(names_all[i])
+    for j, idx in enumerate(model.quat_index):
+        p0, p1, p2, p3 = x[idx]
+        # L(p)^T / 2: columns map body-frame rotation increments to Euler-parameter rates.
+        L = np.array([[-p1, p0, p3, -p2], [-p2, -p3, p0, p1], [-p3, p2, -p1, p0]])
+        for a in range(3):
+            e = np.zeros(n_x)
+            e[idx] = 0.5 * L[a]
+            cols.append(e)
+            names.append(f"elem{j + 1}.rot{'xyz'[a]}")
+    return np.stack(cols, axis=1), names
+
+
+def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
+    """Observability of the linearised augmented blade system at the initial state, on
+    its independent states (see :func:`tangent_basis`), plus the seed's counting rule."""
+    from rotorid.estimation.observability import augmented_jacobians
+
+    n_pos = sum(1 for s in layout.sensors if s.quantity == "position")
+    F_a, H_a = augmented_jacobians(model, state.x, state.p, 0)
+    model._lu = model._dz = None  # the check stepped the model: the filter starts afresh
+    T, names = tangent_basis(model, state.x)
+    n_x, n_p = model.n_x, model.n_p
+    Ta = np.zeros((n_x + n_p, T.shape[1] + n_p))
+    Ta[:n_x, : T.shape[1]] = T
+    Ta[n_x:, T.shape[1]:] = np.eye(n_p)
+    Ta_pinv = np.linalg.pinv(Ta)
+    F_min = Ta_pinv @ F_a @ Ta
+    H_min = H_a @ Ta
+    scale = np.sqrt(np.abs(Ta_pinv @ np.diagonal(state.P)))
+    scale[scale == 0] = 1.0
+    rep = observability_report(
+        F_min, H_min, n_p=n_p,
+        names=names + [f"p.{b}" for b in pb.filter.unknown_inputs],
+        state_scale=scale, R=Rd, stride=20, n_position_sensors=n_pos,
+    )
+    out = [w for w in rep.warnings if "observable" not in w]  # the counting rule
+    weak = list(rep.poorly_observable)
+    if weak:
+        inputs = [n for n in weak if n.startswith("p.")]
+        shown = ", ".join(inputs + [n for n in weak if not n.startswith("p.")][:6])
+        more = len(weak) - min(len(weak), len(inputs) + 6)
+        out.append(
+            f"{len(weak)} of {len(names) + n_p} independent augmented states are poorly "
+            f"observable (rank {rep.rank}, stride 20 steps): {shown}"
+            + (f" and {more} more" if more > 0 else "")
+            + ("; the unknown inputs are observable" if not inputs else
+               "; UNKNOWN INPUTS AMONG THEM: their estimates are unreliable")
+        )
+    return out
