@@ -1,0 +1,231 @@
+"""The whole pipeline on the smoke config, end to end through the CLI.
+
+One module-scoped run of ``rotorid run`` on ``configs/smoke.yaml`` serves every test here:
+metrics, report, caching behaviour, clear errors on bad artefacts, and the consistency of
+the lift reconstruction with the reference's aerodynamics.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from rotorid.cli import app
+from rotorid.config import load_problem
+from rotorid.lift import last_revolution_mean, reconstruct_lift
+from rotorid.reference.sensors import body_centre_span, interpolate_along_span
+from rotorid.report.metrics import METRIC_KEYS
+from tests.conftest import ROOT
+
+runner = CliRunner()
+SMOKE = ROOT / "configs" / "smoke.yaml"
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    wd = tmp_path_factory.mktemp("smoke")
+    res = runner.invoke(app, ["run", "--config", str(SMOKE), "--workdir", str(wd), "--quiet"])
+    assert res.exit_code == 0, res.output
+    return wd
+
+
+def _run(*args: str):
+    return runner.invoke(app, list(args))
+
+
+def test_every_metric_present_and_finite(workdir):
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert tuple(metrics) == METRIC_KEYS
+    layouts = {"table2", "table3"}
+    assert set(metrics["velocity_y_rel_error_pct"]) == layouts
+    assert {f"estimate_{lay}" for lay in layouts} <= set(metrics["tip_displacement_z_m"])
+    for key, group in metrics.items():
+        assert group, key
+        for name, value in group.items():
+            assert np.isfinite(value), f"{key}.{name}"
+
+
+class _Refs(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs: list[str] = []
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for k, v in attrs:
+            if k in ("src", "href") and v and not v.startswith("#"):
+                self.refs.append(v)
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def test_index_html_references_existing_figures_and_every_metric(workdir):
+    rep = workdir / "report"
+    parser = _Refs()
+    parser.feed((rep / "index.html").read_text())
+    figs = [r for r in parser.refs if r.endswith(".png")]
+    assert len(set(figs)) == 11  # each figure is linked and shown
+    for r in parser.refs:
+        assert (rep / r).exists(), r
+    text = " ".join(parser.text)
+    metrics = json.loads((rep / "metrics.json").read_text())
+    for key, group in metrics.items():
+        assert key in text
+        for name in group:
+            assert name in text, f"{key}.{name}"
+    for n in range(6, 17):
+        assert any(re.search(rf"fig{n:02d}_", f) for f in figs), n
+
+
+def test_seed_qualitative_findings_hold_on_smoke(workdir):
+    """The seed's findings (Figs. 9-10, 12-13, 14-16), on the short smoke run: the estimate
+    beats the open-loop user model on displacement; table 3 fixes the in-plane velocity;
+    the reconstructed lift beats the direct input estimates."""
+    m = json.loads((workdir / "report" / "metrics.json").read_text())
+    disp = m["displacement_rel_error_pct"]
+    assert disp["estimate_table2"] < disp["user_model_aero"]
+    assert disp["estimate_table3"] < disp["user_model_aero"]
+    vy = m["velocity_y_rel_error_pct"]
+    assert vy["table3"] < vy["table2"]
+    for lay in ("table2", "table3"):
+        assert m["lift_reconstructed_rel_error_pct"][lay] < m["lift_direct_rel_error_pct"][lay]
+
+
+def test_exact_reference_kinematics_give_reference_lift(workdir):
+    """Issue 7 consistency: the reference's own body-centre velocities fed to the
+    reconstruction reproduce the reference's steady lift distribution within 0.5 %."""
+    pb = load_problem(SMOKE)
+    with h5py.File(workdir / "reference.h5") as g:
+        t = g["time"][()]
+        v_nodes = g["aero/nodes/velocity_rotating"][()]
+        span = g["aero/nodes/span"][()]
+        ref = g["aero/steady/lift"][()]
+        r_ref = g["aero/stations/radius"][()]
+    s_b = body_centre_span(pb.user_model.bodies_per_blade, pb.rotor.blade.length)
+    v_b = interpolate_along_span(v_nodes, span, s_b)
+    last = slice(-int(round(2 * np.pi / pb.rotor.omega / pb.simulation.dt)) - 1, None)
+    rec = reconstruct_lift(pb.rotor, pb.aero, pb.rotor.root_radius + s_b, v_b[last])
+    steady = last_revolution_mean(t[last], rec.lift, pb.rotor.omega)
+    for b in range(pb.rotor.n_blades):
+        at_ref = np.interp(r_ref, rec.r, steady[b])
+        err = np.max(np.abs(at_ref - ref[b])) / np.max(np.abs(ref[b]))
+        assert err < 5e-3, err
+
+
+def test_rerun_is_up_to_date_and_report_section_does_not_rerun_solvers(workdir, tmp_path):
+    res = _run("run", "--config", str(SMOKE), "--workdir", str(workdir))
+    assert res.exit_code == 0, res.output
+    assert res.output.count("up to date") == 6  # 2 simulations + 2 x (estimate, lift)
+    data = yaml.safe_load(SMOKE.read_text())
+    data["report"]["dpi"] = 60
+    cfg = tmp_path / "smoke.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    res = _run("run", "--config", str(cfg), "--workdir", str(workdir))
+    assert res.exit_code == 0, res.output
+    assert res.output.count("up to date") == 6
+
+
+def test_changed_section_reruns_only_its_readers(workdir, tmp_path):
+    wd = tmp_path / "wd"
+    shutil.copytree(workdir, wd)
+    data = yaml.safe_load(SMOKE.read_text())
+    data["lift"]["n_stations"] = 20  # read by reconstruct-lift only
+    cfg = tmp_path / "smoke.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    before = (wd / "estimate_table2.h5").read_bytes()
+    res = _run("reconstruct-lift", "--layout", "table2", "--config", str(cfg), "--workdir", str(wd))
+    assert res.exit_code == 0, res.output
+    assert "wrote" in res.output
+    res = _run("estimate", "--layout", "table2", "--config", str(cfg), "--workdir", str(wd))
+    assert "up to date" in res.output
+    assert (wd / "estimate_table2.h5").read_bytes() == before
+    with h5py.File(wd / "lift_table2.h5") as fh:
+        assert fh["stations/radius"].shape == (20,)
+
+
+def test_force_reruns(workdir, tmp_path):
+    wd = tmp_path / "wd"
+    shutil.copytree(workdir, wd)
+    res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+               str(wd), "--force")
+    assert res.exit_code == 0
+    assert "wrote" in res.output
+
+
+def test_failing_stage_leaves_previous_artefact_byte_identical(workdir, tmp_path, monkeypatch):
+    wd = tmp_path / "wd"
+    shutil.copytree(workdir, wd)
+    before = (wd / "lift_table2.h5").read_bytes()
+    calls = {"n": 0}
+
+    import rotorid.stages.lift as lift_stage
+
+    real = lift_stage.reconstruct_lift
+
+    def halfway(*args, **kwargs):
+        progress = args[-1] if args else kwargs.get("progress")
+
+        def failing(k):
+            calls["n"] += 1
+            if k == 5:
+                raise KeyboardInterrupt
+            if progress is not None:
+                progress(k)
+
+        return real(*args[:-1], failing) if args else real(**{**kwargs, "progress": failing})
+
+    monkeypatch.setattr(lift_stage, "reconstruct_lift", halfway)
+    res = _run("reconstruct-lift", "--layout", "table2", "--config", str(SMOKE), "--workdir",
+               str(wd), "--force")
+    assert res.exit_code == 130
+    assert calls["n"] >= 5
+    assert (wd / "lift_table2.h5").read_bytes() == before
+    assert not list(wd.glob(".*tmp*"))
+
+
+def test_truncated_input_gives_one_clear_line(workdir, tmp_path):
+    wd = tmp_path / "wd"
+    wd.mkdir()
+    src = (workdir / "reference.h5").read_bytes()
+    (wd / "reference.h5").write_bytes(src[: len(src) // 4])
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd))
+    assert res.exit_code == 1
+    assert "reference.h5" in res.output
+    assert "rotorid simulate-reference" in res.output
+    assert "Traceback" not in res.output
+    assert not (wd / "estimate_table2.h5").exists()
+
+
+def test_missing_input_names_producer(tmp_path):
+    res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+               str(tmp_path))
+    assert res.exit_code == 1
+    assert "estimate_table3.h5" in res.output
+    assert "rotorid estimate --layout table3" in res.output
+
+
+def test_unknown_layout_exits_2(workdir):
+    res = _run("estimate", "--layout", "table9", "--config", str(SMOKE), "--workdir", str(workdir))
+    assert res.exit_code == 2
+    assert "table9" in res.output
+    assert "table2" in res.output
+
+
+def test_invalid_config_on_a_stage_writes_nothing(tmp_path, paper_dict, write_config):
+    paper_dict["blade"]["EA"] = -5.0
+    cfg = write_config(paper_dict)
+    wd = tmp_path / "never"
+    res = _run("simulate-user-model", "--config", str(cfg), "--workdir", str(wd))
+    assert res.exit_code == 2
+    assert "blade.EA" in res.output
+    assert not wd.exists()
