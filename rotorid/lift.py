@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rotorid.aero.bemt import station_loads
-from rotorid.aero.inflow import solve_uniform_inflow
+from rotorid.aero.inflow import solve_uniform_inflow, solve_uniform_inflow_batch
 from rotorid.spec import AeroSpec, RotorSpec
 
 
@@ -127,80 +127,99 @@ def reconstruct_lift(
     v_out = np.einsum("sb,tlb->tls", A, v_rot[..., 2])
 
     theta, om, R, rho = rotor.collective, rotor.omega, rotor.radius, rotor.air_density
-    r_all = np.tile(r, n_bl)
-    chord_all = np.tile(chord, n_bl)
-    wts = np.tile(_trapezoid_weights(r), n_bl)
-
-    def loads(vin: np.ndarray, vout: np.ndarray, lam: float):
-        return station_loads(r_all, vin, vout, theta, lam, om, R, chord_all, rho, aero)
+    w_r = _trapezoid_weights(r)
+    scale = rho * rotor.disk_area * (om * R) ** 2
 
     lift = np.empty((n_t, n_bl, n_stations))
     lift_std = np.full((n_t, n_bl, n_stations), np.nan)
     lam_t = np.empty(n_t)
     thrust_t = np.empty(n_t)
     lam_prev: float | None = None
-    for k in range(n_t):
-        vin_k, vout_k = v_in[k].ravel(), v_out[k].ravel()
+    for k0 in range(0, n_t, _CHUNK):
+        ks = slice(k0, min(n_t, k0 + _CHUNK))
+        m = ks.stop - ks.start
+        shape = (m, n_bl, n_stations)
+        r_all = np.broadcast_to(r, shape).ravel()
+        c_all = np.broadcast_to(chord, shape).ravel()
+        vin, vout = v_in[ks].ravel(), v_out[ks].ravel()
 
-        def thrust_fn(lam: float, vin_k=vin_k, vout_k=vout_k) -> tuple[float, float]:
-            s = loads(vin_k, vout_k, lam)
-            return float(wts @ s.thrust_per_length), float(wts @ s.dthrust_dlambda_per_length)
+        def loads(vin_, vout_, lam_):
+            lam_e = np.repeat(lam_, n_bl * n_stations)
+            return station_loads(r_all, vin_, vout_, theta, lam_e, om, R, c_all, rho, aero)
 
-        sol = solve_uniform_inflow(
+        def thrust_fn(lam_, vin=vin, vout=vout, loads=loads, shape=shape):
+            s_ = loads(vin, vout, lam_)
+            t = np.einsum("tbs,s->t", s_.thrust_per_length.reshape(shape), w_r)
+            d = np.einsum("tbs,s->t", s_.dthrust_dlambda_per_length.reshape(shape), w_r)
+            return t, d
+
+        if lam_prev is None:
+            # Hover first guess (seed, after eq. 18) for the first step only.
+            lam_prev = solve_uniform_inflow(
+                lambda x: tuple(float(a[0]) for a in thrust_fn(np.full(m, x))),
+                rho, rotor.disk_area, om, R, rotor.advance_ratio,
+                aero.inflow_tolerance, aero.inflow_max_iterations,
+            ).lambda_i
+        lam, thr = solve_uniform_inflow_batch(
             thrust_fn, rho, rotor.disk_area, om, R, rotor.advance_ratio,
-            aero.inflow_tolerance, aero.inflow_max_iterations, lam_prev,
+            aero.inflow_tolerance, aero.inflow_max_iterations, np.full(m, lam_prev),
         )
-        lam_prev = sol.lambda_i
-        lam_t[k], thrust_t[k] = sol.lambda_i, sol.thrust
-        base = loads(vin_k, vout_k, sol.lambda_i)
-        lift[k] = base.lift_per_length.reshape(n_bl, n_stations)
+        lam_prev = float(lam[-1])
+        lam_t[ks], thrust_t[ks] = lam, thr
+        base = loads(vin, vout, lam)
+        lift[ks] = base.lift_per_length.reshape(shape)
         if v_cov is not None:
-            lift_std[k] = _lift_std(
-                loads, vin_k, vout_k, sol.lambda_i, base, wts, A, v_cov[k], rotor, n_bl
+            lift_std[ks] = _lift_std(
+                loads, vin, vout, lam, base, w_r, A, v_cov[ks], scale, rotor.advance_ratio,
+                shape,
             )
         if progress is not None:
-            progress(k)
+            progress(ks.stop - 1)
     return LiftReconstruction(r, lift, lift_std, v_in, v_out, lam_t, thrust_t)
 
 
-def _lift_std(loads, vin, vout, lam, base, wts, A, cov, rotor, n_bl) -> np.ndarray:
-    """First-order standard deviation of dL/dr at one step.
+#: Time steps reconstructed together (bounds the memory of the vectorised evaluation).
+_CHUNK = 1000
+
+
+def _lift_std(loads, vin, vout, lam, base, w_r, A, cov, scale, mu, shape) -> np.ndarray:
+    """First-order standard deviation of dL/dr for a chunk of steps.
 
     ``dL_s = f(v_in_s, v_out_s, lambda)`` with ``v = A v_bodies`` and ``lambda`` implicit
-    in seed eq. 18 (``g = 2 lambda |lambda| - C_T(lambda, v) = 0`` in hover), so
+    in seed eq. 18 (``g = 2 lambda sqrt(mu^2 + lambda^2) - C_T(lambda, v) = 0``), so
     ``dlambda/dv = (dC_T/dv) / (dg/dlambda)``. Station partials by central differences
     (the station model is smooth; steps of 1e-6 relative).
+
+    Shapes: ``cov`` (m, n_bl, 2 n_b, 2 n_b); returns (m, n_bl, n_s).
     """
-    n_s = A.shape[0]
+    m, n_bl, n_s = shape
     h = 1e-6 * max(1.0, float(np.max(np.abs(vin))))
+    hl = 1e-7
     p_in, m_in = loads(vin + h, vout, lam), loads(vin - h, vout, lam)
     p_out, m_out = loads(vin, vout + h, lam), loads(vin, vout - h, lam)
-    hl = 1e-7
     p_l, m_l = loads(vin, vout, lam + hl), loads(vin, vout, lam - hl)
-    dL_din = (p_in.lift_per_length - m_in.lift_per_length) / (2 * h)
-    dL_dout = (p_out.lift_per_length - m_out.lift_per_length) / (2 * h)
-    dL_dlam = (p_l.lift_per_length - m_l.lift_per_length) / (2 * hl)
-    dT_din = wts * (p_in.thrust_per_length - m_in.thrust_per_length) / (2 * h)
-    dT_dout = wts * (p_out.thrust_per_length - m_out.thrust_per_length) / (2 * h)
-    scale = rotor.air_density * rotor.disk_area * (rotor.omega * rotor.radius) ** 2
-    dT_dlam = float(wts @ base.dthrust_dlambda_per_length)
-    mu = rotor.advance_ratio
+
+    def d(a, b, step, attr):
+        return ((getattr(a, attr) - getattr(b, attr)) / (2 * step)).reshape(shape)
+
+    dL_din = d(p_in, m_in, h, "lift_per_length")
+    dL_dout = d(p_out, m_out, h, "lift_per_length")
+    dL_dlam = d(p_l, m_l, hl, "lift_per_length")
+    dT_din = d(p_in, m_in, h, "thrust_per_length") * w_r
+    dT_dout = d(p_out, m_out, h, "thrust_per_length") * w_r
+    dT_dlam = np.einsum("tbs,s->t", base.dthrust_dlambda_per_length.reshape(shape), w_r)
     s = np.hypot(mu, lam)
-    dg_dlam = 2.0 * s + (2.0 * lam * lam / s if s > 0 else 0.0) - dT_dlam / scale
-    var = np.zeros((n_bl, n_s))
-    # Per blade b: sensitivity of lambda to blade b's body velocities (1, 2 n_b).
-    dlam = []
-    for b in range(n_bl):
-        sl = slice(b * n_s, (b + 1) * n_s)
-        dct = np.concatenate([dT_din[sl] @ A, dT_dout[sl] @ A]) / scale
-        dlam.append(dct / dg_dlam)
-    for b in range(n_bl):
-        sl = slice(b * n_s, (b + 1) * n_s)
-        for bb in range(n_bl):
-            J = dL_dlam[sl, None] * dlam[bb][None, :]
-            if bb == b:
-                J = J + np.hstack([dL_din[sl, None] * A, dL_dout[sl, None] * A])
-            var[b] += np.einsum("si,ij,sj->s", J, cov[bb], J)
+    safe = np.where(s > 0, s, 1.0)
+    dg_dlam = 2.0 * s + np.where(s > 0, 2.0 * lam * lam / safe, 0.0) - dT_dlam / scale
+    # Sensitivity of lambda to each blade's body velocities: (m, n_bl, 2 n_b).
+    dlam = np.concatenate([dT_din @ A, dT_dout @ A], axis=2) / (scale * dg_dlam[:, None, None])
+    # Own-blade Jacobian of dL (m, n_bl, n_s, 2 n_b) and the lambda path to every blade.
+    J_own = np.concatenate([dL_din[..., None] * A, dL_dout[..., None] * A], axis=3)
+    # var_b = J_bb C_b J_bb^T + sum_b' (c_b dlam_b') C_b' (c_b dlam_b')^T, J_bb = J_own + c dlam_b
+    J_bb = J_own + dL_dlam[..., None] * dlam[:, :, None, :]
+    var = np.einsum("tbsi,tbij,tbsj->tbs", J_bb, cov, J_bb)
+    quad = np.einsum("tbi,tbij,tbj->tb", dlam, cov, dlam)  # dlam_b' C_b' dlam_b'^T
+    var += dL_dlam**2 * (quad.sum(axis=1)[:, None, None] - quad[:, :, None])
     return np.sqrt(np.maximum(var, 0.0))
 
 

@@ -14,12 +14,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 __all__ = [
     "InflowSolution",
     "InflowNotConverged",
     "solve_uniform_inflow",
     "lag_inflow",
     "thrust_coefficient",
+    "solve_uniform_inflow_batch",
 ]
 
 ThrustFn = Callable[[float], tuple[float, float]]
@@ -217,3 +220,64 @@ def lag_inflow(lambda_prev: float, lambda_target: float, dt: float, tau: float) 
     if tau <= 0.0:
         return float(lambda_target)
     return float(lambda_target + (lambda_prev - lambda_target) * math.exp(-dt / tau))
+
+
+def solve_uniform_inflow_batch(
+    thrust_fn: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    rho: float,
+    area: float,
+    omega: float,
+    radius: float,
+    mu: float,
+    tol: float,
+    max_iter: int,
+    lambda_guess: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_uniform_inflow` for many independent problems at once (vectorised).
+
+    The same Newton iteration on ``g = 2 lambda sqrt(mu^2 + lambda^2) - C_T(lambda)``
+    (seed eq. 18), run on all problems together until every step is below ``tol``.
+
+    Parameters
+    ----------
+    thrust_fn : callable
+        ``thrust_fn(lambda_i (n,)) -> (T (n,), dT/dlambda (n,))``, N.
+    lambda_guess : ndarray, shape (n,)
+        First iterates.
+    Other parameters as :func:`solve_uniform_inflow`.
+
+    Returns
+    -------
+    lambda_i : ndarray, shape (n,)
+    thrust : ndarray, shape (n,), N
+
+    Raises
+    ------
+    InflowNotConverged
+        Naming the first problem index that did not converge, with its histories.
+    """
+    scale = rho * area * (omega * radius) ** 2
+    lam = np.array(lambda_guess, dtype=float)
+    lam_hist = [lam.copy()]
+    t_hist = []
+    for _ in range(max_iter):
+        t, dt_dlam = thrust_fn(lam)
+        t_hist.append(np.asarray(t, dtype=float))
+        s = np.hypot(mu, lam)
+        g = 2.0 * lam * s - t / scale
+        safe_s = np.where(s > 0.0, s, 1.0)
+        dg = 2.0 * s + np.where(s > 0.0, 2.0 * lam * lam / safe_s, 0.0) - dt_dlam / scale
+        step = np.where(g == 0.0, 0.0, -g / np.where(dg == 0.0, np.nan, dg))
+        lam = lam + step
+        lam_hist.append(lam.copy())
+        if np.all(np.abs(step) <= tol):
+            return lam, t + dt_dlam * step
+    bad = np.flatnonzero(~(np.abs(step) <= tol))
+    i = int(bad[0])
+    raise InflowNotConverged(
+        f"uniform inflow did not converge in {max_iter} Newton steps (tol {tol:g}) for "
+        f"{bad.size} of {lam.size} problems; first: #{i}, lambda_i={lam[i]:.6g}, "
+        f"thrust {t_hist[-1][i]:.6g} N",
+        [th[i] for th in t_hist],
+        [lh[i] for lh in lam_hist],
+    )
