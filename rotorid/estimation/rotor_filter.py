@@ -46,10 +46,11 @@ from rotorid.estimation.observability import observability_report
 from rotorid.multibody.integrator import (
     BDF_COEFFICIENTS,
     Excitation,
-    _residual_only,
     evaluate,
+    residual_only,
 )
 from rotorid.multibody.kinematics import body_kinematics, hub_matrix
+from rotorid.multibody.stepper import rotate_blade_vector
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -112,8 +113,16 @@ class BladeFilterModel:
         self._sl = blade_state_slices(model)[blade]
         self._E = mass_diagonal(model)
         self._lu = None
-        self._dz: np.ndarray | None = None
+        self._psi_ref = 0.0
         self._nz = np.flatnonzero(self._E)
+        self._Jprev_nz = np.diag(self._E)[:, self._nz]
+        oq = model.n_hinges + 7 * np.arange(model.n_bodies)
+        ov = model.n_q + model.n_hinges + 6 * np.arange(model.n_bodies)
+        base = np.array([oq[s.body_index] if s.quantity == "position" else ov[s.body_index]
+                         for s in sensors], dtype=int)
+        self._sensor_idx = base[:, None] + np.arange(3)[None, :]
+        self._axis = np.array([_AXIS[s.direction] for s in sensors], dtype=int)
+        self._rotating = np.array([s.frame == "rotating" for s in sensors], dtype=bool)
         self._z = np.zeros(model.n_state)
         self._zh = np.zeros(model.n_state)
         self._p = np.zeros(model.n_inputs)
@@ -123,44 +132,57 @@ class BladeFilterModel:
 
     # -- DiscreteModel -----------------------------------------------------------------
     def step(self, x: np.ndarray, p: np.ndarray, k: int) -> StepResult:
-        """One BDF1 step from ``t_k`` with ``p`` held; F, G by the implicit function theorem."""
+        """One BDF1 step from ``t_k`` with ``p`` held; F, G by the implicit function theorem.
+
+        Newton is modified Newton on the exact Jacobian of the previous step's converged
+        state, turned with the hub: the model is equivariant under rotations ``G`` about
+        the shaft, so ``J(G z)^{-1} = G J(z)^{-1} G^T`` (see
+        :mod:`rotorid.multibody.stepper`). The first guess is ``x`` turned by the hub's
+        rotation over the step (exact for a rigidly turning blade).
+        """
         um, b, sl = self.um, self.blade, self._sl
         h = self.dt
         t_new = (k + 1) * h
+        psi = um.rotor.omega * t_new
         a = BDF_COEFFICIENTS[1]
         self._p[self._psl] = p
         self._zh[sl] = x
-        # Predictor: the previous step's increment (O(h^2) first guess, 1-2 iterations).
-        zb = x + self._dz if self._dz is not None else x.copy()
-        g_eff = um.rotor.gravity * _ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
+        nh, nb = um.n_hinges, um.n_bodies
+        zb = np.empty_like(x)
+        rotate_blade_vector(x, nh, nb, um.rotor.omega * h, zb)
+        g_eff = (
+            um.rotor.gravity * _ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
+        )
         tol = um.spec.newton_tolerance
         if self._lu is None:
             self._z[sl] = zb
-            self._lu = sla.lu_factor(self._evaluate(t_new).J_new)
+            self._lu, self._psi_ref = sla.lu_factor(self._evaluate(t_new).J_new), psi
+        work, dz = np.empty_like(x), np.empty_like(x)
         last = np.inf
         for it in range(1, 4 * um.spec.newton_max_iterations + 1):
             zdot = (a[0] * zb + a[1] * x) / h
-            r = _residual_only(um, zb, zdot, b, t_new, self._p, self.exc, g_eff)[0]
-            dz = -sla.lu_solve(self._lu, r)
-            zb += dz
+            r = residual_only(um, zb, zdot, b, t_new, self._p, self.exc, g_eff)[0]
+            delta = psi - self._psi_ref
+            rotate_blade_vector(r, nh, nb, -delta, work)
+            rotate_blade_vector(sla.lu_solve(self._lu, work), nh, nb, delta, dz)
+            zb -= dz
             size = float(np.max(np.abs(dz) / (1.0 + np.abs(zb))))
             if size <= tol:
                 break
             if size > 0.25 * last or it % 6 == 0:
                 self._z[sl] = zb
-                self._lu = sla.lu_factor(self._evaluate(t_new).J_new)
+                self._lu, self._psi_ref = sla.lu_factor(self._evaluate(t_new).J_new), psi
             last = size
         else:
             raise FilterDiverged(f"user-model Newton did not converge (blade {b})", step=k)
         # Exact Jacobians at the converged state; this factorisation is also the next
         # step's modified-Newton matrix.
         self._z[sl] = zb
-        self._dz = zb - x
         ev = self._evaluate(t_new)
-        self._lu = sla.lu_factor(ev.J_new)
+        self._lu, self._psi_ref = sla.lu_factor(ev.J_new), psi
         # J_prev = (a_1 / h) diag(E): only the differentiated states' columns are nonzero.
         nz = self._nz
-        rhs = np.hstack([(a[1] / h) * np.diag(self._E)[:, nz], ev.J_p])
+        rhs = np.hstack([self._Jprev_nz * (a[1] / h), ev.J_p])
         sol = -sla.lu_solve(self._lu, rhs)
         F = np.zeros((self.n_x, self.n_x))
         F[:, nz] = sol[:, : nz.size]
@@ -172,20 +194,18 @@ class BladeFilterModel:
         )[0]
 
     def measure(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
-        """Sensor predictions with exact Jacobians ``H = [C, D]`` (D = 0)."""
+        """Sensor predictions with exact Jacobians ``H = [C, D]`` (D = 0).
+
+        Body-centre positions and velocities are states, so ``y`` is a selection of state
+        components, turned onto the hub-rotating axes for ``rotating`` sensors.
+        """
         t = k * self.dt
-        y = np.empty(len(self.sensors))
+        Rt = hub_matrix(blade_azimuth(self.um, self.blade, t)).T
+        idx3 = self._sensor_idx  # (n_s, 3) state indices of the measured vector
+        rows = np.where(self._rotating[:, None], Rt[self._axis], np.eye(3)[self._axis])
+        y = np.einsum("sc,sc->s", rows, x[idx3])
         H = np.zeros((len(self.sensors), self.n_x))
-        cache: dict[str, tuple] = {}
-        for i, s in enumerate(self.sensors):
-            if s.frame not in cache:
-                cache[s.frame] = _kinematics(self.um, x, self.blade, t, s.frame)
-            pos, vel, dpos, dvel = cache[s.frame]
-            j, c = s.body_index, _AXIS[s.direction]
-            if s.quantity == "position":
-                y[i], H[i] = pos[j, c], dpos[j, c]
-            else:
-                y[i], H[i] = vel[j, c], dvel[j, c]
+        np.put_along_axis(H, idx3, rows, axis=1)
         return MeasureResult(y, H, np.zeros((len(self.sensors), self.n_p)))
 
     # -- constraint projection ---------------------------------------------------------
@@ -320,29 +340,17 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     Pdiag = np.empty((n_t, n_bl, n_x + n_p))
     Pin = np.empty((n_t, n_bl, n_p, n_p))
     ypred = np.full((n_t, n_bl * n_s), np.nan)
-    ypost = np.full((n_t, n_bl * n_s), np.nan)
     innov = np.full((n_t, n_bl * n_s), np.nan)
     nis = np.full(n_t, np.nan)
-    pos_f = np.empty((n_t, n_bl, n_b, 3))
-    vel_f = np.empty_like(pos_f)
-    pos_r = np.empty_like(pos_f)
-    vel_r = np.empty_like(pos_f)
-    vcov = np.empty((n_t, n_bl, 2 * n_b, 2 * n_b))
-    worst_constraint = 0.0
+    ov = um.n_q + um.n_hinges + 6 * np.arange(n_b)
+    vidx = (ov[:, None] + np.arange(3)).ravel()  # body-centre velocity states (3 n_b)
+    Pv = np.empty((n_t, n_bl, 3 * n_b, 3 * n_b))
 
     def record(k: int, b: int, st: FilterState) -> None:
-        nonlocal worst_constraint
         X[k, b], Pp[k, b] = st.x, st.p
         Pdiag[k, b] = np.diagonal(st.P)
         Pin[k, b] = st.P[n_x:, n_x:]
-        t = k * dt
-        pf, vf, _, _ = _kinematics(um, st.x, b, t, "fixed")
-        pr, vr, _, dvr = _kinematics(um, st.x, b, t, "rotating")
-        pos_f[k, b], vel_f[k, b], pos_r[k, b], vel_r[k, b] = pf, vf, pr, vr
-        J = np.concatenate([dvr[:, 1, :], dvr[:, 2, :]], axis=0)
-        vcov[k, b] = J @ st.P[:n_x, :n_x] @ J.T
-        qp = st.x[models[b].quat_index]
-        worst_constraint = max(worst_constraint, float(np.max(np.abs((qp * qp).sum(1) - 1.0))))
+        Pv[k, b] = st.P[np.ix_(vidx, vidx)]
 
     for b in range(n_bl):
         record(0, b, states[b])
@@ -353,13 +361,8 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
             try:
                 st = predict(states[b], models[b], Qd, k)
                 st, dg = update(
-                    st,
-                    ys[k + 1, cols],
-                    models[b],
-                    Rd,
-                    k + 1,
-                    dummy_indices=dummy,
-                    dummy_std=pb.filter.dummy_std,
+                    st, ys[k + 1, cols], models[b], Rd, k + 1,
+                    dummy_indices=dummy, dummy_std=pb.filter.dummy_std,
                 )
                 st = FilterState(models[b].project(st.x), st.p, st.P)
                 if (k + 1) % 200 == 0:
@@ -371,29 +374,45 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
             record(k + 1, b, st)
             ypred[k + 1, cols] = dg.y_pred
             innov[k + 1, cols] = dg.innovation
-            ypost[k + 1, cols] = models[b].measure(st.x, st.p, k + 1).y
             nis_k += dg.nis
         nis[k + 1] = nis_k
         if progress is not None:
             progress(k + 1)
+
+    # Full field from the corrected states (positions and velocities are states).
+    time_ = np.arange(n_t) * dt
+    oq = um.n_hinges + 7 * np.arange(n_b)
+    pos_f = X[:, :, oq[:, None] + np.arange(3)]
+    vel_f = X[:, :, ov[:, None] + np.arange(3)]
+    psi = um.rotor.omega * time_[:, None] + 2 * np.pi * np.arange(n_bl)[None, :] / n_bl
+    c, s_ = np.cos(psi), np.sin(psi)
+    Rt = np.zeros((n_t, n_bl, 3, 3))  # R_z(psi)^T
+    Rt[..., 0, 0], Rt[..., 0, 1], Rt[..., 1, 0], Rt[..., 1, 1] = c, s_, -s_, c
+    Rt[..., 2, 2] = 1.0
+    pos_r = np.einsum("tbij,tbnj->tbni", Rt, pos_f)
+    vel_r = np.einsum("tbij,tbnj->tbni", Rt, vel_f)
+    # Covariance of [v_i2 (bodies), v_i3 (bodies)]: M P_v M^T with M the i2/i3 rows of Rt.
+    M = np.zeros((n_t, n_bl, 2 * n_b, 3 * n_b))
+    for i in range(n_b):
+        M[:, :, i, 3 * i : 3 * i + 3] = Rt[:, :, 1, :]
+        M[:, :, n_b + i, 3 * i : 3 * i + 3] = Rt[:, :, 2, :]
+    vcov = np.einsum("tbij,tbjk,tblk->tbil", M, Pv, M)
+    ypost = np.full((n_t, n_bl * n_s), np.nan)
+    for j, sen in enumerate(layout.sensors):
+        field = {("position", "fixed"): pos_f, ("velocity", "fixed"): vel_f,
+                 ("position", "rotating"): pos_r, ("velocity", "rotating"): vel_r}
+        vals = field[(sen.quantity, sen.frame)][:, :, sen.body_index, _AXIS[sen.direction]]
+        for b in range(n_bl):
+            ypost[1:, b * n_s + j] = vals[1:, b]
+    qp = X[:, :, models[0].quat_index]
+    worst_constraint = float(np.max(np.abs((qp * qp).sum(-1) - 1.0)))
     return RotorEstimate(
-        x=X,
-        p=Pp,
-        P_diag=Pdiag,
-        P_input=Pin,
-        y_pred=ypred,
-        y_post=ypost,
-        innovations=innov,
-        nis=nis,
-        body_radius=pb.rotor.root_radius + um.bodies.s_cm,
-        position_fixed=pos_f,
-        velocity_fixed=vel_f,
-        position_rotating=pos_r,
-        velocity_rotating=vel_r,
-        velocity_cov_rotating=vcov,
+        x=X, p=Pp, P_diag=Pdiag, P_input=Pin, y_pred=ypred, y_post=ypost,
+        innovations=innov, nis=nis, body_radius=pb.rotor.root_radius + um.bodies.s_cm,
+        position_fixed=pos_f, velocity_fixed=vel_f, position_rotating=pos_r,
+        velocity_rotating=vel_r, velocity_cov_rotating=vcov,
         state_names=models[0].state_names() + [f"p.{b}" for b in pb.filter.unknown_inputs],
-        warnings=warnings,
-        constraint_residual=worst_constraint,
+        warnings=warnings, constraint_residual=worst_constraint,
     )
 
 
@@ -442,7 +461,7 @@ def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
 
     n_pos = sum(1 for s in layout.sensors if s.quantity == "position")
     F_a, H_a = augmented_jacobians(model, state.x, state.p, 0)
-    model._lu = model._dz = None  # the check stepped the model: the filter starts afresh
+    model._lu = None  # the check stepped the model: the filter starts afresh
     T, names = tangent_basis(model, state.x)
     n_x, n_p = model.n_x, model.n_p
     Ta = np.zeros((n_x + n_p, T.shape[1] + n_p))

@@ -1,0 +1,87 @@
+"""Rotor filter throughput on the paper case (seed Tables 1 and 3), at the config's dt.
+
+Plain script: prints a table, asserts nothing. Run ``.venv/bin/python bench/bench_estimate.py
+[--duration 2.0] [--layout table3]``. The measurements come from a short Exudyn reference
+run of the same config (its time is not counted). Also prints FilterPy's linear
+``predict`` + ``update`` per step at the same state and measurement sizes, the cost of the
+filter algebra alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from rich.console import Console
+from rich.table import Table
+
+from rotorid.config import load_problem
+from rotorid.estimation.rotor_filter import run_rotor_filter
+from rotorid.reference.exudyn_model import simulate_reference
+from rotorid.reference.sensors import sample_sensors
+
+
+def filterpy_step_seconds(n_a: int, n_y: int, n_steps: int = 2000) -> float:
+    """Per-step cost of FilterPy's predict + update at the given sizes."""
+    rng = np.random.default_rng(0)
+    kf = KalmanFilter(dim_x=n_a, dim_z=n_y)
+    A = rng.standard_normal((n_a, n_a))
+    kf.F = A * (0.98 / np.abs(np.linalg.eigvals(A)).max())
+    kf.H = rng.standard_normal((n_y, n_a))
+    kf.Q *= 1e-4
+    kf.R *= 1e-2
+    zs = rng.standard_normal((n_steps, n_y))
+    t0 = time.perf_counter()
+    for z in zs:
+        kf.predict()
+        kf.update(z)
+    return (time.perf_counter() - t0) / n_steps
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--config", default="configs/paper.yaml")
+    ap.add_argument("--layout", default="table3")
+    ap.add_argument("--duration", type=float, default=2.0)
+    args = ap.parse_args()
+    pb = load_problem(args.config)
+    sim = dataclasses.replace(
+        pb.simulation, duration=args.duration,
+        gravity_ramp=min(pb.simulation.gravity_ramp, args.duration / 2),
+        aero_ramp=min(pb.simulation.aero_ramp, args.duration / 2),
+    )
+    pb = dataclasses.replace(pb, simulation=sim)
+    lay = pb.layout(args.layout)
+    ref = simulate_reference(pb.rotor, pb.aero, pb.reference, sim, "aero",
+                             bodies_per_blade=pb.user_model.bodies_per_blade)
+    assert pb.noise is not None
+    ch = sample_sensors(ref, [lay], pb.user_model.bodies_per_blade, pb.noise,
+                        np.random.default_rng(pb.noise.seed))
+    names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
+    ys = np.stack([ch[n][1] for n in names], axis=1)
+    run_rotor_filter(pb, lay, ys[:20])  # JIT warm-up
+    t0 = time.perf_counter()
+    est = run_rotor_filter(pb, lay, ys)
+    wall = time.perf_counter() - t0
+    n_steps = sim.n_steps
+    n_x = est.x.shape[2]
+    n_p = est.p.shape[2]
+    fp = filterpy_step_seconds(n_x + n_p, len(lay.sensors))
+    table = Table(title=f"rotor filter, {args.config}, layout {args.layout}, dt = {sim.dt} s")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_row("blades x (states + inputs) per blade", f"{pb.rotor.n_blades} x ({n_x} + {n_p})")
+    table.add_row("measurements per blade", str(len(lay.sensors)))
+    table.add_row("filter steps / s (all blades, incl. model step)", f"{n_steps / wall:,.0f}")
+    table.add_row("real-time factor (simulated s per wall s)", f"{n_steps * sim.dt / wall:.2f}")
+    table.add_row("wall per step", f"{1e6 * wall / n_steps:,.0f} µs")
+    table.add_row("FilterPy predict+update per blade-size step", f"{1e6 * fp:,.0f} µs")
+    table.add_row("FilterPy x blades (algebra-only reference)", f"{1e6 * fp * pb.rotor.n_blades:,.0f} µs")
+    Console().print(table)
+
+
+if __name__ == "__main__":
+    main()
