@@ -1,0 +1,108 @@
+"""The augmented Kalman filter on the rotor user model: exact IFT step Jacobians,
+constraint projection, dropout and divergence reporting."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rotorid.config import load_problem
+from rotorid.estimation.errors import FilterDiverged
+from rotorid.estimation.rotor_filter import BladeFilterModel, run_rotor_filter, tangent_basis
+from rotorid.multibody.integrator import Excitation
+from rotorid.multibody.system import blade_state_slices, build_user_model, initial_state
+from tests.conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def problem():
+    pb = load_problem(ROOT / "configs" / "smoke.yaml")
+    um = dataclasses.replace(pb.user_model, newton_tolerance=1e-12)
+    sim = dataclasses.replace(pb.simulation, duration=0.06, gravity_ramp=0.02, aero_ramp=0.02)
+    return dataclasses.replace(pb, user_model=um, simulation=sim)
+
+
+def _blade_model(pb, blade=1):
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
+    m = BladeFilterModel(um, blade, pb.layout("table3").sensors, pb.simulation.dt, exc)
+    return m, initial_state(um)[blade_state_slices(um)[blade]]
+
+
+def test_step_jacobians_equal_central_differences(problem):
+    """F and G from the implicit function theorem equal central differences of whole
+    converged BDF steps (the oracle; the filter never differentiates steps numerically)."""
+    m, x0 = _blade_model(problem)
+    rng = np.random.default_rng(3)
+    p0 = np.array([40.0, 90.0])
+    x = x0.copy()
+    for k in range(5):  # move away from the symmetric initial state
+        x = m.step(x, p0, k).x_next
+    res = m.step(x, p0, 5)
+    T, _ = tangent_basis(m, x)
+    d = T @ rng.normal(size=T.shape[1])
+    d /= np.linalg.norm(d)
+    eps = 1e-5
+
+    def fresh_step(xx, pp):
+        m._lu = None  # an independent Newton solve from scratch
+        return m.step(xx, pp, 5).x_next
+
+    fd = (fresh_step(x + eps * d, p0) - fresh_step(x - eps * d, p0)) / (2 * eps)
+    np.testing.assert_allclose(res.F @ d, fd, rtol=0, atol=1e-6 * np.max(np.abs(fd)))
+    dp = np.array([1.0, -0.5])
+    eps_p = 10.0  # N: the step responds to p nearly linearly; a large step beats round-off
+    fdp = (fresh_step(x, p0 + eps_p * dp) - fresh_step(x, p0 - eps_p * dp)) / (2 * eps_p)
+    np.testing.assert_allclose(res.G @ dp, fdp, rtol=0, atol=1e-6 * np.max(np.abs(fdp)))
+
+
+def test_measurement_jacobian_is_exact(problem):
+    m, x0 = _blade_model(problem)
+    x = m.step(x0, np.zeros(2), 0).x_next
+    mr = m.measure(x, np.zeros(2), 1)
+    d = np.random.default_rng(0).normal(size=x.size)
+    y_plus = m.measure(x + 1e-3 * d, np.zeros(2), 1).y
+    np.testing.assert_allclose(y_plus - mr.y, 1e-3 * mr.H_x @ d, rtol=1e-10, atol=1e-14)
+
+
+def _synthetic_measurements(pb, layout):
+    """Measurements of the filter's own model, open loop, with the configured noise."""
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
+    sensors = pb.layout(layout).sensors
+    rng = np.random.default_rng(7)
+    n_t = pb.simulation.n_steps + 1
+    cols = []
+    for b in range(pb.rotor.n_blades):
+        m = BladeFilterModel(um, b, sensors, pb.simulation.dt, exc)
+        x = initial_state(um)[blade_state_slices(um)[b]]
+        ys = [m.measure(x, np.zeros(2), 0).y]
+        for k in range(n_t - 1):
+            x = m.step(x, np.array([30.0, 60.0]), k).x_next
+            ys.append(m.measure(x, np.zeros(2), k + 1).y)
+        cols.append(np.array(ys))
+    ys = np.hstack(cols)
+    std = np.array([1e-3 if s.quantity == "position" else 1e-2 for s in sensors] * 2)
+    return ys + rng.normal(size=ys.shape) * std
+
+
+def test_constraints_hold_and_dropout_is_skipped(problem):
+    ys = _synthetic_measurements(problem, "table3")
+    ys[10:20, 2] = np.nan  # elem4 y drops out for ten samples
+    est = run_rotor_filter(problem, problem.layout("table3"), ys)
+    assert est.constraint_residual < 1e-9
+    assert np.all(np.isnan(est.innovations[10:20, 2]))
+    assert np.all(np.isfinite(est.innovations[21:, :]))
+    assert np.all(np.isfinite(est.p))
+    # The covariance stays a covariance: non-negative variances throughout.
+    assert np.all(est.P_diag >= -1e-12 * np.abs(est.P_diag).max())
+
+
+def test_diverging_filter_names_step_and_time(problem):
+    ys = _synthetic_measurements(problem, "table2")
+    ys[30, 1] = 1e9  # an absurd sample: the corrected state is thrown far off the rotor
+    with pytest.raises(FilterDiverged, match=r"step 3\d, t = 0\.03\d* s") as exc:
+        run_rotor_filter(problem, problem.layout("table2"), ys)
+    assert "block" in str(exc.value)  # names the blade too
