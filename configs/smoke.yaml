@@ -78,7 +78,7 @@ noise:
 filter:
   unknown_inputs: [elem3, elem4]
   q_position: 1.0e-12
-  q_velocity: 1.0e-8
+  q_velocity: 1.0e-6       # m^2/s^2 per step: NIS within a factor 2 of n_y (docs/model.md)
   q_input: 1.0
   r_scale: 1.0
   p0_position: 1.0e-6
