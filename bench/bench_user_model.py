@@ -1,0 +1,95 @@
+"""Throughput of the finite-segment user model (prints a table; no assertions).
+
+Run: ``python bench/bench_user_model.py``. Times the compiled stepper (gravity case,
+steady rotation after the ramp, dt = 1 ms, BDF1) for the paper rotor and for larger
+models, plus the Python-level aero stepping and the estimator's ``step`` API.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rotorid.multibody.integrator import Excitation, StepState, solve_step, step  # noqa: E402
+from rotorid.multibody.simulate import _integrate_no_aero  # noqa: E402
+from rotorid.multibody.system import build_user_model, initial_state  # noqa: E402
+from rotorid.spec import UserModelSpec  # noqa: E402
+from tests.unit.multibody_fixtures import paper_aero, paper_rotor  # noqa: E402
+
+DT = 1e-3
+
+
+def compiled_cost(n_blades: int, n_bodies: int, n_steps: int,
+                  corotating: bool = False) -> tuple[float, float]:
+    """Seconds per step of the compiled stepper in steady operation, and iterations/step."""
+    model = build_user_model(paper_rotor(n_blades=n_blades),
+                             UserModelSpec(bodies_per_blade=n_bodies), corotating=corotating)
+    exc = Excitation(gravity_ramp=0.2)
+    warm = 400
+    time_ = np.arange(warm + n_steps + 1) * DT
+    Z = np.empty((time_.size, model.n_state))
+    Z[0] = initial_state(model)
+    iters = np.zeros(time_.size, dtype=np.int64)
+    # warm-up (compilation, the gravity ramp) then the timed steady part
+    _integrate_no_aero(model, time_[: warm + 1], exc, Z[: warm + 1], iters[: warm + 1],
+                       None, 1, None)
+    Z2 = np.empty((n_steps + 1, model.n_state))
+    Z2[0] = Z[warm]
+    it2 = np.zeros(n_steps + 1, dtype=np.int64)
+    t0 = time.perf_counter()
+    _integrate_no_aero(model, time_[warm:], exc, Z2, it2, None, 1, None)
+    elapsed = time.perf_counter() - t0
+    return elapsed / n_steps, float(it2[1:].mean())
+
+
+def python_cost(api: str, n_steps: int = 200) -> float:
+    model = build_user_model(paper_rotor(), UserModelSpec(bodies_per_blade=4),
+                             input_bodies=("elem3", "elem4"))
+    exc = Excitation(gravity_ramp=0.0, aero=paper_aero() if api == "aero" else None,
+                     lambda_i=0.02)
+    st = StepState(0.0, initial_state(model))
+    cache: dict = {}
+    p = np.zeros(model.n_inputs)
+    for _ in range(20):
+        st = solve_step(model, st, p, st.t + DT, exc, None, cache)[0]
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        if api == "estimator":
+            st = step(model, st, p, st.t + DT, exc, lu_cache=cache).state
+        else:
+            st = solve_step(model, st, p, st.t + DT, exc, None, cache)[0]
+    return (time.perf_counter() - t0) / n_steps
+
+
+def main() -> None:
+    console = Console()
+    table = Table(title="User model: compiled stepper, gravity, dt = 1 ms, BDF1, one core")
+    for col in ("BDF", "blades", "N_b", "states", "us/step", "steps/s", "x real time",
+                "Newton it"):
+        table.add_column(col, justify="right")
+    cases = [(False, nb, n) for nb in (2, 4) for n in (4, 8, 16, 32)] + [(True, 2, 4)]
+    for corot, nb, n in cases:
+        steps = 4000 if n <= 8 else 1000
+        cost, its = compiled_cost(nb, n, steps, corot)
+        table.add_row("co-rot." if corot else "plain", str(nb), str(n),
+                      str(nb * 14 * n + nb * 4), f"{1e6 * cost:.1f}", f"{1 / cost:,.0f}",
+                      f"{DT / cost:.1f}", f"{its:.2f}")
+    console.print(table)
+    t2 = Table(title="Paper rotor (2 x 4), Python-level stepping")
+    for col in ("path", "ms/step", "steps/s"):
+        t2.add_column(col, justify="right")
+    for api in ("gravity", "aero", "estimator"):
+        c = python_cost(api)
+        t2.add_row(api, f"{1e3 * c:.2f}", f"{1 / c:,.0f}")
+    console.print(t2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,128 @@
+"""External loads on the bodies: gravity, input (estimated) lift forces, aerodynamics.
+
+All loads act on a body at a point fixed in it. The *aerodynamic centre* of every body is
+at the body-frame offset ``c_ac = (0, y_ac, 0)``: on the blade axis by default
+(``y_ac = 0``), or ``y_ac`` along the chord (positive towards the leading edge; the
+quarter chord of a section whose elastic axis is at mid-chord is ``y_ac = c / 4``).
+
+* Gravity: ``-m g c1(t) e_z`` at the centre of mass (no moment).
+* Input loads ``P_j`` (the estimator's unknown inputs, seed eq. 10-11): a force
+  ``P_j R e_z`` along the body's local ``z`` (the lift direction) at ``c_ac``; its body
+  moment is ``P_j c_ac x e_z``.
+* Aerodynamics: the strip force ``f(w)`` of :func:`rotorid.aero.sections.section_loads`
+  in the body (section) frame, with the relative air velocity at ``c_ac``
+
+  .. math:: w = R^T (u_{air} - \\dot x) - \\omega \\times c_{ac}.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from rotorid.multibody.quaternion import rotation_matrix, rotation_matrix_derivatives
+
+__all__ = ["air_velocities", "add_input_load", "add_aero_load", "skew"]
+
+
+@njit(cache=True)
+def skew(a):
+    """Cross-product matrix ``[a x]`` (3, 3)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def air_velocities(x_dot: np.ndarray, p: np.ndarray, omega: np.ndarray, c_ac: np.ndarray,
+                   u_air: np.ndarray) -> np.ndarray:
+    """Relative air velocity at the aerodynamic centres, body frame.
+
+    Parameters
+    ----------
+    x_dot : ndarray, shape (n, 3), m/s
+        Body centre velocities, fixed frame.
+    p : ndarray, shape (n, 4)
+        Euler parameters.
+    omega : ndarray, shape (n, 3), rad/s
+        Body-frame angular velocities.
+    c_ac : ndarray, shape (3,), m
+    u_air : ndarray, shape (3,), m/s
+        Air velocity (fixed frame), e.g. the uniform induced inflow.
+
+    Returns
+    -------
+    ndarray, shape (n, 3), m/s
+    """
+    p0, p1, p2, p3 = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+    rel = u_air[None, :] - x_dot
+    # R^T rel with R from the homogeneous quaternion form (rows of R^T = columns of R).
+    r = np.empty((p.shape[0], 3, 3))
+    r[:, 0, 0] = p0 * p0 + p1 * p1 - p2 * p2 - p3 * p3
+    r[:, 0, 1] = 2 * (p1 * p2 - p0 * p3)
+    r[:, 0, 2] = 2 * (p1 * p3 + p0 * p2)
+    r[:, 1, 0] = 2 * (p1 * p2 + p0 * p3)
+    r[:, 1, 1] = p0 * p0 - p1 * p1 + p2 * p2 - p3 * p3
+    r[:, 1, 2] = 2 * (p2 * p3 - p0 * p1)
+    r[:, 2, 0] = 2 * (p1 * p3 - p0 * p2)
+    r[:, 2, 1] = 2 * (p2 * p3 + p0 * p1)
+    r[:, 2, 2] = p0 * p0 - p1 * p1 - p2 * p2 + p3 * p3
+    return np.einsum("nji,nj->ni", r, rel) - np.cross(omega, c_ac[None, :])
+
+
+@njit(cache=True)
+def add_input_load(r, J, row_x, row_w, col_p, p, P, c_ac, want_jac):
+    """Add the residual terms of an input force ``P`` along the body ``z`` axis.
+
+    The dynamic residual carries ``-F`` and ``-M``; rows ``row_x:row_x+3`` (force,
+    fixed frame) and ``row_w:row_w+3`` (moment, body frame); ``col_p`` is the column of
+    ``p0``.
+    """
+    R = rotation_matrix(p)
+    ez = np.array([0.0, 0.0, 1.0])
+    m = np.cross(c_ac, ez)
+    for a in range(3):
+        r[row_x + a] -= P * R[a, 2]
+        r[row_w + a] -= P * m[a]
+    if want_jac:
+        dR = rotation_matrix_derivatives(p)
+        for k in range(4):
+            for a in range(3):
+                J[row_x + a, col_p + k] -= P * dR[k, a, 2]
+
+
+@njit(cache=True)
+def add_aero_load(r, J, row_x, row_w, col_p, col_xd, col_w, p, x_dot, f, D, c_ac, u_air,
+                  want_jac):
+    """Add the residual terms of a strip force ``f(w)`` (body frame) at ``c_ac``.
+
+    ``f`` (3,) and ``D = df/dw`` (3, 3) are evaluated by the aerodynamics at the current
+    state; ``col_xd``, ``col_w`` are the columns of the body velocity and angular velocity.
+    """
+    R = rotation_matrix(p)
+    F = R @ f
+    cx = skew(c_ac)
+    M = cx @ f
+    for a in range(3):
+        r[row_x + a] -= F[a]
+        r[row_w + a] -= M[a]
+    if want_jac:
+        dR = rotation_matrix_derivatives(p)
+        rel = u_air - x_dot
+        RD = R @ D
+        cD = cx @ D
+        for k in range(4):
+            dw = dR[k].T @ rel
+            dF = dR[k] @ f + RD @ dw
+            dM = cD @ dw
+            for a in range(3):
+                J[row_x + a, col_p + k] -= dF[a]
+                J[row_w + a, col_p + k] -= dM[a]
+        dw_dxd = -R.T
+        A = RD @ dw_dxd
+        B = cD @ dw_dxd
+        C = RD @ cx
+        E = cD @ cx
+        for a in range(3):
+            for b in range(3):
+                J[row_x + a, col_xd + b] -= A[a, b]
+                J[row_w + a, col_xd + b] -= B[a, b]
+                J[row_x + a, col_w + b] -= C[a, b]
+                J[row_w + a, col_w + b] -= E[a, b]

@@ -1,0 +1,349 @@
+"""User-model simulation stage core: integrate the rotor under gravity or aerodynamics.
+
+Pure function: specs in, :class:`UserModelResult` out (the lead's stage writes HDF5).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from rotorid.multibody.integrator import (
+    Excitation,
+    StepState,
+    aero_section_loads,
+    residual_only,
+    solve_step,
+)
+from rotorid.multibody.kinematics import body_kinematics, mechanical_energy
+from rotorid.multibody.quaternion import rotation_matrix
+from rotorid.multibody.system import (
+    UserModel,
+    blade_state_slices,
+    build_user_model,
+    initial_state,
+)
+from rotorid.spec import AeroSpec, RotorSpec, SimulationSpec, UserModelSpec, c1_ramp
+
+__all__ = ["UserModelResult", "simulate_user_model", "rotor_thrust", "simulate_model"]
+
+
+@dataclass(frozen=True)
+class UserModelResult:
+    """Time histories of the user model (``n`` steps, ``n + 1`` samples).
+
+    Attributes
+    ----------
+    time : ndarray, shape (n+1,), s
+    q : ndarray, shape (n+1, n_blades, n_q)
+        Coordinates per blade (hinge angles rad, body centres m, Euler parameters).
+    v : ndarray, shape (n+1, n_blades, n_v)
+        Velocities per blade (rad/s, m/s, body-frame rad/s).
+    lam : ndarray, shape (n+1, n_blades, 0)
+        Velocity-level multipliers (none exist in this formulation, see system.py).
+    mu : ndarray, shape (n+1, n_blades, N_b)
+        GGL multipliers of the Euler-parameter norm constraints, 1/s.
+    position_fixed, velocity_fixed : ndarray, shape (n+1, n_blades, N_b, 3), m, m/s
+    position_rotating, velocity_rotating : ndarray, shape (n+1, n_blades, N_b, 3), m, m/s
+        Positions and absolute (inertial) velocities in each blade's hub-rotating axes
+        (i1, i2, i3), the convention of the reference model's sensors.
+    hinge_kinds : tuple of str
+    hinge_angles, hinge_rates : ndarray, shape (n+1, n_blades, n_h), rad, rad/s
+    hub_torque : ndarray, shape (n+1,), N m
+        Torque about +z that drives the hub at the prescribed speed.
+    applied_force : ndarray, shape (n+1, n_blades, N_b, 3), N
+        External force on each body, fixed frame (gravity plus aerodynamics).
+    body_radius : ndarray, shape (N_b,), m
+        Undeformed spanwise radius of each body centre from the shaft.
+    steady_vertical_displacement : ndarray, shape (n_blades, N_b), m
+        Mean fixed-frame z of each body centre over the last full revolution (last 10 %
+        of the run when the rotor does not turn); the undeformed centres lie at z = 0.
+    thrust : ndarray, shape (n+1,), N
+        Rotor aerodynamic thrust (zeros for the gravity case).
+    lambda_i : ndarray, shape (n+1,)
+        Induced inflow ratio used for the step ending at each sample.
+    kinetic_energy, potential_energy, elastic_energy : ndarray, shape (n+1,), J
+    dissipation : ndarray, shape (n+1,), W
+        Power dissipated by hinge dampers and structural damping.
+    newton_iterations : ndarray, shape (n+1,), int
+    """
+
+    time: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    lam: np.ndarray
+    mu: np.ndarray
+    position_fixed: np.ndarray
+    velocity_fixed: np.ndarray
+    position_rotating: np.ndarray
+    velocity_rotating: np.ndarray
+    hinge_kinds: tuple[str, ...]
+    hinge_angles: np.ndarray
+    hinge_rates: np.ndarray
+    hub_torque: np.ndarray
+    applied_force: np.ndarray
+    body_radius: np.ndarray
+    steady_vertical_displacement: np.ndarray
+    thrust: np.ndarray
+    lambda_i: np.ndarray
+    kinetic_energy: np.ndarray
+    potential_energy: np.ndarray
+    elastic_energy: np.ndarray
+    dissipation: np.ndarray
+    newton_iterations: np.ndarray
+
+
+def rotor_thrust(model: UserModel, z: np.ndarray, exc: Excitation, t: float):
+    """Rotor thrust (N) at state ``z`` and its derivative w.r.t. ``lambda_i`` (N)."""
+    rot = model.rotor
+    du = np.array([0.0, 0.0, -rot.omega * rot.radius])
+    thrust, dthrust = 0.0, 0.0
+    for sl in blade_state_slices(model):
+        zb = z[sl]
+        f, D, _ = aero_section_loads(model, zb, exc, t)
+        for i in range(model.n_bodies):
+            o = model.q_index(i)
+            R = rotation_matrix(np.ascontiguousarray(zb[o + 3 : o + 7]))
+            thrust += float((R @ f[i])[2])
+            dthrust += float((R @ (D[i] @ (R.T @ du)))[2])
+    return thrust, dthrust
+
+
+def simulate_user_model(
+    rotor: RotorSpec,
+    user_model_spec: UserModelSpec,
+    sim_spec: SimulationSpec,
+    load_case: Literal["gravity", "aero"],
+    aero_spec: AeroSpec | None = None,
+    progress: Callable[[int], None] | None = None,
+    aero_centre_offset: float = 0.0,
+    corotating: bool = False,
+) -> UserModelResult:
+    """Integrate the finite-segment rotor from the undeformed rigidly turning state.
+
+    Parameters
+    ----------
+    rotor : RotorSpec
+    user_model_spec : UserModelSpec
+    sim_spec : SimulationSpec
+        Time step, duration and the C1 ramps of gravity and aerodynamics.
+    load_case : {"gravity", "aero"}
+        Gravity only, or gravity plus embedded aerodynamics with uniform inflow.
+    aero_spec : AeroSpec, optional
+        Required for ``"aero"``.
+    progress : callable, optional
+        Called with the step index after every step.
+    aero_centre_offset : float, m
+        Chordwise offset of the aerodynamic centre from the blade axis.
+    corotating : bool
+        Co-rotating BDF, or the seed's plain fixed-frame BDF (default; see
+        :mod:`rotorid.multibody.integrator`; plain BDF1 at dt = 1 ms adds a spurious
+        numerical drag that lags the paper blades by 6 degrees).
+
+    Returns
+    -------
+    UserModelResult
+    """
+    if load_case not in ("gravity", "aero"):
+        raise ValueError(f"unknown load case {load_case!r}")
+    if load_case == "aero" and aero_spec is None:
+        raise ValueError("the aero load case needs an AeroSpec")
+    model = build_user_model(rotor, user_model_spec, aero_centre_offset=aero_centre_offset,
+                             corotating=corotating)
+    exc = Excitation(
+        gravity_ramp=sim_spec.gravity_ramp,
+        gravity=True,
+        aero=aero_spec if load_case == "aero" else None,
+        aero_ramp=sim_spec.aero_ramp,
+    )
+    return simulate_model(model, sim_spec.time, exc, progress=progress)
+
+
+def simulate_model(
+    model: UserModel,
+    time: np.ndarray,
+    exc: Excitation,
+    z0: np.ndarray | None = None,
+    progress: Callable[[int], None] | None = None,
+    order: int | None = None,
+    P: np.ndarray | None = None,
+) -> UserModelResult:
+    """Integrate an assembled model on the time grid ``time`` (shape (n+1,), s).
+
+    ``z0`` defaults to :func:`initial_state`; with ``exc.aero`` the uniform inflow is
+    re-solved before every step from the thrust of the current state (seed eq. 18, held
+    during the step, with the optional first-order lag of ``AeroSpec``). ``P`` (shape
+    (n_inputs,), N) are constant input forces. Without aerodynamics the compiled stepper
+    of :mod:`rotorid.multibody.stepper` runs the loop.
+    """
+    from rotorid.aero.inflow import lag_inflow, solve_uniform_inflow
+
+    rot = model.rotor
+    nt = time.shape[0]
+    nb, N = model.n_blades, model.n_bodies
+    z = initial_state(model, time[0]) if z0 is None else z0.copy()
+    Z = np.empty((nt, model.n_state))
+    Z[0] = z
+    hub = np.zeros(nt)
+    elastic = np.zeros(nt)
+    diss = np.zeros(nt)
+    thrust = np.zeros(nt)
+    lam_hist = np.zeros(nt)
+    iters = np.zeros(nt, dtype=np.int64)
+    forces = np.zeros((nt, nb, N, 3))
+    state = StepState(t=float(time[0]), z=z)
+    cache: dict = {}
+    lam = 0.0
+    slices = blade_state_slices(model)
+
+    def record(k: int, zk: np.ndarray, hist: tuple, h: float) -> None:
+        tk = float(time[k])
+        g = rot.gravity * c1_ramp(tk, exc.gravity_ramp) if exc.gravity else 0.0
+        # BDF1 rate from the previous sample: only the damping diagnostics use it
+        hub[k] = 0.0
+        for b, sl in enumerate(slices):
+            zb = zk[sl]
+            zdot = (zb - hist[0][sl]) / h
+            _, (q_psi, en, dis), f = residual_only(model, zb, zdot, b, tk, P, exc, g)
+            hub[k] -= q_psi
+            elastic[k] += en
+            diss[k] += dis
+            forces[k, b, :, 2] = -model.bodies.mass * g
+            if exc.aero is not None:
+                for i in range(N):
+                    o = model.q_index(i)
+                    R = rotation_matrix(np.ascontiguousarray(zb[o + 3 : o + 7]))
+                    forces[k, b, i] += R @ f[i]
+
+    h0 = float(time[1] - time[0]) if nt > 1 else 1.0
+    if exc.aero is None:
+        _integrate_no_aero(model, time, exc, Z, iters, progress, order, P)
+        for k in range(nt):
+            hist = (Z[k - 1],) if k > 0 else (Z[0],)
+            hk = float(time[k] - time[k - 1]) if k > 0 else h0
+            record(k, Z[k], hist, hk)
+        return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc)
+    record(0, z, (z,), h0)
+    for k in range(nt - 1):
+        t_new = float(time[k + 1])
+        ex_t = exc
+
+        def thrust_fn(lmb: float, zk=state.z, tt=t_new, ex_t=ex_t) -> tuple[float, float]:
+            e = Excitation(ex_t.gravity_ramp, ex_t.gravity, ex_t.aero, ex_t.aero_ramp, lmb)
+            return rotor_thrust(model, zk, e, tt)
+
+        a = exc.aero
+        sol = solve_uniform_inflow(
+            thrust_fn, rot.air_density, rot.disk_area, rot.omega, rot.radius,
+            rot.advance_ratio, a.inflow_tolerance, a.inflow_max_iterations,
+            lambda_guess=lam if k > 0 else None,
+        )
+        lam = lag_inflow(lam, sol.lambda_i, t_new - state.t, a.inflow_time_constant)
+        exc = Excitation(exc.gravity_ramp, exc.gravity, exc.aero, exc.aero_ramp, lam)
+        hist_prev = state
+        state, used, it = solve_step(model, state, P, t_new, exc, order, cache)
+        Z[k + 1] = state.z
+        iters[k + 1] = it
+        hist = (hist_prev.z,) if used == 1 else (hist_prev.z, hist_prev.z_prev)
+        record(k + 1, state.z, hist, t_new - hist_prev.t)
+        lam_hist[k + 1] = lam
+        g_now = rot.gravity * c1_ramp(t_new, exc.gravity_ramp) if exc.gravity else 0.0
+        thrust[k + 1] = float(np.sum(forces[k + 1, :, :, 2])) + float(
+            np.sum(model.bodies.mass) * nb * g_now
+        )
+        if progress is not None:
+            progress(k)
+    return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc)
+
+
+def _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc):
+    rot = model.rotor
+    nt = time.shape[0]
+    nb, N, nh = model.n_blades, model.n_bodies, model.n_hinges
+    nq, nv = model.n_q, model.n_v
+    Zb = Z.reshape(nt, nb, model.n_blade_state)
+    pf = np.empty((nt, nb, N, 3))
+    vf = np.empty_like(pf)
+    pr = np.empty_like(pf)
+    vr = np.empty_like(pf)
+    kin = np.zeros(nt)
+    pot = np.zeros(nt)
+    for k in range(nt):
+        g = rot.gravity * c1_ramp(float(time[k]), exc.gravity_ramp) if exc.gravity else 0.0
+        for b in range(nb):
+            x, xd, _, _ = body_kinematics(model, Zb[k, b], b, float(time[k]), "fixed")
+            pf[k, b], vf[k, b] = x, xd
+            x, xd, _, _ = body_kinematics(model, Zb[k, b], b, float(time[k]), "rotating")
+            pr[k, b], vr[k, b] = x, xd
+            ke, pe = mechanical_energy(model, Zb[k, b], g)
+            kin[k] += ke
+            pot[k] += pe
+    if rot.omega > 0.0:
+        period = 2.0 * np.pi / rot.omega
+        sel = time >= time[-1] - period + 1e-12
+    else:
+        sel = time >= time[0] + 0.9 * (time[-1] - time[0])
+    return UserModelResult(
+        time=time.copy(),
+        q=Zb[:, :, :nq].copy(),
+        v=Zb[:, :, nq : nq + nv].copy(),
+        lam=np.zeros((nt, nb, 0)),
+        mu=Zb[:, :, nq + nv :].copy(),
+        position_fixed=pf,
+        velocity_fixed=vf,
+        position_rotating=pr,
+        velocity_rotating=vr,
+        hinge_kinds=model.chain.kinds,
+        hinge_angles=Zb[:, :, :nh].copy(),
+        hinge_rates=Zb[:, :, nq : nq + nh].copy(),
+        hub_torque=hub,
+        applied_force=forces,
+        body_radius=rot.root_radius + model.bodies.s_cm,
+        steady_vertical_displacement=pf[sel, :, :, 2].mean(axis=0),
+        thrust=thrust,
+        lambda_i=lam_hist,
+        kinetic_energy=kin,
+        potential_energy=pot,
+        elastic_energy=elastic,
+        dissipation=diss,
+        newton_iterations=iters,
+    )
+
+
+_CHUNK = 250
+
+
+def _integrate_no_aero(model, time, exc, Z, iters, progress, order, P):
+    from rotorid.multibody.integrator import ConvergenceError, _inputs_per_body
+    from rotorid.multibody.stepper import integrate_compiled
+    from rotorid.multibody.system import mass_diagonal
+
+    rot = model.rotor
+    nb, n = model.n_blades, model.n_blade_state
+    nt = time.shape[0]
+    order = model.spec.bdf_order if order is None else order
+    q_psi = np.zeros((nt, nb))
+    jinv = np.zeros((nb, n, n))
+    psi_ref = np.zeros(nb)
+    h_ref = np.zeros(nb)
+    have = np.zeros(nb, dtype=np.bool_)
+    Pb = np.stack([_inputs_per_body(model, P, b) for b in range(nb)])
+    E = mass_diagonal(model)
+    for k0 in range(0, nt - 1, _CHUNK):
+        k1 = min(k0 + _CHUNK, nt - 1)
+        _, ok = integrate_compiled(
+            Z, k0, k1, time, order, nb, model.n_hinges, model.bodies.mass,
+            model.bodies.inertia, model.c_inner, model.c_outer, model.stiffness,
+            model.spec.structural_damping, model.chain.params, model.chain.damping, rot.omega,
+            rot.gravity if exc.gravity else 0.0, exc.gravity_ramp, Pb, model.c_ac, E,
+            model.spec.newton_tolerance, model.spec.newton_max_iterations, q_psi, iters, jinv,
+            psi_ref, h_ref, have, model.frame_rate,
+        )
+        if not ok:
+            raise ConvergenceError(f"Newton did not converge between t = {time[k0]} and {time[k1]}")
+        if progress is not None:
+            for k in range(k0, k1):
+                progress(k)

@@ -1,0 +1,89 @@
+"""Embedded aerodynamics: the coupled steady thrust and inflow against the strip model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rotorid.aero.bemt import station_loads
+from rotorid.aero.inflow import solve_uniform_inflow
+from rotorid.multibody.integrator import Excitation
+from rotorid.multibody.simulate import simulate_model, simulate_user_model
+from rotorid.multibody.system import build_user_model
+from rotorid.spec import HingeSpec, SimulationSpec, UserModelSpec
+from tests.unit.multibody_fixtures import paper_aero, paper_rotor
+
+
+def test_stiff_clamped_rotor_thrust_matches_rigid_strip_theory():
+    rotor = paper_rotor(hinges=(HingeSpec("pitch", 0.432),), stiffness_scale=1e3, gravity=0.0)
+    model = build_user_model(rotor, UserModelSpec(bodies_per_blade=8, bdf_order=2))
+    aero = paper_aero()
+    t = np.arange(301) * 2e-3
+    res = simulate_model(model, t, Excitation(gravity=False, aero=aero, aero_ramp=0.3))
+    # independent oracle: rigid blade, hub-frame station velocities (bemt.station_loads),
+    # the same strips (body centres, width l), self-consistent momentum inflow
+    r = rotor.root_radius + model.bodies.s_cm
+    dr = model.bodies.length
+
+    def thrust_fn(lam):
+        sl = station_loads(r, rotor.omega * r, np.zeros_like(r), rotor.collective, lam,
+                           rotor.omega, rotor.radius, model.bodies.chord, rotor.air_density,
+                           aero)
+        return (rotor.n_blades * np.sum(sl.thrust_per_length * dr),
+                rotor.n_blades * np.sum(sl.dthrust_dlambda_per_length * dr))
+
+    sol = solve_uniform_inflow(thrust_fn, rotor.air_density, rotor.disk_area, rotor.omega,
+                               rotor.radius, 0.0, 1e-12, 50)
+    # 0.1 %: the residual elastic twist/bending of the 1000x stiffened blade (measured 0.01 %)
+    np.testing.assert_allclose(res.thrust[-1], sol.thrust, rtol=1e-3, atol=0)
+    np.testing.assert_allclose(res.lambda_i[-1], sol.lambda_i, rtol=1e-3, atol=0)
+
+
+def test_simulate_user_model_aero_result_shapes():
+    rotor = paper_rotor()
+    sim = SimulationSpec(dt=2e-3, duration=0.1, gravity_ramp=0.05, aero_ramp=0.05)
+    res = simulate_user_model(rotor, UserModelSpec(bodies_per_blade=4), sim, "aero", paper_aero())
+    n = sim.n_steps + 1
+    assert res.time.shape == (n,)
+    assert res.position_fixed.shape == (n, 2, 4, 3)
+    assert res.velocity_rotating.shape == (n, 2, 4, 3)
+    assert res.hinge_angles.shape == (n, 2, 2)
+    assert res.steady_vertical_displacement.shape == (2, 4)
+    assert res.body_radius.shape == (4,)
+    assert res.thrust[-1] > 0.0 and res.lambda_i[-1] > 0.0
+    # the applied force includes lift (up) and gravity (down)
+    assert np.all(np.isfinite(res.applied_force))
+
+
+def test_steady_coning_balances_aerodynamic_flap_moment():
+    """Stiff blade on a damped flap hinge: centrifugal restoring moment = aero moment."""
+    e = 0.289
+    rotor = paper_rotor(hinges=(HingeSpec("flap", e, 7.5e3), HingeSpec("pitch", 0.432)),
+                        stiffness_scale=1e3, gravity=0.0, collective=np.deg2rad(6.0))
+    model = build_user_model(rotor, UserModelSpec(bodies_per_blade=4, bdf_order=2))
+    aero = paper_aero()
+    t = np.arange(751) * 2e-3
+    res = simulate_model(model, t, Excitation(gravity=False, aero=aero, aero_ramp=0.3))
+    beta = res.hinge_angles[-1, 0, 0]
+    # oracle: flat rigid blade strips, momentum inflow, small-coning flap balance
+    # beta0 = sum T'_i rho_i l / (Omega^2 (I_b + e S_b))
+    B = model.bodies
+    r = rotor.root_radius + B.s_cm
+    rho = r - e
+
+    def loads(lam):
+        return station_loads(r, rotor.omega * r, np.zeros_like(r), rotor.collective, lam,
+                             rotor.omega, rotor.radius, B.chord, rotor.air_density, aero)
+
+    def thrust_fn(lam):
+        sl = loads(lam)
+        return (rotor.n_blades * np.sum(sl.thrust_per_length * B.length),
+                rotor.n_blades * np.sum(sl.dthrust_dlambda_per_length * B.length))
+
+    lam = solve_uniform_inflow(thrust_fn, rotor.air_density, rotor.disk_area, rotor.omega,
+                               rotor.radius, 0.0, 1e-12, 50).lambda_i
+    moment = np.sum(loads(lam).thrust_per_length * B.length * rho)
+    S = np.sum(B.mass * rho)
+    I = np.sum(B.mass * rho**2 + B.inertia[:, 1])
+    beta0 = moment / (rotor.omega**2 * (I + e * S))
+    # 2 %: O(beta^2) geometry and the coning's effect on the inflow are ~0.1 %
+    np.testing.assert_allclose(beta, beta0, rtol=0.02, atol=0)
