@@ -49,6 +49,7 @@ user_model:
   structural_damping: 1.0e-4
   newton_tolerance: 1.0e-10
   newton_max_iterations: 20
+  corotating_bdf: false    # the seed's plain BDF1; true removes its numerical lag bias (docs/results.md)
 
 simulation:
   dt: 1.0e-3               # s

@@ -209,6 +209,11 @@ class UserModelConfig(_Section):
         default=1e-10, gt=0, lt=1e-2, description="Newton tolerance (scaled residual), -."
     )
     newton_max_iterations: int = Field(default=20, ge=1, le=200, description="Newton cap, -.")
+    corotating_bdf: bool = Field(
+        default=True,
+        description="BDF on hub-rotating components (exact for rigid rotation); false = "
+        "the seed's plain fixed-frame BDF, which damps the rotation numerically.",
+    )
 
 
 class SimulationConfig(_Section):
@@ -566,6 +571,7 @@ def to_problem(config: Config) -> spec.Problem:
             structural_damping=c.user_model.structural_damping,
             newton_tolerance=c.user_model.newton_tolerance,
             newton_max_iterations=c.user_model.newton_max_iterations,
+            corotating_bdf=c.user_model.corotating_bdf,
         ),
         reference=spec.ReferenceSpec(
             engine=c.reference_model.engine,

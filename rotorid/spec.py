@@ -214,6 +214,10 @@ class UserModelSpec:
     newton_tolerance : float
         Convergence tolerance on the scaled Newton residual.
     newton_max_iterations : int
+    corotating_bdf : bool
+        Apply the BDF formula to the states' components in the hub-rotating frame
+        (exact for rigid rotation, same order); False is the seed's plain fixed-frame
+        formula, whose numerical damping of the rotation biases the lag angle.
     """
 
     bodies_per_blade: int = 4
@@ -221,6 +225,7 @@ class UserModelSpec:
     structural_damping: float = 1e-4
     newton_tolerance: float = 1e-10
     newton_max_iterations: int = 20
+    corotating_bdf: bool = True
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,9 @@ from rotorid.estimation.observability import observability_report
 from rotorid.multibody.integrator import (
     BDF_COEFFICIENTS,
     Excitation,
+    _bdf_rate,
     evaluate,
+    history_jacobians,
     residual_only,
 )
 from rotorid.multibody.kinematics import body_kinematics, hub_matrix
@@ -114,8 +116,9 @@ class BladeFilterModel:
         self._E = mass_diagonal(model)
         self._lu = None
         self._psi_ref = 0.0
-        self._nz = np.flatnonzero(self._E)
-        self._Jprev_nz = np.diag(self._E)[:, self._nz]
+        J_prev = history_jacobians(model, 1, dt)[0]
+        self._nz = np.flatnonzero(np.any(J_prev != 0.0, axis=0))
+        self._Jprev_nz = np.ascontiguousarray(J_prev[:, self._nz])
         oq = model.n_hinges + 7 * np.arange(model.n_bodies)
         ov = model.n_q + model.n_hinges + 6 * np.arange(model.n_bodies)
         base = np.array([oq[s.body_index] if s.quantity == "position" else ov[s.body_index]
@@ -145,6 +148,7 @@ class BladeFilterModel:
         t_new = (k + 1) * h
         psi = um.rotor.omega * t_new
         a = BDF_COEFFICIENTS[1]
+        hist = (self._zh,)
         self._p[self._psl] = p
         self._zh[sl] = x
         nh, nb = um.n_hinges, um.n_bodies
@@ -160,7 +164,7 @@ class BladeFilterModel:
         work, dz = np.empty_like(x), np.empty_like(x)
         last = np.inf
         for it in range(1, 4 * um.spec.newton_max_iterations + 1):
-            zdot = (a[0] * zb + a[1] * x) / h
+            zdot = _bdf_rate(um, zb, hist, sl, a, h)  # plain or co-rotating BDF1
             r = residual_only(um, zb, zdot, b, t_new, self._p, self.exc, g_eff)[0]
             delta = psi - self._psi_ref
             rotate_blade_vector(r, nh, nb, -delta, work)
@@ -180,9 +184,9 @@ class BladeFilterModel:
         self._z[sl] = zb
         ev = self._evaluate(t_new)
         self._lu, self._psi_ref = sla.lu_factor(ev.J_new), psi
-        # J_prev = (a_1 / h) diag(E): only the differentiated states' columns are nonzero.
+        # J_prev = (a_1 / h) E G(Omega_frame h): only its nonzero columns are solved for.
         nz = self._nz
-        rhs = np.hstack([self._Jprev_nz * (a[1] / h), ev.J_p])
+        rhs = np.hstack([self._Jprev_nz, ev.J_p])
         sol = -sla.lu_solve(self._lu, rhs)
         F = np.zeros((self.n_x, self.n_x))
         F[:, nz] = sol[:, : nz.size]
@@ -312,7 +316,10 @@ def run_rotor_filter(
 
 
 def _run(pb, layout, ys, progress) -> RotorEstimate:
-    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    um = build_user_model(
+        pb.rotor, pb.user_model, pb.filter.unknown_inputs,
+        corotating=pb.user_model.corotating_bdf,
+    )
     dt = pb.simulation.dt
     exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
     n_bl, n_b = um.n_blades, um.n_bodies

@@ -81,7 +81,8 @@ def simulate_user_model_stage(ctx: StageContext) -> StageOutcome:
         for case in ("gravity", "aero"):
             with progress_bar(f"user model [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
                 res = simulate_user_model(
-                    pb.rotor, pb.user_model, pb.simulation, case, pb.aero, adv
+                    pb.rotor, pb.user_model, pb.simulation, case, pb.aero, adv,
+                    corotating=pb.user_model.corotating_bdf,
                 )
             datasets[case] = _case_datasets(res, case, pb.rotor.omega)
         return datasets, {}

@@ -177,7 +177,7 @@ def test_failing_stage_leaves_previous_artefact_byte_identical(workdir, tmp_path
 
         def failing(k):
             calls["n"] += 1
-            if k == 5:
+            if calls["n"] == 2:  # after the first chunk of steps: halfway through
                 raise KeyboardInterrupt
             if progress is not None:
                 progress(k)
@@ -188,7 +188,7 @@ def test_failing_stage_leaves_previous_artefact_byte_identical(workdir, tmp_path
     res = _run("reconstruct-lift", "--layout", "table2", "--config", str(SMOKE), "--workdir",
                str(wd), "--force")
     assert res.exit_code == 130
-    assert calls["n"] >= 5
+    assert calls["n"] == 2
     assert (wd / "lift_table2.h5").read_bytes() == before
     assert not list(wd.glob(".*tmp*"))
 

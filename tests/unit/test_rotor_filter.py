@@ -16,16 +16,19 @@ from rotorid.multibody.system import blade_state_slices, build_user_model, initi
 from tests.conftest import ROOT
 
 
-@pytest.fixture(scope="module")
-def problem():
+@pytest.fixture(scope="module", params=[True, False], ids=["corotating", "plain"])
+def problem(request):
     pb = load_problem(ROOT / "configs" / "smoke.yaml")
-    um = dataclasses.replace(pb.user_model, newton_tolerance=1e-12)
+    um = dataclasses.replace(
+        pb.user_model, newton_tolerance=1e-12, corotating_bdf=request.param
+    )
     sim = dataclasses.replace(pb.simulation, duration=0.06, gravity_ramp=0.02, aero_ramp=0.02)
     return dataclasses.replace(pb, user_model=um, simulation=sim)
 
 
 def _blade_model(pb, blade=1):
-    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs,
+                          corotating=pb.user_model.corotating_bdf)
     exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
     m = BladeFilterModel(um, blade, pb.layout("table3").sensors, pb.simulation.dt, exc)
     return m, initial_state(um)[blade_state_slices(um)[blade]]
@@ -69,7 +72,8 @@ def test_measurement_jacobian_is_exact(problem):
 
 def _synthetic_measurements(pb, layout):
     """Measurements of the filter's own model, open loop, with the configured noise."""
-    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs,
+                          corotating=pb.user_model.corotating_bdf)
     exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
     sensors = pb.layout(layout).sensors
     rng = np.random.default_rng(7)
