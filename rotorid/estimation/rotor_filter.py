@@ -51,7 +51,7 @@ from rotorid.multibody.integrator import (
     history_jacobians,
     residual_only,
 )
-from rotorid.multibody.kinematics import body_kinematics, hub_matrix
+from rotorid.multibody.kinematics import hub_matrix
 from rotorid.multibody.stepper import rotate_blade_vector
 from rotorid.multibody.system import (
     UserModel,
@@ -61,25 +61,9 @@ from rotorid.multibody.system import (
     initial_state,
     mass_diagonal,
 )
-from rotorid.spec import LayoutSpec, Problem, SensorSpec
+from rotorid.spec import LayoutSpec, Problem, SensorSpec, c1_ramp
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
-
-
-def _kinematics(model: UserModel, zb: np.ndarray, blade: int, t: float, frame: str):
-    """Body-centre positions/velocities with Jacobians; ``rotating`` = absolute vectors in
-    the blade's hub-rotating axes (i1, i2, i3), so that the in-plane velocity is ~ Omega r
-    (seed eq. 13 and Section 5.3), the convention of the reference's sensors."""
-    pos, vel, dpos, dvel = body_kinematics(model, zb, blade, t, "fixed")
-    if frame == "fixed":
-        return pos, vel, dpos, dvel
-    Rt = hub_matrix(blade_azimuth(model, blade, t)).T
-    return (
-        pos @ Rt.T,
-        vel @ Rt.T,
-        np.einsum("ab,nbk->nak", Rt, dpos),
-        np.einsum("ab,nbk->nak", Rt, dvel),
-    )
 
 
 class BladeFilterModel:
@@ -155,7 +139,7 @@ class BladeFilterModel:
         zb = np.empty_like(x)
         rotate_blade_vector(x, nh, nb, um.rotor.omega * h, zb)
         g_eff = (
-            um.rotor.gravity * _ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
+            um.rotor.gravity * c1_ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
         )
         tol = um.spec.newton_tolerance
         if self._lu is None:
@@ -231,12 +215,6 @@ class BladeFilterModel:
             names += [f"elem{i + 1}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
         names += [f"elem{i + 1}.mu" for i in range(um.n_bodies)]
         return names
-
-
-def _ramp(t: float, t_ramp: float) -> float:
-    from rotorid.spec import c1_ramp
-
-    return float(c1_ramp(t, t_ramp))
 
 
 @dataclass(frozen=True)
