@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import typer
 import yaml
+from rich.markup import escape
 from rich.table import Table
 
 from rotorid import __version__
@@ -90,24 +91,30 @@ def _context(config: Path, workdir: Path | None, force: bool, quiet: bool) -> St
     return StageContext(config=cfg, config_path=config, workdir=wd, force=force, quiet=quiet)
 
 
-def _guard(fn: Callable[[], Any]) -> Any:
+def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
     """Run a stage, turning expected failures into one clear line and a non-zero exit."""
     try:
         return fn()
     except ArtefactError as err:
-        console.print(f"[bold red]error:[/] {err}")
+        where = (
+            f" (with --config {ctx.config_path} --workdir {ctx.workdir})" if ctx is not None else ""
+        )
+        console.print(f"[bold red]error:[/] {escape(str(err))}{where}", soft_wrap=True)
+        raise typer.Exit(1) from None
+    except ImportError as err:  # the reference engine (exudyn) or another dependency
+        console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
         raise typer.Exit(1) from None
     except ConfigError as err:
         render_config_error(err)
         raise typer.Exit(2) from None
     except KeyError as err:  # unknown layout names
-        console.print(f"[bold red]error:[/] {err.args[0]}")
+        console.print(f"[bold red]error:[/] {escape(str(err.args[0]))}", soft_wrap=True)
         raise typer.Exit(2) from None
     except KeyboardInterrupt:
         console.print("[bold red]interrupted[/]: no artefact was written by the interrupted stage")
         raise typer.Exit(130) from None
-    except RuntimeError as err:  # diverging filter, Newton failure, missing engine
-        console.print(f"[bold red]error:[/] {err}")
+    except (RuntimeError, ValueError) as err:  # diverging filter, Newton failure, metrics
+        console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
         raise typer.Exit(1) from None
 
 
@@ -155,7 +162,7 @@ def simulate_reference_cmd(
     from rotorid.stages.reference import simulate_reference_stage
 
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: simulate_reference_stage(ctx))
+    _guard(lambda: simulate_reference_stage(ctx), ctx)
 
 
 LayoutOpt = Annotated[str, typer.Option("--layout", "-l", help="Sensor layout name from the config.")]
@@ -172,7 +179,7 @@ def simulate_user_model_cmd(
     from rotorid.stages.user_model import simulate_user_model_stage
 
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: simulate_user_model_stage(ctx))
+    _guard(lambda: simulate_user_model_stage(ctx), ctx)
 
 
 @app.command("simulate")
@@ -187,7 +194,7 @@ def simulate_cmd(
     from rotorid.stages.user_model import simulate_user_model_stage
 
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: (simulate_reference_stage(ctx), simulate_user_model_stage(ctx)))
+    _guard(lambda: (simulate_reference_stage(ctx), simulate_user_model_stage(ctx)), ctx)
 
 
 @app.command("estimate")
@@ -202,7 +209,7 @@ def estimate_cmd(
     from rotorid.stages.estimate import estimate_stage
 
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: estimate_stage(ctx, layout))
+    _guard(lambda: estimate_stage(ctx, layout), ctx)
 
 
 @app.command("reconstruct-lift")
@@ -217,7 +224,7 @@ def reconstruct_lift_cmd(
     from rotorid.stages.lift import reconstruct_lift_stage
 
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: reconstruct_lift_stage(ctx, layout))
+    _guard(lambda: reconstruct_lift_stage(ctx, layout), ctx)
 
 
 app.command("reconstruct", help="Alias of reconstruct-lift.")(reconstruct_lift_cmd)
@@ -234,7 +241,7 @@ def report_cmd(
     from rotorid.stages.report import report_stage
 
     ctx = _context(config, workdir, force, quiet)
-    res = _guard(lambda: report_stage(ctx))
+    res = _guard(lambda: report_stage(ctx), ctx)
     if not quiet:
         from rotorid.report.build import metrics_table
 
@@ -250,7 +257,7 @@ def run_cmd(
 ) -> None:
     """Run every stage, for every sensor layout of the config."""
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: _run_all(ctx))
+    _guard(lambda: _run_all(ctx), ctx)
 
 
 def _run_all(ctx: StageContext) -> None:

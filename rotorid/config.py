@@ -268,12 +268,23 @@ class FilterConfig(_Section):
     unknown_inputs: list[str] = Field(
         default=["elem3", "elem4"], description="Bodies whose lift force is estimated."
     )
-    q_position: float = Field(default=1e-12, ge=0, description="Q, position states, m^2.")
-    q_velocity: float = Field(default=1e-8, ge=0, description="Q, velocity states, m^2/s^2.")
+    q_position: float = Field(
+        default=1e-12, ge=0,
+        description="Q per step, position-level states: m^2 (rad^2 for hinge angles, "
+        "-^2 for Euler parameters and multipliers).",
+    )
+    q_velocity: float = Field(
+        default=1e-6, ge=0,
+        description="Q per step, velocity-level states: m^2/s^2 (rad^2/s^2 for angular rates).",
+    )
     q_input: float = Field(default=1.0, gt=0, description="Q, input random walk, N^2.")
     r_scale: float = Field(default=1.0, gt=0, description="R = r_scale * noise variance, -.")
-    p0_position: float = Field(default=1e-6, gt=0, description="P0, position states, m^2.")
-    p0_velocity: float = Field(default=1e-4, gt=0, description="P0, velocity states, m^2/s^2.")
+    p0_position: float = Field(
+        default=1e-6, gt=0, description="P0, position-level states: m^2 (rad^2 for angles)."
+    )
+    p0_velocity: float = Field(
+        default=1e-4, gt=0, description="P0, velocity-level states: m^2/s^2 (rad^2/s^2)."
+    )
     p0_input: float = Field(default=1e4, gt=0, description="P0, inputs, N^2.")
     initial_input: float = Field(default=0.0, description="Initial input guess, N.")
     dummy_measurements: bool = Field(
@@ -464,9 +475,20 @@ def _select(dump: dict[str, Any], dotted: str) -> Any:
 
 
 def section_hash(config: Config, stage: str, **fmt: str) -> str:
-    """SHA-256 of exactly the config subsections ``stage`` reads (canonical JSON)."""
+    """SHA-256 of exactly the config subsections ``stage`` reads (canonical JSON).
+
+    A stage reading ``aero`` with a polar file also hashes the file's bytes, so editing the
+    polar reruns it.
+    """
     dump = config.model_dump(mode="json")
     picked = {p.format(**fmt): _select(dump, p.format(**fmt)) for p in STAGE_READS[stage]}
+    polar = config.aero.polar_file
+    if "aero" in STAGE_READS[stage] and polar:
+        path = Path(polar) if Path(polar).is_absolute() else repo_root() / polar
+        try:
+            picked["aero.polar_file.sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+        except OSError:
+            picked["aero.polar_file.sha256"] = "unreadable"
     blob = json.dumps(picked, sort_keys=True, separators=(",", ":")).encode()
     return hashlib.sha256(blob).hexdigest()
 

@@ -155,8 +155,12 @@ def reconstruct_lift(
 
         if lam_prev is None:
             # Hover first guess (seed, after eq. 18) for the first step only.
+            def scalar_thrust(x: float, thrust_fn=thrust_fn) -> tuple[float, float]:
+                t, d = thrust_fn(np.full(m, x))
+                return float(t[0]), float(d[0])
+
             lam_prev = solve_uniform_inflow(
-                lambda x: tuple(float(a[0]) for a in thrust_fn(np.full(m, x))),
+                scalar_thrust,
                 rho, rotor.disk_area, om, R, rotor.advance_ratio,
                 aero.inflow_tolerance, aero.inflow_max_iterations,
             ).lambda_i

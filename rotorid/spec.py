@@ -354,7 +354,7 @@ class FilterSpec:
 
     unknown_inputs: tuple[str, ...] = ("elem3", "elem4")
     q_position: float = 1e-12
-    q_velocity: float = 1e-8
+    q_velocity: float = 1e-6
     q_input: float = 1.0
     r_scale: float = 1.0
     p0_position: float = 1e-6

@@ -33,26 +33,22 @@ the corrected state satisfies them to round-off.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
+from rotorid.estimation import _rotor_kernels as rk
+from rotorid.estimation._rotor_kernels import blade_step
 from rotorid.estimation.akf import FilterState, check_covariance, predict, update
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import MeasureResult, StepResult
 from rotorid.estimation.observability import observability_report
-from rotorid.multibody.integrator import (
-    BDF_COEFFICIENTS,
-    Excitation,
-    _bdf_rate,
-    evaluate,
-    history_jacobians,
-    residual_only,
-)
+from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
 from rotorid.multibody.kinematics import hub_matrix
-from rotorid.multibody.stepper import rotate_blade_vector
+from rotorid.multibody.stepper import blade_generator_matrix
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -98,24 +94,45 @@ class BladeFilterModel:
         self.n_p = model.n_inputs_per_blade
         self._sl = blade_state_slices(model)[blade]
         self._E = mass_diagonal(model)
-        self._lu = None
-        self._psi_ref = 0.0
-        J_prev = history_jacobians(model, 1, dt)[0]
-        self._nz = np.flatnonzero(np.any(J_prev != 0.0, axis=0))
-        self._Jprev_nz = np.ascontiguousarray(J_prev[:, self._nz])
-        oq = model.n_hinges + 7 * np.arange(model.n_bodies)
-        ov = model.n_q + model.n_hinges + 6 * np.arange(model.n_bodies)
+        nh, n_b = model.n_hinges, model.n_bodies
+        # Modified-Newton matrix: the inverse of J_new at hub angle _ref[0], valid iff
+        # _ref[1] == 1 (kept between steps, see step()).
+        self._jinv = np.zeros((self.n_x, self.n_x))
+        self._ref = np.zeros(2)
+        self._Kgen = blade_generator_matrix(nh, n_b)
+        self._input_bodies = np.asarray(model.input_bodies, dtype=np.int64)
+        a = BDF_COEFFICIENTS[1]
+        # model constants of _rotor_kernels.blade_step, from omega to Kgen
+        self._consts = (
+            model.rotor.omega, model.frame_rate, a[0], a[1], nh, model.bodies.mass,
+            model.bodies.inertia, model.c_inner, model.c_outer, model.stiffness,
+            model.spec.structural_damping, model.chain.params, model.chain.damping,
+            model.c_ac, self._input_bodies, self._E, self._Kgen,
+        )
+        self._tol = model.spec.newton_tolerance
+        self._max_iter = 4 * model.spec.newton_max_iterations
+        oq = nh + 7 * np.arange(n_b)
+        ov = model.n_q + nh + 6 * np.arange(n_b)
         base = np.array([oq[s.body_index] if s.quantity == "position" else ov[s.body_index]
                          for s in sensors], dtype=int)
         self._sensor_idx = base[:, None] + np.arange(3)[None, :]
         self._axis = np.array([_AXIS[s.direction] for s in sensors], dtype=int)
         self._rotating = np.array([s.frame == "rotating" for s in sensors], dtype=bool)
-        self._z = np.zeros(model.n_state)
-        self._zh = np.zeros(model.n_state)
-        self._p = np.zeros(model.n_inputs)
-        self._psl = slice(blade * self.n_p, (blade + 1) * self.n_p)
-        n_b = model.n_bodies
-        self.quat_index = (model.n_hinges + 7 * np.arange(n_b))[:, None] + 3 + np.arange(4)
+        self.quat_index = (nh + 7 * np.arange(n_b))[:, None] + 3 + np.arange(4)
+
+    @property
+    def _lu(self) -> np.ndarray | None:
+        """The stored inverse Newton matrix, None before the first step.
+
+        Assigning None makes the next step start Newton from a fresh Jacobian.
+        """
+        return self._jinv if self._ref[1] else None
+
+    @_lu.setter
+    def _lu(self, value: np.ndarray | None) -> None:
+        if value is not None:
+            raise ValueError("only None can be assigned (restart Newton from scratch)")
+        self._ref[1] = 0.0
 
     # -- DiscreteModel -----------------------------------------------------------------
     def step(self, x: np.ndarray, p: np.ndarray, k: int) -> StepResult:
@@ -125,61 +142,29 @@ class BladeFilterModel:
         state, turned with the hub: the model is equivariant under rotations ``G`` about
         the shaft, so ``J(G z)^{-1} = G J(z)^{-1} G^T`` (see
         :mod:`rotorid.multibody.stepper`). The first guess is ``x`` turned by the hub's
-        rotation over the step (exact for a rigidly turning blade).
+        rotation over the step (exact for a rigidly turning blade). The exact Jacobians
+        at the converged state give F and G, and their inverse Newton matrix is the next
+        step's. One compiled call, :func:`rotorid.estimation._rotor_kernels.blade_step`.
         """
-        um, b, sl = self.um, self.blade, self._sl
+        um = self.um
         h = self.dt
         t_new = (k + 1) * h
-        psi = um.rotor.omega * t_new
-        a = BDF_COEFFICIENTS[1]
-        hist = (self._zh,)
-        self._p[self._psl] = p
-        self._zh[sl] = x
-        nh, nb = um.n_hinges, um.n_bodies
-        zb = np.empty_like(x)
-        rotate_blade_vector(x, nh, nb, um.rotor.omega * h, zb)
         g_eff = (
             um.rotor.gravity * c1_ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
         )
-        tol = um.spec.newton_tolerance
-        if self._lu is None:
-            self._z[sl] = zb
-            self._lu, self._psi_ref = sla.lu_factor(self._evaluate(t_new).J_new), psi
-        work, dz = np.empty_like(x), np.empty_like(x)
-        last = np.inf
-        for it in range(1, 4 * um.spec.newton_max_iterations + 1):
-            zdot = _bdf_rate(um, zb, hist, sl, a, h)  # plain or co-rotating BDF1
-            r = residual_only(um, zb, zdot, b, t_new, self._p, self.exc, g_eff)[0]
-            delta = psi - self._psi_ref
-            rotate_blade_vector(r, nh, nb, -delta, work)
-            rotate_blade_vector(sla.lu_solve(self._lu, work), nh, nb, delta, dz)
-            zb -= dz
-            size = float(np.max(np.abs(dz) / (1.0 + np.abs(zb))))
-            if size <= tol:
-                break
-            if size > 0.25 * last or it % 6 == 0:
-                self._z[sl] = zb
-                self._lu, self._psi_ref = sla.lu_factor(self._evaluate(t_new).J_new), psi
-            last = size
-        else:
-            raise FilterDiverged(f"user-model Newton did not converge (blade {b})", step=k)
-        # Exact Jacobians at the converged state; this factorisation is also the next
-        # step's modified-Newton matrix.
-        self._z[sl] = zb
-        ev = self._evaluate(t_new)
-        self._lu, self._psi_ref = sla.lu_factor(ev.J_new), psi
-        # J_prev = (a_1 / h) E G(Omega_frame h): only its nonzero columns are solved for.
-        nz = self._nz
-        rhs = np.hstack([self._Jprev_nz, ev.J_p])
-        sol = -sla.lu_solve(self._lu, rhs)
-        F = np.zeros((self.n_x, self.n_x))
-        F[:, nz] = sol[:, : nz.size]
-        return StepResult(zb, F, sol[:, nz.size :])
-
-    def _evaluate(self, t_new: float):
-        return evaluate(
-            self.um, self._z, (self._zh,), t_new, self.dt, self._p, self.exc, blades=(self.blade,)
-        )[0]
+        P_body = np.zeros(um.n_bodies)
+        P_body[self._input_bodies] = p
+        z = np.empty(self.n_x)
+        F = np.empty((self.n_x, self.n_x))
+        G = np.empty((self.n_x, self.n_p))
+        ok = blade_step(
+            np.ascontiguousarray(x, dtype=float), P_body, t_new, h,
+            blade_azimuth(um, self.blade, t_new), g_eff, *self._consts, self._tol,
+            self._max_iter, self._jinv, self._ref, z, F, G,
+        )
+        if not ok:
+            raise FilterDiverged(f"user-model Newton did not converge (blade {self.blade})", step=k)
+        return StepResult(z, F, G)
 
     def measure(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
         """Sensor predictions with exact Jacobians ``H = [C, D]`` (D = 0).
@@ -339,30 +324,99 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
 
     for b in range(n_bl):
         record(0, b, states[b])
-    for k in range(n_t - 1):
-        nis_k = 0.0
-        for b in range(n_bl):
-            cols = slice(b * n_s, (b + 1) * n_s)
+    # Per-blade buffers of the compiled loop (_rotor_kernels.filter_steps).
+    ys_b = [np.ascontiguousarray(ys[:, b * n_s : (b + 1) * n_s], dtype=float)
+            for b in range(n_bl)]
+    ypred_b = [np.full((n_t, n_s), np.nan) for _ in range(n_bl)]
+    innov_b = [np.full((n_t, n_s), np.nan) for _ in range(n_bl)]
+    nis_b = [np.full(n_t, np.nan) for _ in range(n_bl)]
+    P_b = [np.ascontiguousarray(st.P) for st in states]
+    g_eff = um.rotor.gravity * c1_ramp(np.arange(n_t) * dt, exc.gravity_ramp)
+    dummy_idx = np.asarray([] if dummy is None else dummy, dtype=np.int64)
+    Qd = np.ascontiguousarray(Qd, dtype=float)
+    Rd = np.ascontiguousarray(Rd, dtype=float)
+
+    def python_step(k: int, b: int) -> None:
+        """Step ``k`` of blade ``b`` by the Python path (dropouts; the canonical errors)."""
+        m = models[b]
+        st = FilterState(X[k, b].copy(), Pp[k, b].copy(), P_b[b].copy())
+        st = predict(st, m, Qd, k)
+        st, dg = update(
+            st, ys_b[b][k + 1], m, Rd, k + 1,
+            dummy_indices=dummy, dummy_std=pb.filter.dummy_std,
+        )
+        st = FilterState(m.project(st.x), st.p, st.P)
+        record(k + 1, b, st)
+        P_b[b][...] = st.P
+        ypred_b[b][k + 1] = dg.y_pred
+        innov_b[b][k + 1] = dg.innovation
+        nis_b[b][k + 1] = dg.nis
+
+    def run_blade(b: int, k0: int, k1: int) -> tuple[int, FilterDiverged] | None:
+        """Steps ``k0 .. k1-1`` of blade ``b``; the first failure as ``(k, error)``."""
+        m = models[b]
+        status = np.zeros(2, dtype=np.int64)
+        jinv_save = np.empty_like(m._jinv)
+        ref_save = np.empty_like(m._ref)
+        k = k0
+        while k < k1:
             try:
-                st = predict(states[b], models[b], Qd, k)
-                st, dg = update(
-                    st, ys[k + 1, cols], models[b], Rd, k + 1,
-                    dummy_indices=dummy, dummy_std=pb.filter.dummy_std,
+                rk.filter_steps(
+                    k, k1, ys_b[b], X, Pp, Pdiag, Pin, Pv, ypred_b[b], innov_b[b], nis_b[b],
+                    P_b[b], status, jinv_save, ref_save, b, n_bl, dt, *m._consts[:4],
+                    g_eff, *m._consts[4:], m._tol, m._max_iter, m._jinv, m._ref, Qd, Rd,
+                    m._sensor_idx, m._axis, m._rotating, dummy_idx, pb.filter.dummy_std,
+                    m.quat_index, vidx,
                 )
-                st = FilterState(models[b].project(st.x), st.p, st.P)
-                if (k + 1) % 200 == 0:
-                    check_covariance(st.P, k + 1)
+            except Exception:  # a kernel raised at step status[1]: redo it in Python
+                status[0] = rk.STOP_FAILED
+            if status[0] == rk.STOP_NONE:
+                break
+            k = int(status[1])
+            m._jinv[...], m._ref[...] = jinv_save, ref_save
+            try:
+                python_step(k, b)
             except FilterDiverged as exc_:
+                return k, exc_
+            k += 1
+        if k1 % 200 == 0:
+            try:
+                check_covariance(P_b[b], k1)
+            except FilterDiverged as exc_:
+                return k1 - 1, exc_
+        return None
+
+    n_workers = min(n_bl, os.cpu_count() or 1)
+    # Blades are independent: on several cores each runs on its own thread (the
+    # compiled loop releases the GIL); chunks of 200 steps keep the periodic PSD check
+    # and the progress callback.
+    pool = ThreadPoolExecutor(n_workers) if n_workers > 1 else None
+    try:
+        for k0 in range(0, n_t - 1, 200):
+            k1 = min(k0 + 200, n_t - 1)
+            if pool is None:
+                outcome = [run_blade(b, k0, k1) for b in range(n_bl)]
+            else:
+                outcome = list(pool.map(run_blade, range(n_bl), [k0] * n_bl, [k1] * n_bl))
+            failed = [(o[0], b, o[1]) for b, o in enumerate(outcome) if o is not None]
+            if failed:
+                # the first failure in the order of the sequential loop (step, then blade)
+                k, b, exc_ = min(failed, key=lambda f: (f[0], f[1]))
                 t_fail = None if exc_.step is None else exc_.step * dt
                 raise exc_.located(time=t_fail, block=b) from exc_.__cause__
-            states[b] = st
-            record(k + 1, b, st)
-            ypred[k + 1, cols] = dg.y_pred
-            innov[k + 1, cols] = dg.innovation
-            nis_k += dg.nis
-        nis[k + 1] = nis_k
-        if progress is not None:
-            progress(k + 1)
+            if progress is not None:
+                for k in range(k0, k1):
+                    progress(k + 1)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    for b in range(n_bl):
+        cols = slice(b * n_s, (b + 1) * n_s)
+        ypred[1:, cols] = ypred_b[b][1:]
+        innov[1:, cols] = innov_b[b][1:]
+    nis[1:] = 0.0
+    for b in range(n_bl):
+        nis[1:] += nis_b[b][1:]
 
     # Full field from the corrected states (positions and velocities are states).
     time_ = np.arange(n_t) * dt

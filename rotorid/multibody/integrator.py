@@ -191,6 +191,7 @@ def aero_section_loads(model: UserModel, zb: np.ndarray, exc: Excitation, t: flo
     xd = v[ov[:, None] + np.arange(3)]
     w = v[ov[:, None] + 3 + np.arange(3)]
     wrel = air_velocities(xd, p, w, model.c_ac, u_air)
+    assert exc.aero is not None
     sl = section_loads(wrel, model.bodies.chord, model.bodies.length, rot.air_density, exc.aero)
     ramp = c1_ramp(t, exc.aero_ramp)
     return sl.force * ramp, sl.dforce_dw * ramp, u_air
@@ -289,6 +290,14 @@ def history_jacobians(model: UserModel, order: int, h: float) -> list[np.ndarray
             for j in range(1, order + 1)]
 
 
+def history(state: StepState, order: int) -> tuple[np.ndarray, ...]:
+    """The BDF history ``(z_k,)`` or ``(z_k, z_{k-1})`` of ``state`` for ``order``."""
+    if order == 1:
+        return (state.z,)
+    assert state.z_prev is not None, "BDF2 needs the previous state"
+    return (state.z, state.z_prev)
+
+
 def _converged(dz: np.ndarray, z: np.ndarray, tol: float) -> bool:
     return bool(np.max(np.abs(dz) / (1.0 + np.abs(z))) <= tol)
 
@@ -366,7 +375,7 @@ def solve_step(
     if order == 2 and state.z_prev is None:
         order = 1
     a = BDF_COEFFICIENTS[order]
-    hist = (state.z,) if order == 1 else (state.z, state.z_prev)
+    hist = history(state, order)
     z = predict(model, state, t_new)
     cache = {} if lu_cache is None else lu_cache
     tol = model.spec.newton_tolerance
@@ -449,7 +458,7 @@ def step(
     """
     new, order, iters = solve_step(model, state, p, t_new, exc, order, lu_cache)
     h = t_new - state.t
-    hist = (state.z,) if order == 1 else (state.z, state.z_prev)
+    hist = history(state, order)
     evs = evaluate(model, new.z, hist, t_new, h, p, exc)
     jp = history_jacobians(model, order, h)
     return StepResult(

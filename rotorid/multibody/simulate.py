@@ -15,6 +15,7 @@ from rotorid.multibody.integrator import (
     Excitation,
     StepState,
     aero_section_loads,
+    history,
     residual_only,
     solve_step,
 )
@@ -222,7 +223,7 @@ def simulate_model(
     if exc.aero is None:
         _integrate_no_aero(model, time, exc, Z, iters, progress, order, P)
         for k in range(nt):
-            hist = (Z[k - 1],) if k > 0 else (Z[0],)
+            hist: tuple[np.ndarray, ...] = (Z[k - 1],) if k > 0 else (Z[0],)
             hk = float(time[k] - time[k - 1]) if k > 0 else h0
             record(k, Z[k], hist, hk)
         return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc)
@@ -247,7 +248,7 @@ def simulate_model(
         state, used, it = solve_step(model, state, P, t_new, exc, order, cache)
         Z[k + 1] = state.z
         iters[k + 1] = it
-        hist = (hist_prev.z,) if used == 1 else (hist_prev.z, hist_prev.z_prev)
+        hist = history(hist_prev, used)
         record(k + 1, state.z, hist, t_new - hist_prev.t)
         lam_hist[k + 1] = lam
         g_now = rot.gravity * c1_ramp(t_new, exc.gravity_ramp) if exc.gravity else 0.0

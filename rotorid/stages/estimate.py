@@ -51,6 +51,15 @@ def read_measurements(path: Path, names: list[str]) -> np.ndarray:
 def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
     """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``."""
     lay = ctx.problem.layout(layout)
+    if ctx.problem.user_model.bdf_order != 1:
+        from rotorid.config import ConfigError
+
+        raise ConfigError(
+            ctx.config_path,
+            [("user_model.bdf_order", str(ctx.problem.user_model.bdf_order),
+              "the estimator linearises the BDF1 step (seed eq. 8, 11); BDF2 would need the "
+              "previous state in the filter state: use bdf_order 1 to estimate")],
+        )
     src = ctx.path(REFERENCE_OUTPUT)
     artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
 

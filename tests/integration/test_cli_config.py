@@ -70,3 +70,18 @@ def test_missing_config_exits_2(tmp_path):
     res = runner.invoke(app, ["config", "validate", str(tmp_path / "nope.yaml")])
     assert res.exit_code == 2
     assert "cannot read" in res.output
+
+
+def test_missing_exudyn_is_one_clear_line(tmp_path, monkeypatch):
+    """Without the reference engine the stage says how to install it, exit 1, no traceback."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "exudyn", None)  # import exudyn -> ImportError
+    res = runner.invoke(
+        app, ["simulate-reference", "--config", str(ROOT / "configs" / "smoke.yaml"),
+              "--workdir", str(tmp_path / "wd")],
+    )
+    assert res.exit_code == 1
+    assert "pip install exudyn" in res.output
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "wd" / "reference.h5").exists()

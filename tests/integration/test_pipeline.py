@@ -88,17 +88,20 @@ def test_index_html_references_existing_figures_and_every_metric(workdir):
 
 
 def test_seed_qualitative_findings_hold_on_smoke(workdir):
-    """The seed's findings (Figs. 9-10, 12-13, 14-16), on the short smoke run: the estimate
-    beats the open-loop user model on displacement; table 3 fixes the in-plane velocity;
-    the reconstructed lift beats the direct input estimates."""
+    """The seed's findings (Figs. 9-10, 12-13, 14-16), on the short smoke run with the seed's
+    plain BDF1: the estimate beats the open-loop user model on displacement; table 3 fixes
+    the in-plane velocity and reconstructs the lift better than table 2; the reconstructed
+    lift beats the direct input estimates."""
     m = json.loads((workdir / "report" / "metrics.json").read_text())
     disp = m["displacement_rel_error_pct"]
     assert disp["estimate_table2"] < disp["user_model_aero"]
     assert disp["estimate_table3"] < disp["user_model_aero"]
     vy = m["velocity_y_rel_error_pct"]
     assert vy["table3"] < vy["table2"]
+    rec = m["lift_reconstructed_rel_error_pct"]
+    assert rec["table3"] < rec["table2"]
     for lay in ("table2", "table3"):
-        assert m["lift_reconstructed_rel_error_pct"][lay] < m["lift_direct_rel_error_pct"][lay]
+        assert rec[lay] < m["lift_direct_rel_error_pct"][lay]
 
 
 def test_exact_reference_kinematics_give_reference_lift(workdir):
@@ -229,3 +232,35 @@ def test_invalid_config_on_a_stage_writes_nothing(tmp_path, paper_dict, write_co
     assert res.exit_code == 2
     assert "blade.EA" in res.output
     assert not wd.exists()
+
+
+def test_four_blades_run_every_stage(tmp_path):
+    """Issue 3: a 4-blade rotor must work, through every stage (a very short run)."""
+    data = yaml.safe_load(SMOKE.read_text())
+    data["rotor"]["n_blades"] = 4
+    data["simulation"].update({"duration": 0.3, "gravity_ramp": 0.1, "aero_ramp": 0.1})
+    cfg = tmp_path / "four.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    wd = tmp_path / "wd"
+    res = _run("run", "--config", str(cfg), "--workdir", str(wd), "--quiet")
+    assert res.exit_code == 0, res.output
+    with h5py.File(wd / "estimate_table3.h5") as fh:
+        assert fh["p"].shape[1] == 4
+        assert np.all(np.isfinite(fh["p"][()]))
+    with h5py.File(wd / "user_model.h5") as fh:
+        z = fh["aero/bodies/position_fixed"][-1, :, -1, :]
+    # four blades at 90 degrees: the tips are a quarter turn apart
+    ang = np.arctan2(z[:, 1], z[:, 0])
+    np.testing.assert_allclose(np.diff(np.unwrap(ang)), np.pi / 2, atol=2e-2)
+
+
+def test_bdf2_estimate_is_refused_clearly(tmp_path, workdir):
+    data = yaml.safe_load(SMOKE.read_text())
+    data["user_model"]["bdf_order"] = 2
+    cfg = tmp_path / "bdf2.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    wd = tmp_path / "wd"
+    shutil.copytree(workdir, wd)
+    res = _run("estimate", "--layout", "table2", "--config", str(cfg), "--workdir", str(wd))
+    assert res.exit_code == 2
+    assert "user_model.bdf_order" in res.output
