@@ -27,6 +27,7 @@ import numpy as np
 
 from rotorid.aero.bemt import station_loads
 from rotorid.aero.inflow import solve_uniform_inflow, solve_uniform_inflow_batch
+from rotorid.signals import last_revolution_mean  # noqa: F401  (re-exported)
 from rotorid.spec import AeroSpec, RotorSpec
 
 
@@ -225,25 +226,3 @@ def _lift_std(loads, vin, vout, lam, base, w_r, A, cov, scale, mu, shape) -> np.
     quad = np.einsum("tbi,tbij,tbj->tb", dlam, cov, dlam)  # dlam_b' C_b' dlam_b'^T
     var += dL_dlam**2 * (quad.sum(axis=1)[:, None, None] - quad[:, :, None])
     return np.sqrt(np.maximum(var, 0.0))
-
-
-def last_revolution_mean(time: np.ndarray, x: np.ndarray, omega: float) -> np.ndarray:
-    """Mean of ``x`` over the last full revolution (the "steady" value of the seed).
-
-    Parameters
-    ----------
-    time : ndarray, shape (n_t,), s
-    x : ndarray, shape (n_t, ...)
-    omega : float, rad/s
-
-    Returns
-    -------
-    ndarray, shape x.shape[1:]
-        Trapezoidal time average over ``[t_end - 2 pi / omega, t_end]``.
-    """
-    period = 2.0 * np.pi / omega
-    sel = time >= time[-1] - period - 1e-12
-    t = time[sel]
-    if t.size < 2:
-        return np.asarray(x[-1])
-    return np.trapezoid(x[sel], t, axis=0) / (t[-1] - t[0])

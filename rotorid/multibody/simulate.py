@@ -27,6 +27,7 @@ from rotorid.multibody.system import (
     build_user_model,
     initial_state,
 )
+from rotorid.signals import last_revolution_mean
 from rotorid.spec import AeroSpec, RotorSpec, SimulationSpec, UserModelSpec, c1_ramp
 
 __all__ = ["UserModelResult", "simulate_user_model", "rotor_thrust", "simulate_model"]
@@ -282,11 +283,6 @@ def _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces
             ke, pe = mechanical_energy(model, Zb[k, b], g)
             kin[k] += ke
             pot[k] += pe
-    if rot.omega > 0.0:
-        period = 2.0 * np.pi / rot.omega
-        sel = time >= time[-1] - period + 1e-12
-    else:
-        sel = time >= time[0] + 0.9 * (time[-1] - time[0])
     return UserModelResult(
         time=time.copy(),
         q=Zb[:, :, :nq].copy(),
@@ -303,7 +299,7 @@ def _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces
         hub_torque=hub,
         applied_force=forces,
         body_radius=rot.root_radius + model.bodies.s_cm,
-        steady_vertical_displacement=pf[sel, :, :, 2].mean(axis=0),
+        steady_vertical_displacement=last_revolution_mean(time, pf[..., 2], rot.omega),
         thrust=thrust,
         lambda_i=lam_hist,
         kinetic_energy=kin,

@@ -35,6 +35,7 @@ from rotorid.reference.frames import (
     tait_bryan_xyz_to_matrix,
     to_rotating,
 )
+from rotorid.signals import last_revolution_mean
 from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec, SimulationSpec, c1_ramp
 
 __all__ = ["ReferenceResult", "simulate_reference", "LoadCase", "NodeStates"]
@@ -258,16 +259,6 @@ def _hinge_angles(rotor: RotorSpec, blades, hub_states: NodeStates, blade_states
     return out
 
 
-def _last_revolution_mean(time: np.ndarray, values: np.ndarray, omega: float) -> np.ndarray:
-    """Mean over the last full revolution (over all samples if the run is shorter)."""
-    if omega <= 0.0 or time[-1] < 2.0 * np.pi / omega:
-        return values.mean(axis=0)
-    mask = time >= time[-1] - 2.0 * np.pi / omega
-    # trapezoidal mean over exactly one period of samples
-    t = time[mask]
-    return np.trapezoid(values[mask], t, axis=0) / (t[-1] - t[0])
-
-
 def simulate_reference(
     rotor: RotorSpec,
     aero: AeroSpec,
@@ -447,8 +438,8 @@ def simulate_reference(
         station_dr=stations.dr,
         lift_per_length=lift,
         drag_per_length=drag,
-        lift_per_length_mean=_last_revolution_mean(time, lift, rotor.omega),
-        drag_per_length_mean=_last_revolution_mean(time, drag, rotor.omega),
+        lift_per_length_mean=last_revolution_mean(time, lift, rotor.omega),
+        drag_per_length_mean=last_revolution_mean(time, drag, rotor.omega),
         bodies_per_blade=bodies_per_blade,
         body_lift=body_lift,
         thrust=thrust,
