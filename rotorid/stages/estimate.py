@@ -22,6 +22,17 @@ from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 SCHEMA_VERSION = 1
 
 
+def state_unit(name: str) -> str:
+    """SI unit of an augmented-state component from its name (see ``state_names``)."""
+    if name.startswith("p."):
+        return "N"
+    if name.startswith("hinge"):
+        return "rad/s" if name.endswith("_rate") else "rad"
+    comp = name.rsplit(".", 1)[-1]
+    return {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s",
+            "wx": "rad/s", "wy": "rad/s", "wz": "rad/s", "mu": "1/s"}.get(comp, "-")
+
+
 def estimate_output(ctx: StageContext, layout: str) -> Path:
     """Path of ``estimate_<layout>.h5``."""
     return ctx.path(f"estimate_{layout}.h5")
@@ -84,14 +95,17 @@ def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
         sim_seconds = n_steps * pb.simulation.dt
         datasets: dict[str, Any] = {
             "time": (pb.simulation.time, "s"),
-            "x": (est.x, "mixed (state_names)"),
+            "x": (est.x, "per component: state_units"),
             "p": (est.p, "N"),
             "input_bodies": (np.array(pb.filter.unknown_inputs, dtype=str), "-"),
             "state_names": (np.array(est.state_names, dtype=str), "-"),
-            "P_diag": (est.P_diag, "mixed"),
+            "state_units": (np.array([state_unit(n) for n in est.state_names], dtype=str), "-"),
+            "P_diag": (est.P_diag, "per component: state_units squared"),
             "P_input": (est.P_input, "N^2"),
             "channels": {
                 "names": (np.array(names, dtype=str), "-"),
+                "units": (np.array(["m" if "/position/" in n else "m/s" for n in names],
+                                   dtype=str), "-"),
                 "measured": (ys, "m or m/s"),
                 "predicted": (est.y_pred, "m or m/s"),
                 "estimated": (est.y_post, "m or m/s"),
