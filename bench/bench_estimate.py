@@ -4,7 +4,8 @@ Plain script: prints a table, asserts nothing. Run ``.venv/bin/python bench/benc
 [--duration 2.0] [--layout table3]``. The measurements come from a short Exudyn reference
 run of the same config (its time is not counted). Also prints FilterPy's linear
 ``predict`` + ``update`` per step at the same state and measurement sizes, the cost of the
-filter algebra alone.
+filter algebra alone. The rotor filter runs one thread per blade when there are several
+cores (``rotorid.estimation.rotor_filter``), so the figure depends on the free cores.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from rich.console import Console
 from rich.table import Table
 
 from rotorid.config import load_problem
-from rotorid.estimation.rotor_filter import run_rotor_filter
+from rotorid.estimation.rotor_filter import _usable_cores, run_rotor_filter
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.sensors import sample_sensors
 
@@ -75,6 +76,8 @@ def main() -> None:
     table.add_column("value", justify="right")
     table.add_row("blades x (states + inputs) per blade", f"{pb.rotor.n_blades} x ({n_x} + {n_p})")
     table.add_row("measurements per blade", str(len(lay.sensors)))
+    table.add_row("threads (one per blade, at most the cores)",
+                  str(min(pb.rotor.n_blades, _usable_cores())))
     table.add_row("filter steps / s (all blades, incl. model step)", f"{n_steps / wall:,.0f}")
     table.add_row("real-time factor (simulated s per wall s)", f"{n_steps * sim.dt / wall:.2f}")
     table.add_row("wall per step", f"{1e6 * wall / n_steps:,.0f} µs")

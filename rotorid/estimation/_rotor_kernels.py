@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rotorid.estimation._kernels import joseph_update, propagate_covariance
+from rotorid.estimation._kernels import propagate_covariance, symmetrise_and_scan
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
 from rotorid.multibody.system import blade_residual, blade_residual_only
 
@@ -47,12 +47,83 @@ def _bdf_rate(zb, hrot, a0, a1, h, w, nh, N, gen, zdot):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def invert(A, out):  # pragma: no cover
+    """``out = A^{-1}`` by Gauss-Jordan elimination with partial pivoting; False if singular.
+
+    About 1.5 x faster than LAPACK ``getrf`` + ``getri`` at n = 60 (no call overhead, two
+    rows per sweep); the row-scaled accuracy is the same (the blade Jacobians are badly
+    scaled, not badly conditioned).
+    """
+    n = A.shape[0]
+    out[:, :] = A
+    perm = np.empty(n, np.int64)
+    rk = np.empty(n)
+    for k in range(n):
+        piv = k
+        best = abs(out[k, k])
+        for i in range(k + 1, n):
+            v = abs(out[i, k])
+            if v > best:
+                best = v
+                piv = i
+        if not best > 0.0:
+            return False
+        perm[k] = piv
+        if piv != k:
+            for j in range(n):
+                t = out[k, j]
+                out[k, j] = out[piv, j]
+                out[piv, j] = t
+        d = 1.0 / out[k, k]
+        out[k, k] = 1.0
+        for j in range(n):
+            rk[j] = out[k, j] * d
+            out[k, j] = rk[j]
+        # eliminate column k from the other rows, two at a time
+        i = 0
+        while i < n:
+            if i == k:
+                i += 1
+                continue
+            i2 = i + 1
+            if i2 == k:
+                i2 += 1
+            if i2 < n:
+                f1 = out[i, k]
+                f2 = out[i2, k]
+                out[i, k] = 0.0
+                out[i2, k] = 0.0
+                if f1 != 0.0 or f2 != 0.0:
+                    for j in range(n):
+                        r = rk[j]
+                        out[i, j] -= f1 * r
+                        out[i2, j] -= f2 * r
+                i = i2 + 1
+            else:
+                f1 = out[i, k]
+                out[i, k] = 0.0
+                if f1 != 0.0:
+                    for j in range(n):
+                        out[i, j] -= f1 * rk[j]
+                i = i2
+    # the row interchanges become column interchanges of the inverse, in reverse order
+    for k in range(n - 1, -1, -1):
+        piv = perm[k]
+        if piv != k:
+            for i in range(n):
+                t = out[i, k]
+                out[i, k] = out[i, piv]
+                out[i, piv] = t
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _newton_inverse(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                     beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
                     jinv):  # pragma: no cover
     """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``; its inverse into ``jinv``.
 
-    Returns ``dr/dP`` of the bodies, shape (n, N).
+    Returns ``dr/dP`` of the bodies, shape (n, N), and False if ``J_new`` is singular.
     """
     N = mass.shape[0]
     n = zb.shape[0]
@@ -66,8 +137,7 @@ def _newton_inverse(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_ou
         for i in range(n):
             for j in range(n):
                 J[i, j] += w * (E[i] * Kgen[i, j])
-    jinv[:, :] = np.linalg.inv(J)
-    return Jp
+    return Jp, invert(J, jinv)
 
 
 @njit(cache=True, nogil=True)
@@ -120,8 +190,11 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     dz = np.empty(n)
     if ref[1] == 0.0:
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
-        _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
-                        beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen, jinv)
+        _, good = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
+                                kst, beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E,
+                                Kgen, jinv)
+        if not good:
+            return False
         ref[0] = psi
         ref[1] = 1.0
     u0 = np.zeros(3)
@@ -147,33 +220,138 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             break
         if size > 0.25 * last or it % 6 == 0:
             _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
-            _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
-                            kst, beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
-                            jinv)
+            _, good = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
+                                    c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
+                                    h, w, E, Kgen, jinv)
+            if not good:
+                ref[1] = 0.0
+                return False
             ref[0] = psi
         last = size
     if not ok:
         return False
     # exact Jacobians at the converged state
     _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
-    Jp = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
-                         beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen, jinv)
+    Jp, good = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
+                             kst, beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
+                             jinv)
+    if not good:
+        ref[1] = 0.0
+        return False
     ref[0] = psi
     c = -a1 / h
     row = np.empty(n)
     out = np.empty(n)
     for i in range(n):
         for j in range(n):
-            row[j] = c * (jinv[i, j] * E[j])
-        # F_i = -(a1/h) (J^-1_i E) G(w h) = G(-w h) applied to the row
-        rotate_blade_vector(row, nh, N, -w * h, out)
-        F[i, :] = out
+            F[i, j] = c * (jinv[i, j] * E[j])
+        if w != 0.0:
+            # F_i = -(a1/h) (J^-1_i E) G(w h) = G(-w h) applied to the row
+            row[:] = F[i]
+            rotate_blade_vector(row, nh, N, -w * h, out)
+            F[i, :] = out
     n_p = input_bodies.shape[0]
     Jpi = np.empty((n, n_p))
     for j in range(n_p):
         Jpi[:, j] = Jp[:, input_bodies[j]]
     G[:, :] = -np.dot(jinv, Jpi)
     return True
+
+
+@njit(cache=True, nogil=True)
+def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
+    """:func:`rotorid.estimation._kernels.joseph_update` for a sparse ``H``, diagonal ``R``.
+
+    Row ``r`` of ``H`` is ``sum_c hv[r, c] e_{hi[r, c]}^T`` (``hi``, ``hv`` shape (m, 3):
+    the blade's sensors select at most three state components); ``r_diag`` (m,) is the
+    diagonal of ``R``. Same algebra and returns (``P+, dx_a, nis, ok, total, dmin,
+    dmax``); the products with ``H`` cost ``O(n m)`` instead of ``O(n^2 m)``.
+    """
+    m = hi.shape[0]
+    n_a = P.shape[0]
+    Mt = np.empty((m, n_a))  # M^T = H P
+    for r in range(m):
+        for j in range(n_a):
+            Mt[r, j] = (hv[r, 0] * P[hi[r, 0], j] + hv[r, 1] * P[hi[r, 1], j]) + hv[r, 2] * P[
+                hi[r, 2], j
+            ]
+    S = np.empty((m, m))
+    for r in range(m):
+        for q in range(m):
+            S[r, q] = (hv[q, 0] * Mt[r, hi[q, 0]] + hv[q, 1] * Mt[r, hi[q, 1]]) + hv[q, 2] * Mt[
+                r, hi[q, 2]
+            ]
+        S[r, r] += r_diag[r]
+    for i in range(m):
+        for j in range(i + 1, m):
+            a = 0.5 * (S[i, j] + S[j, i])
+            S[i, j] = a
+            S[j, i] = a
+    # Cholesky S = L L^T
+    L = np.zeros((m, m))
+    for j in range(m):
+        acc = S[j, j]
+        for c in range(j):
+            acc -= L[j, c] * L[j, c]
+        if not acc > 0.0:
+            return P, nu, np.nan, False, 0.0, 0.0, 0.0
+        L[j, j] = np.sqrt(acc)
+        for i in range(j + 1, m):
+            acc = S[i, j]
+            for c in range(j):
+                acc -= L[i, c] * L[j, c]
+            L[i, j] = acc / L[j, j]
+    # X = S^{-1} [M^T | nu] by forward and back substitution (rows of X are contiguous)
+    X = np.empty((m, n_a + 1))
+    X[:, :n_a] = Mt
+    X[:, n_a] = nu
+    for i in range(m):
+        for c in range(i):
+            f = L[i, c]
+            for col in range(n_a + 1):
+                X[i, col] -= f * X[c, col]
+        d = 1.0 / L[i, i]
+        for col in range(n_a + 1):
+            X[i, col] *= d
+    nis = 0.0
+    for i in range(n_real):
+        nis += X[i, n_a] * X[i, n_a]
+    if n_real == 0:
+        nis = np.nan
+    for i in range(m - 1, -1, -1):
+        for c in range(i + 1, m):
+            f = L[c, i]
+            for col in range(n_a + 1):
+                X[i, col] -= f * X[c, col]
+        d = 1.0 / L[i, i]
+        for col in range(n_a + 1):
+            X[i, col] *= d
+    # K = M S^{-1} = X[:, :n_a]^T;  K nu = M S^{-1} nu
+    dxa = np.zeros(n_a)
+    for r in range(m):
+        xr = X[r, n_a]
+        for i in range(n_a):
+            dxa[i] += Mt[r, i] * xr
+    # P = (I-KH) P (I-KH)^T + K R K^T  (Joseph form), as W = (I-KH) P = P - K M^T,
+    # P+ = W (I-KH)^T + K R K^T = W - (W H^T - K R) K^T
+    W = P.copy()
+    for i in range(n_a):
+        for r in range(m):
+            f = X[r, i]
+            for j in range(n_a):
+                W[i, j] -= f * Mt[r, j]
+    V = np.empty((n_a, m))  # W H^T - K R
+    for i in range(n_a):
+        for q in range(m):
+            V[i, q] = ((hv[q, 0] * W[i, hi[q, 0]] + hv[q, 1] * W[i, hi[q, 1]])
+                       + hv[q, 2] * W[i, hi[q, 2]]) - X[q, i] * r_diag[q]
+    for i in range(n_a):
+        for q in range(m):
+            f = V[i, q]
+            for j in range(n_a):
+                W[i, j] -= f * X[q, j]
+    total, dmin, dmax = symmetrise_and_scan(W)
+    return W, dxa, nis, True, total, dmin, dmax
 
 
 @njit(cache=True, nogil=True)
@@ -207,14 +385,19 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     G = np.empty((n_x, n_p))
     P_body = np.zeros(N)
     EMPTY2 = np.zeros((0, 0))
-    Hu = np.zeros((m, n_a))
+    # H in the sparse form of joseph_update_sparse; dummy rows select one state
+    hi = np.zeros((m, 3), np.int64)
+    hv = np.zeros((m, 3))
     nu = np.empty(m)
-    Ru = np.zeros((m, m))
+    r_diag = np.empty(m)
     for i in range(n_s):
-        Ru[i, i] = Rd[i]
+        r_diag[i] = Rd[i]
+        for cc in range(3):
+            hi[i, cc] = idx3[i, cc]
     for i in range(n_d):
-        Hu[n_s + i, dummy[i]] = 1.0
-        Ru[n_s + i, n_s + i] = dummy_std**2
+        hi[n_s + i, :] = dummy[i]
+        hv[n_s + i, 0] = 1.0
+        r_diag[n_s + i] = dummy_std**2
     rows = np.empty((n_s, 3))
     y_pred = np.empty(n_s)
     offset = 2.0 * np.pi * blade / n_blades
@@ -265,13 +448,13 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
             y_pred[i] = (rows[i, 0] * z[idx3[i, 0]] + rows[i, 1] * z[idx3[i, 1]]) + rows[
                 i, 2
             ] * z[idx3[i, 2]]
-            Hu[i, :] = 0.0
             for cc in range(3):
-                Hu[i, idx3[i, cc]] = rows[i, cc]
+                hv[i, cc] = rows[i, cc]
             nu[i] = ys[k + 1, i] - y_pred[i]
         for i in range(n_d):
             nu[n_s + i] = -z[dummy[i]]
-        Pu, dxa, _, nis_b, ok2, total, dmin, dmax = joseph_update(Pn, Hu, nu, Ru, n_s)
+        Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, nu, r_diag,
+                                                                       n_s)
         if not ok2:
             jinv[:, :] = jinv_save
             ref[:] = ref_save

@@ -17,10 +17,20 @@ velocity-level constraint, see :mod:`rotorid.multibody.system`).
 
 Transition
 ----------
-Prediction is one BDF step of the GGL residual with ``p`` held (Newton, reusing the
-previous step's factorisation); the step Jacobians come from the implicit function theorem
-on that same discrete residual with the exact analytic Jacobians:
-``F = -J_new^{-1} J_prev``, ``G = -J_new^{-1} J_p``.
+Prediction is one BDF step of the GGL residual with ``p`` held (modified Newton, reusing
+the previous step's inverse Newton matrix); the step Jacobians come from the implicit
+function theorem on that same discrete residual with the exact analytic Jacobians at the
+converged state: ``F = -J_new^{-1} J_prev``, ``G = -J_new^{-1} J_p``.
+
+Speed
+-----
+A blade step is one compiled call (:mod:`rotorid.estimation._rotor_kernels`), and
+:func:`run_rotor_filter` runs each blade's whole filter loop (step, covariance
+prediction, measurement, Joseph update, projection) compiled, in stretches of 200 steps,
+one thread per blade when there are several cores (the kernels release the GIL). Steps
+with a missing measurement, and any step the compiled loop cannot complete, are redone
+by the Python path (:func:`rotorid.estimation.akf.predict` / ``update`` on
+:class:`BladeFilterModel`), which handles dropouts and raises the canonical errors.
 
 Constraints
 -----------
@@ -92,7 +102,6 @@ class BladeFilterModel:
         self.exc = exc
         self.n_x = model.n_blade_state
         self.n_p = model.n_inputs_per_blade
-        self._sl = blade_state_slices(model)[blade]
         self._E = mass_diagonal(model)
         nh, n_b = model.n_hinges, model.n_bodies
         # Modified-Newton matrix: the inverse of J_new at hub angle _ref[0], valid iff
@@ -278,6 +287,14 @@ def run_rotor_filter(
         return _run(pb, layout, ys, progress)
 
 
+def _usable_cores() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
 def _run(pb, layout, ys, progress) -> RotorEstimate:
     um = build_user_model(
         pb.rotor, pb.user_model, pb.filter.unknown_inputs,
@@ -386,7 +403,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
                 return k1 - 1, exc_
         return None
 
-    n_workers = min(n_bl, os.cpu_count() or 1)
+    n_workers = min(n_bl, _usable_cores())
     # Blades are independent: on several cores each runs on its own thread (the
     # compiled loop releases the GIL); chunks of 200 steps keep the periodic PSD check
     # and the progress callback.
@@ -428,14 +445,15 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     Rt = np.zeros((n_t, n_bl, 3, 3))  # R_z(psi)^T
     Rt[..., 0, 0], Rt[..., 0, 1], Rt[..., 1, 0], Rt[..., 1, 1] = c, s_, -s_, c
     Rt[..., 2, 2] = 1.0
-    pos_r = np.einsum("tbij,tbnj->tbni", Rt, pos_f)
-    vel_r = np.einsum("tbij,tbnj->tbni", Rt, vel_f)
+    RtT = np.swapaxes(Rt, -1, -2)
+    pos_r = pos_f @ RtT  # R_z(psi)^T x per body (batched matmul: einsum is 10x slower)
+    vel_r = vel_f @ RtT
     # Covariance of [v_i2 (bodies), v_i3 (bodies)]: M P_v M^T with M the i2/i3 rows of Rt.
     M = np.zeros((n_t, n_bl, 2 * n_b, 3 * n_b))
     for i in range(n_b):
         M[:, :, i, 3 * i : 3 * i + 3] = Rt[:, :, 1, :]
         M[:, :, n_b + i, 3 * i : 3 * i + 3] = Rt[:, :, 2, :]
-    vcov = np.einsum("tbij,tbjk,tblk->tbil", M, Pv, M)
+    vcov = (M @ Pv) @ np.swapaxes(M, -1, -2)
     ypost = np.full((n_t, n_bl * n_s), np.nan)
     for j, sen in enumerate(layout.sensors):
         field = {("position", "fixed"): pos_f, ("velocity", "fixed"): vel_f,
