@@ -201,10 +201,11 @@ class BladeFilterModel:
     def state_names(self) -> list[str]:
         """Human-readable names of the blade state components."""
         um = self.um
-        names = [f"hinge{h}" for h in range(um.n_hinges)]
+        kinds = [f"{k}_angle" for k in um.chain.kinds]
+        names = list(kinds)
         for i in range(um.n_bodies):
             names += [f"elem{i + 1}.{c}" for c in ("x", "y", "z", "p0", "p1", "p2", "p3")]
-        names += [f"hinge{h}_rate" for h in range(um.n_hinges)]
+        names += [f"{k}_rate" for k in um.chain.kinds]
         for i in range(um.n_bodies):
             names += [f"elem{i + 1}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
         names += [f"elem{i + 1}.mu" for i in range(um.n_bodies)]

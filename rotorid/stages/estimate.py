@@ -26,8 +26,10 @@ def state_unit(name: str) -> str:
     """SI unit of an augmented-state component from its name (see ``state_names``)."""
     if name.startswith("p."):
         return "N"
-    if name.startswith("hinge"):
-        return "rad/s" if name.endswith("_rate") else "rad"
+    if name.endswith("_angle"):
+        return "rad"
+    if name.endswith("_rate"):
+        return "rad/s"
     comp = name.rsplit(".", 1)[-1]
     return {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s",
             "wx": "rad/s", "wy": "rad/s", "wz": "rad/s", "mu": "1/s"}.get(comp, "-")
