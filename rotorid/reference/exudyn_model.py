@@ -13,7 +13,6 @@ See ``docs/reference_model.md``.
 
 from __future__ import annotations
 
-import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -35,6 +34,7 @@ from rotorid.reference.frames import (
     tait_bryan_xyz_to_matrix,
     to_rotating,
 )
+from rotorid.reference.solve import solve_with_step_loads
 from rotorid.signals import last_revolution_mean
 from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec, SimulationSpec, c1_ramp
 
@@ -343,9 +343,6 @@ def simulate_reference(
     beam_states = NodeStates.build(mbs, [f for bl in blades for f in bl.nodes])
 
     n = sim.n_steps
-    n_q = mbs.systemData.ODE2Size()
-    q_hist = np.zeros((n + 1, n_q))
-    v_hist = np.zeros((n + 1, n_q))
     n_st = len(stations.s)
     lift = np.zeros((n + 1, rotor.n_blades, n_st))
     drag = np.zeros_like(lift)
@@ -375,44 +372,13 @@ def simulate_reference(
         lam_hist[k] = st.lambda_i
         return st
 
-    def pre_step(mbs_, t: float) -> bool:
-        # Exudyn passes the END time t_{k+1} of the step; the state is the one at t_k.
-        k = int(round(t / sim.dt)) - 1
-        q = np.asarray(mbs_.systemData.GetODE2Coordinates())
-        v = np.asarray(mbs_.systemData.GetODE2Coordinates_t())
-        q_hist[k], v_hist[k] = q, v
-        g = [0.0, 0.0, -rotor.gravity * float(c1_ramp(t, sim.gravity_ramp))]
-        for load in gravity_loads:
-            mbs_.SetLoadParameter(load, "loadVector", g)
-        if aero_loads:
-            # The implicit step balances forces at t_{k+1}: evaluate the strip loads on the
-            # state predicted there from (q, v, a) at t_k, which makes the once-per-step
-            # load evaluation O(dt^2) accurate instead of the O(dt) of a plain hold.
-            a = np.asarray(mbs_.systemData.GetODE2Coordinates_tt())
-            h = sim.dt
-            st = aero_step(k + 1, q + h * v + 0.5 * h * h * a, v + h * a)
-            nodal = consistent_nodal_forces(stations, st.force, n_nodes)
-            for b, row in enumerate(aero_loads):
-                for i, load in enumerate(row):
-                    mbs_.SetLoadParameter(load, "loadVector", nodal[b, i].tolist())
-        if progress is not None and k > 0:
-            progress(k)
-        return True
+    def aero_forces(k: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return consistent_nodal_forces(stations, aero_step(k, q, v).force, n_nodes)
 
-    mbs.SetPreStepUserFunction(pre_step)
-    settings = _settings(exudyn, reference, sim)
-    if aero_loads:
-        aero_step(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
-                  np.asarray(mbs.systemData.GetODE2Coordinates_t()))
-    t0 = _time.perf_counter()
-    ok = mbs.SolveDynamic(settings)
-    wall = _time.perf_counter() - t0
-    if ok is False:
-        raise RuntimeError("Exudyn's generalized-alpha solver failed on the reference model")
-    q_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates())
-    v_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates_t())
-    if progress is not None:
-        progress(n)
+    q_hist, v_hist, wall = solve_with_step_loads(
+        mbs, _settings(exudyn, reference, sim), rotor, sim, gravity_loads, aero_loads,
+        aero_forces, progress, "reference model",
+    )
 
     time = np.arange(n + 1) * sim.dt
     pos, rot, vel = beam_states.evaluate(q_hist, v_hist)

@@ -25,7 +25,6 @@ second order (products of the bending and torsion angles) and third order (``the
 
 from __future__ import annotations
 
-import time as _time
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -41,6 +40,7 @@ from rotorid.reference.exudyn_model import (
     _settings,
 )
 from rotorid.reference.frames import to_rotating
+from rotorid.reference.solve import solve_with_step_loads
 from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec, SimulationSpec, c1_ramp
 
 __all__ = ["SegmentResult", "simulate_segment_reference", "segment_properties"]
@@ -261,8 +261,6 @@ def simulate_segment_reference(
     body_states = NodeStates.build(mbs, [f for fr in body_frames for f in fr])
 
     n = sim.n_steps
-    n_q = mbs.systemData.ODE2Size()
-    q_hist, v_hist = np.zeros((n + 1, n_q)), np.zeros((n + 1, n_q))
     lift = np.zeros((n + 1, rotor.n_blades, n_bodies))
     drag = np.zeros_like(lift)
     thrust, lam_hist = np.zeros(n + 1), np.zeros(n + 1)
@@ -278,39 +276,11 @@ def simulate_segment_reference(
         lift[k], drag[k], thrust[k], lam_hist[k] = st.lift, st.drag, st.thrust, st.lambda_i
         return st
 
-    def pre_step(mbs_, t: float) -> bool:
-        k = int(round(t / sim.dt)) - 1  # t is the end of the step; the state is at t_k
-        q = np.asarray(mbs_.systemData.GetODE2Coordinates())
-        v = np.asarray(mbs_.systemData.GetODE2Coordinates_t())
-        q_hist[k], v_hist[k] = q, v
-        g = [0.0, 0.0, -rotor.gravity * float(c1_ramp(t, sim.gravity_ramp))]
-        for load in gravity_loads:
-            mbs_.SetLoadParameter(load, "loadVector", g)
-        if aero_loads:
-            a = np.asarray(mbs_.systemData.GetODE2Coordinates_tt())
-            h = sim.dt
-            st = aero_step(k + 1, q + h * v + 0.5 * h * h * a, v + h * a)
-            for b, row in enumerate(aero_loads):
-                for i, load in enumerate(row):
-                    mbs_.SetLoadParameter(load, "loadVector", st.force[b, i].tolist())
-        if progress is not None and k > 0:
-            progress(k)
-        return True
-
-    mbs.SetPreStepUserFunction(pre_step)
-    settings = _settings(exudyn, ReferenceSpec(spectral_radius=spectral_radius), sim)
-    if aero_loads:
-        aero_step(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
-                  np.asarray(mbs.systemData.GetODE2Coordinates_t()))
-    t0 = _time.perf_counter()
-    ok = mbs.SolveDynamic(settings)
-    wall = _time.perf_counter() - t0
-    if ok is False:
-        raise RuntimeError("Exudyn's generalized-alpha solver failed on the segment model")
-    q_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates())
-    v_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates_t())
-    if progress is not None:
-        progress(n)
+    q_hist, v_hist, wall = solve_with_step_loads(
+        mbs, _settings(exudyn, ReferenceSpec(spectral_radius=spectral_radius), sim), rotor,
+        sim, gravity_loads, aero_loads, lambda k, q, v: aero_step(k, q, v).force, progress,
+        "segment model",
+    )
 
     time = np.arange(n + 1) * sim.dt
     pos, rot, vel = body_states.evaluate(q_hist, v_hist)

@@ -1,0 +1,94 @@
+"""Exudyn time integration with loads set once per step (shared by both Exudyn models).
+
+Gravity (ramped) and the strip aerodynamic loads are written into Exudyn load objects in a
+pre-step user function, so no Python runs inside Exudyn's Newton iterations. The
+aerodynamic loads are evaluated on the state predicted at the end of the step from
+``(q, v, a)`` at its start, which makes the once-per-step evaluation O(dt^2) accurate
+instead of the O(dt) of a plain hold.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from rotorid.spec import RotorSpec, SimulationSpec, c1_ramp
+
+#: ``aero_forces(k, q, v) -> forces (n_blades, n_loads_per_blade, 3)`` at step ``k``.
+AeroForces = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
+
+
+def solve_with_step_loads(
+    mbs: Any,
+    settings: Any,
+    rotor: RotorSpec,
+    sim: SimulationSpec,
+    gravity_loads: Sequence[int],
+    aero_loads: Sequence[Sequence[int]],
+    aero_forces: AeroForces | None,
+    progress: Callable[[int], None] | None,
+    what: str,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Run ``mbs.SolveDynamic`` and return the coordinate history.
+
+    Parameters
+    ----------
+    mbs : exudyn MainSystem, assembled
+    settings : exudyn SimulationSettings
+    rotor, sim : RotorSpec, SimulationSpec
+    gravity_loads : load numbers of the mass-proportional gravity loads
+    aero_loads : per blade, the load numbers receiving the aerodynamic forces
+    aero_forces : callable or None
+        Evaluates (and records) the aerodynamic forces at step ``k`` on a state ``(q, v)``.
+    progress : callable, optional
+    what : str
+        Name of the model, for the error message.
+
+    Returns
+    -------
+    q_hist, v_hist : ndarray, shape (n_steps + 1, n_ode2)
+        ODE2 coordinates and velocities at every grid time.
+    wall : float, s
+        Wall time of Exudyn's solve.
+    """
+    n = sim.n_steps
+    n_q = mbs.systemData.ODE2Size()
+    q_hist, v_hist = np.zeros((n + 1, n_q)), np.zeros((n + 1, n_q))
+
+    def pre_step(mbs_, t: float) -> bool:
+        # Exudyn passes the END time t_{k+1} of the step; the state is the one at t_k.
+        k = int(round(t / sim.dt)) - 1
+        q = np.asarray(mbs_.systemData.GetODE2Coordinates())
+        v = np.asarray(mbs_.systemData.GetODE2Coordinates_t())
+        q_hist[k], v_hist[k] = q, v
+        g = [0.0, 0.0, -rotor.gravity * float(c1_ramp(t, sim.gravity_ramp))]
+        for load in gravity_loads:
+            mbs_.SetLoadParameter(load, "loadVector", g)
+        if aero_loads and aero_forces is not None:
+            a = np.asarray(mbs_.systemData.GetODE2Coordinates_tt())
+            h = sim.dt
+            forces = aero_forces(k + 1, q + h * v + 0.5 * h * h * a, v + h * a)
+            for b, row in enumerate(aero_loads):
+                for i, load in enumerate(row):
+                    mbs_.SetLoadParameter(load, "loadVector", forces[b, i].tolist())
+        if progress is not None and k > 0:
+            progress(k)
+        return True
+
+    mbs.SetPreStepUserFunction(pre_step)
+    if aero_loads and aero_forces is not None:
+        aero_forces(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
+                    np.asarray(mbs.systemData.GetODE2Coordinates_t()))
+    t0 = _time.perf_counter()
+    ok = mbs.SolveDynamic(settings)
+    wall = _time.perf_counter() - t0
+    if ok is False:
+        raise RuntimeError(f"Exudyn's generalized-alpha solver failed on the {what}")
+    q_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates())
+    v_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates_t())
+    if progress is not None:
+        progress(n)
+    return q_hist, v_hist, wall
