@@ -138,13 +138,6 @@ class FilterResult:
         return self.p.shape[1]
 
 
-def _add_noise(P: np.ndarray, Q: np.ndarray) -> None:
-    if Q.ndim == 1:
-        P.flat[:: P.shape[0] + 1] += Q
-    else:
-        P += Q
-
-
 def _check(
     x: np.ndarray,
     p: np.ndarray,

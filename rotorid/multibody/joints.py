@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from rotorid.multibody.quaternion import axis_quaternion, qmul, rotation_matrix
+from rotorid.multibody.quaternion import axis_quaternion, qmul
 from rotorid.spec import RotorSpec
 
 __all__ = ["HingeChain", "hinge_chain", "chain_pose", "HINGE_AXES"]
@@ -180,8 +180,3 @@ def chain_pose(y, par, with_hessian=True):
                 hess[3:, j, i] = q
     return pose, jac, hess
 
-
-@njit(cache=True)
-def hub_rotation(psi):
-    """Rotation matrix (3, 3) of the hub-rotating frame at azimuth ``psi`` (rad)."""
-    return rotation_matrix(axis_quaternion(np.array([0.0, 0.0, 1.0]), psi))

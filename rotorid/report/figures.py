@@ -325,9 +325,3 @@ def fig16(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path)
 
 #: Every figure function, in the seed's order.
 FIGURES = (fig06, fig07, fig08, fig09, fig10, fig11, fig12, fig13, fig14, fig15, fig16)
-
-
-def write_figures(inputs: ReportInputs, omega: float, style: ReportStyle,
-                  out_dir: Path) -> list[Path]:
-    """Write Figs. 6-16 into ``out_dir``; return their paths in order."""
-    return [f(inputs, omega, style, Path(out_dir)) for f in FIGURES]
