@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rotorid.estimation._kernels import propagate_covariance, symmetrise_and_scan
+from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
 from rotorid.multibody.system import blade_residual, blade_residual_only
 
@@ -118,32 +118,108 @@ def invert(A, out):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def _newton_inverse(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
-                    beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
-                    jinv):  # pragma: no cover
-    """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``; its inverse into ``jinv``.
+def factor_newton(J, blocks):  # pragma: no cover
+    """Block elimination of the Newton matrix ``J`` (n, n) into ``blocks`` (4, m, m).
 
-    Returns ``dr/dP`` of the bodies, shape (n, N), and False if ``J_new`` is singular.
+    With ``m = n_q`` (which equals ``n_v + N_b``) and ``J = [[A, B], [C, D]]`` split into
+    coordinates ``q`` and the rest ``b = (v, mu)``, stores ``[A^{-1}, B, C A^{-1},
+    S^{-1}]`` with the Schur complement ``S = D - C A^{-1} B``. ``A`` (the kinematic rows
+    on ``q``) is block diagonal, one scalar per hinge and one 7 x 7 block per body, and is
+    inverted block by block. Returns False if a block or ``S`` is singular.
+    """
+    m = blocks.shape[1]
+    Ainv = blocks[0]
+    Bm = blocks[1]
+    CAi = blocks[2]
+    Sinv = blocks[3]
+    Ainv[:, :] = 0.0
+    nh = m % 7
+    for i in range(nh):
+        if J[i, i] == 0.0:
+            return False
+        Ainv[i, i] = 1.0 / J[i, i]
+    blk = np.empty((7, 7))
+    inv = np.empty((7, 7))
+    for o in range(nh, m, 7):
+        for a in range(7):
+            for b in range(7):
+                blk[a, b] = J[o + a, o + b]
+        if not invert(blk, inv):
+            return False
+        for a in range(7):
+            for b in range(7):
+                Ainv[o + a, o + b] = inv[a, b]
+    for i in range(m):
+        for j in range(m):
+            Bm[i, j] = J[i, m + j]
+    # C A^{-1}, block by block
+    for i in range(m):
+        for j in range(nh):
+            CAi[i, j] = J[m + i, j] * Ainv[j, j]
+        for o in range(nh, m, 7):
+            for b in range(7):
+                acc = 0.0
+                for a in range(7):
+                    acc += J[m + i, o + a] * Ainv[o + a, o + b]
+                CAi[i, o + b] = acc
+    # S = D - (C A^{-1}) B, with the (sparse) non-zeros of B
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            S[i, j] = J[m + i, m + j]
+    for k in range(m):
+        for j in range(m):
+            bkj = Bm[k, j]
+            if bkj != 0.0:
+                for i in range(m):
+                    S[i, j] -= CAi[i, k] * bkj
+    return invert(S, Sinv)
+
+
+@njit(cache=True, nogil=True)
+def solve_newton(blocks, r, out):  # pragma: no cover
+    """``out = J^{-1} r`` from :func:`factor_newton`'s blocks (r, out: (n,), distinct)."""
+    m = blocks.shape[1]
+    Ainv = blocks[0]
+    Bm = blocks[1]
+    CAi = blocks[2]
+    Sinv = blocks[3]
+    rb = r[m:] - np.dot(CAi, r[:m])
+    db = np.dot(Sinv, rb)
+    out[m:] = db
+    out[:m] = np.dot(Ainv, r[:m] - np.dot(Bm, db))
+
+
+@njit(cache=True, nogil=True)
+def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
+                   beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
+                   blocks, r):  # pragma: no cover
+    """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``, factorised into ``blocks``.
+
+    Writes the residual into ``r`` (n,). Returns ``dr/dP`` of the bodies, shape (n, N),
+    and False if ``J_new`` is singular.
     """
     N = mass.shape[0]
     n = zb.shape[0]
-    _, J, Jp, _ = blade_residual(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
+    rr, J, Jp, _ = blade_residual(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                  c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
                                  np.zeros((N, 3)), np.zeros((N, 3, 3)), np.zeros(3), False,
                                  True)
+    r[:] = rr
     for i in range(n):
         J[i, i] += (a0 / h) * E[i]
     if w != 0.0:
         for i in range(n):
             for j in range(n):
                 J[i, j] += w * (E[i] * Kgen[i, j])
-    return Jp, invert(J, jinv)
+    return Jp, factor_newton(J, blocks)
 
 
 @njit(cache=True, nogil=True)
 def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, inertia,
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E, Kgen,
-               tol, max_iter, jinv, ref, z, F, G):  # pragma: no cover
+               tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
+               z_prev):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -156,43 +232,81 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     nh ... c_ac : model arrays (see :func:`rotorid.multibody.system.blade_residual`)
     input_bodies : (n_p,) int; E : (n,) mass diagonal; Kgen : (n, n) shaft generator
     tol : Newton tolerance; max_iter : iteration limit (4 x the model's)
-    jinv : (n, n) in/out, stored inverse Newton matrix, evaluated at hub angle ``ref[0]``
-    ref : (2,) in/out, ``[hub angle of jinv, jinv valid (1.0) or not (0.0)]``
+    blocks : (4, m, m) in/out, the factorised Newton matrix (:func:`factor_newton`) at
+        hub angle ``ref[0]``
+    ref : (5,) in/out, ``[hub angle of blocks, blocks valid (1.0) or not (0.0),
+        modified-Newton iterations so far, Jacobian evaluations so far (two counters for
+        benchmarks), last observed contraction of the modified iterations]``
     z : (n,) out, converged state at ``t_new``
-    F : (n, n) out, ``dz/dx``; G : (n, n_p) out, ``dz/dp``
+    Phi : (m, n) in/out, the rows ``b = (v, mu)`` of ``F = dz/dx``
+    Gb : (m, n_p) in/out, the rows ``b`` of ``G = dz/dp``
+    Gg : (m,) in/out, the rows ``b`` of ``dz/dg_eff``
+    use_pred : bool
+        Start Newton from the linearised previous step (below) instead of ``x`` turned
+        with the hub. Needs ``Phi``, ``Gb``, ``Gg``, ``blocks`` and ``ref`` of the
+        previous step.
+    dx : (n,) ``G(-omega h) x - x_prev``; dp : (n_p,) ``p - p_prev``; dg : m/s^2, the
+        change of ``g_eff``; z_prev : (n,) the previous step's converged state (all only
+        read with ``use_pred``)
 
     Returns
     -------
     ok : bool
-        False if Newton did not converge (``jinv`` then holds its last matrix).
+        False if Newton did not converge (``blocks`` then hold its last matrix).
 
     Notes
     -----
     Modified Newton with ``G(delta) J^{-1} G(delta)^T`` (model equivariance under shaft
-    rotations, :mod:`rotorid.multibody.stepper`); the predictor is ``x`` turned with the
-    hub. At the converged state ``J_new`` is evaluated exactly and inverted (it is also
-    the next step's Newton matrix); with ``J_prev = (a1/h) E G(w h)``
-
-    .. math:: F = -J_{new}^{-1} J_{prev}, \\qquad G = -J_{new}^{-1} J_p,
-
-    the rows of ``F`` being ``-(a1/h) G(w h)^T (E J^{-1}_{i,:})`` (``G^T = G(-w h)``).
+    rotations, :mod:`rotorid.multibody.stepper`). Predictor: the model is equivariant,
+    so this step's map is the previous one turned with the hub, ``z(x) = G(omega h)
+    z_prev(G(-omega h) x)``, and to first order ``z ~ G(omega h) (z_prev + F_prev dx +
+    G_prev dp + dz/dg dg)``; its error is second order in the Kalman correction and the
+    blade's motion over a step. Once the observed contraction ``rho`` of the modified
+    iterations predicts the next step below ``tol / 2``, the exact ``J`` is evaluated and
+    factorised at the iterate and a full Newton step taken with it; if that step is
+    below ``tol`` the state is converged and this ``J`` (within ``tol`` of the converged
+    state) gives ``F`` and ``G`` and is the next step's Newton matrix; otherwise the
+    iterations go on (and ``J`` is evaluated again at the end). A step costs one or two
+    residual evaluations and one Jacobian. With
+    ``J F = -J_prev = c E G(w h)``, ``c = -a1/h``, and ``J G = -J_p``, the ``b`` rows are
+    ``F_b = c [-S^{-1} C A^{-1}, S^{-1}] E G(w h)`` and ``G_b = -S^{-1} J_{p,b}`` (``J_p``
+    has no ``q`` rows); the ``q`` rows follow from the kinematic rows,
+    ``F_q = A^{-1} (c G(w h)_q - B F_b)`` (:func:`full_step_jacobians`).
     """
     N = mass.shape[0]
     n = x.shape[0]
+    m = n // 2
+    n_p = input_bodies.shape[0]
     psi = omega * t_new
     hrot = np.empty(n)
     rotate_blade_vector(x, nh, N, w * h, hrot)  # the BDF history term, G(w h) x_k
-    rotate_blade_vector(x, nh, N, omega * h, z)  # predictor: x turned with the hub
+    c = -a1 / h
+    work = np.empty(n)
+    dz = np.empty(n)
+    if use_pred and ref[1] != 0.0:
+        # F_prev dx + G_prev dp + dz/dg dg, the q rows through the kinematic rows
+        u = np.dot(Phi, dx) + np.dot(Gb, dp)
+        for i in range(m):
+            u[i] += Gg[i] * dg
+        rotate_blade_vector(dx, nh, N, w * h, work)
+        uq = np.dot(blocks[0], c * work[:m] - np.dot(blocks[1], u))
+        for i in range(m):
+            work[i] = z_prev[i] + uq[i]
+            work[m + i] = z_prev[m + i] + u[i]
+        rotate_blade_vector(work, nh, N, omega * h, z)
+    else:
+        rotate_blade_vector(x, nh, N, omega * h, z)  # x turned with the hub
     zdot = np.empty(n)
     gen = np.empty(n)
     r = np.empty(n)
-    work = np.empty(n)
-    dz = np.empty(n)
+    y = np.empty(n)
+    Jp = np.empty((n, N))
     if ref[1] == 0.0:
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
-        _, good = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
-                                kst, beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E,
-                                Kgen, jinv)
+        ref[3] += 1.0
+        Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
+                                  c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
+                                  h, w, E, Kgen, blocks, r)
         if not good:
             return False
         ref[0] = psi
@@ -201,13 +315,15 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     f0 = np.zeros((N, 3))
     last = np.inf
     ok = False
+    fresh = False  # blocks hold the exact J at (within tol of) the converged state
+    rho = ref[4] if ref[4] > 0.0 else 1.0  # contraction of the modified iterations
     for it in range(1, max_iter + 1):
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
         blade_residual_only(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
                             kst, beta, chain_par, hinge_damp, P_body, c_ac, f0, u0, False, r)
         delta = psi - ref[0]
         rotate_blade_vector(r, nh, N, -delta, work)
-        y = np.dot(jinv, work)
+        solve_newton(blocks, work, y)
         rotate_blade_vector(y, nh, N, delta, dz)
         size = 0.0
         for i in range(n):
@@ -215,47 +331,233 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             v = abs(dz[i]) / (1.0 + abs(z[i]))
             if v > size:
                 size = v
+        ref[2] += 1.0
         if size <= tol:
             ok = True
             break
-        if size > 0.25 * last or it % 6 == 0:
+        if last < np.inf:
+            rho = min(max(size / last, 1e-6), 1.0)
+        finish = rho * size <= 0.5 * tol  # the next step would be below tol
+        if finish or size > 0.25 * last or it % 6 == 0:
+            # the exact Jacobian at the iterate; when finishing also a full Newton step
             _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
-            _, good = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
-                                    c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                    h, w, E, Kgen, jinv)
+            ref[3] += 1.0
+            Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
+                                      c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
+                                      a0, h, w, E, Kgen, blocks, r)
             if not good:
                 ref[1] = 0.0
                 return False
             ref[0] = psi
+            if finish:
+                solve_newton(blocks, r, dz)
+                step = 0.0
+                for i in range(n):
+                    z[i] -= dz[i]
+                    v = abs(dz[i]) / (1.0 + abs(z[i]))
+                    if v > step:
+                        step = v
+                rho = min(max(step / size, 1e-6), 1.0)
+                size = step
+                if size <= tol:
+                    ok = True
+                    fresh = True
+                    break
         last = size
+    ref[4] = rho
     if not ok:
         return False
-    # exact Jacobians at the converged state
-    _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
-    Jp, good = _newton_inverse(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
-                             kst, beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
-                             jinv)
-    if not good:
-        ref[1] = 0.0
-        return False
-    ref[0] = psi
-    c = -a1 / h
+    if not fresh:
+        # exact Jacobians at the converged state
+        _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
+        ref[3] += 1.0
+        Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
+                                  c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
+                                  h, w, E, Kgen, blocks, r)
+        if not good:
+            ref[1] = 0.0
+            return False
+        ref[0] = psi
+    Sinv = blocks[3]
+    Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
     row = np.empty(n)
-    out = np.empty(n)
-    for i in range(n):
-        for j in range(n):
-            F[i, j] = c * (jinv[i, j] * E[j])
+    for i in range(m):
+        for j in range(m):
+            Phi[i, j] = -c * Y[i, j]
+            Phi[i, m + j] = c * (Sinv[i, j] * E[m + j])
         if w != 0.0:
-            # F_i = -(a1/h) (J^-1_i E) G(w h) = G(-w h) applied to the row
-            row[:] = F[i]
-            rotate_blade_vector(row, nh, N, -w * h, out)
-            F[i, :] = out
-    n_p = input_bodies.shape[0]
-    Jpi = np.empty((n, n_p))
+            # row i of F_b E-scaled, times G(w h) = G(-w h) applied to the row
+            row[:] = Phi[i]
+            rotate_blade_vector(row, nh, N, -w * h, work)
+            Phi[i, :] = work
+    Jpb = np.empty((m, n_p))
     for j in range(n_p):
-        Jpi[:, j] = Jp[:, input_bodies[j]]
-    G[:, :] = -np.dot(jinv, Jpi)
+        for i in range(m):
+            Jpb[i, j] = Jp[m + i, input_bodies[j]]
+    Gb[:, :] = -np.dot(Sinv, Jpb)
+    # dz/dg_eff = -J^{-1} dr/dg: dr/dg is the body masses on the vertical force rows
+    for i in range(m):
+        acc = 0.0
+        for b in range(N):
+            acc += Sinv[i, nh + 6 * b + 2] * mass[b]
+        Gg[i] = -acc
     return True
+
+
+@njit(cache=True, nogil=True)
+def full_step_jacobians(blocks, Phi, Gb, c, w, h, nh, N, F, G):  # pragma: no cover
+    """Whole ``F`` (n, n) and ``G`` (n, n_p) from the ``b`` rows and the blocks.
+
+    ``F_q = A^{-1} (c G(w h)_q - B F_b)`` and ``G_q = -A^{-1} B G_b`` (the kinematic rows
+    of ``J F = c E G(w h)`` and ``J G = -J_p``; ``E = 1`` on ``q``).
+    """
+    m = blocks.shape[1]
+    n = 2 * m
+    Rq = np.empty((m, n))  # q rows of G(w h)
+    e = np.zeros(n)
+    col = np.empty(n)
+    for j in range(n):
+        e[:] = 0.0
+        e[j] = 1.0
+        rotate_blade_vector(e, nh, N, w * h, col)
+        Rq[:, j] = col[:m]
+    F[m:, :] = Phi
+    F[:m, :] = np.dot(blocks[0], c * Rq - np.dot(blocks[1], Phi))
+    G[m:, :] = Gb
+    G[:m, :] = -np.dot(blocks[0], np.dot(blocks[1], Gb))
+
+
+@njit(cache=True, nogil=True)
+def _row_pattern(M, cols, counts):  # pragma: no cover
+    """Column indices of the non-zeros of each row of ``M`` (m, m) into ``cols``/``counts``."""
+    for i in range(M.shape[0]):
+        k = 0
+        for j in range(M.shape[1]):
+            if M[i, j] != 0.0:
+                cols[i, k] = j
+                k += 1
+        counts[i] = k
+
+
+@njit(cache=True, nogil=True)
+def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, sel, q_diag):  # pragma: no cover
+    """``F_a P F_a^T + Q`` (as :func:`rotorid.estimation._kernels.propagate_covariance`)
+    from the ``b`` rows of ``[F G]`` and the Newton blocks, without forming ``F_q``.
+
+    With ``Psi_b = [F_b, G_b]`` and ``[F G]_q = A^{-1} (c [G(w h)_q, 0] - B Psi_b)``:
+    ``T = [F G] P`` is ``T_b = Psi_b P`` and ``T_q = A^{-1} (c (G(w h) P)_q - B T_b)``;
+    ``P^-_{x,b} = T Psi_b^T``, ``P^-_{qq} = (c (T_q G(w h)^T)_q - P^-_{q,b} B^T) A^{-T}``,
+    ``P^-_{x,p} = T_p``, ``P^-_{pp} = P_pp``. ``A^{-1}`` and ``B`` are sparse (block
+    diagonal; at most 4 non-zeros a row), so the cost is two products with ``Psi_b``
+    instead of two with the whole ``[F G]``: about half. ``sel`` (n_sel,) lists the
+    columns of ``[F G]`` that can be non-zero (``E != 0`` and the inputs).
+    Returns the new covariance and the scan of ``symmetrise_and_scan``.
+    """
+    m = blocks.shape[1]
+    n = 2 * m
+    n_a = P.shape[0]
+    n_p = n_a - n
+    ns = sel.shape[0]
+    Ainv = blocks[0]
+    Bm = blocks[1]
+    acols = np.empty((m, m), np.int64)
+    acnt = np.empty(m, np.int64)
+    bcols = np.empty((m, m), np.int64)
+    bcnt = np.empty(m, np.int64)
+    _row_pattern(Ainv, acols, acnt)
+    _row_pattern(Bm, bcols, bcnt)
+    Psi = np.empty((m, ns))
+    Psel = np.empty((ns, n_a))
+    for cc in range(ns):
+        j = sel[cc]
+        if j < n:
+            for i in range(m):
+                Psi[i, cc] = Phi[i, j]
+        else:
+            for i in range(m):
+                Psi[i, cc] = Gb[i, j - n]
+        Psel[cc, :] = P[j, :]
+    T = np.empty((n, n_a))
+    T[m:, :] = np.dot(Psi, Psel)  # T_b
+    # T_q = A^{-1} (c (G(w h) P)_q - B T_b)
+    RP = np.empty((m, n_a))
+    if w == 0.0:
+        for i in range(m):
+            RP[i, :] = c * P[i, :]
+    else:
+        col = np.empty(n)
+        out = np.empty(n)
+        for j in range(n_a):
+            for i in range(n):
+                col[i] = P[i, j]
+            rotate_blade_vector(col, nh, N, w * h, out)
+            for i in range(m):
+                RP[i, j] = c * out[i]
+    for i in range(m):
+        for kk in range(bcnt[i]):
+            k = bcols[i, kk]
+            f = Bm[i, k]
+            for j in range(n_a):
+                RP[i, j] -= f * T[m + k, j]
+    for i in range(m):
+        for j in range(n_a):
+            T[i, j] = 0.0
+        for kk in range(acnt[i]):
+            k = acols[i, kk]
+            f = Ainv[i, k]
+            for j in range(n_a):
+                T[i, j] += f * RP[k, j]
+    Tsel = np.empty((n, ns))
+    for i in range(n):
+        for cc in range(ns):
+            Tsel[i, cc] = T[i, sel[cc]]
+    Pxb = np.dot(Tsel, Psi.T)  # (n, m)
+    # P_qq = (c (T_q G(w h)^T)_q - P_qb B^T) A^{-T}
+    W = np.empty((m, m))
+    if w == 0.0:
+        for i in range(m):
+            for j in range(m):
+                W[i, j] = c * T[i, j]
+    else:
+        row = np.empty(n)
+        out = np.empty(n)
+        for i in range(m):
+            for j in range(n):
+                row[j] = T[i, j]
+            rotate_blade_vector(row, nh, N, w * h, out)
+            for j in range(m):
+                W[i, j] = c * out[j]
+    for j in range(m):
+        for kk in range(bcnt[j]):
+            k = bcols[j, kk]
+            f = Bm[j, k]
+            for i in range(m):
+                W[i, j] -= Pxb[i, k] * f
+    Pn = np.empty((n_a, n_a))
+    for i in range(m):
+        for j in range(m):
+            acc = 0.0
+            for kk in range(acnt[j]):
+                k = acols[j, kk]
+                acc += W[i, k] * Ainv[j, k]
+            Pn[i, j] = acc
+    for i in range(n):
+        for j in range(m):
+            Pn[i, m + j] = Pxb[i, j]
+    for i in range(m):
+        for j in range(m):
+            Pn[m + j, i] = Pxb[i, j]
+    for i in range(n):
+        for j in range(n_p):
+            Pn[i, n + j] = T[i, n + j]
+            Pn[n + j, i] = T[i, n + j]
+    for i in range(n_p):
+        for j in range(n_p):
+            Pn[n + i, n + j] = P[n + i, n + j]
+    for i in range(n_a):
+        Pn[i, i] += q_diag[i]
+    total, dmin, dmax = symmetrise_and_scan(Pn)
+    return Pn, total, dmin, dmax
 
 
 @njit(cache=True, nogil=True)
@@ -356,9 +658,9 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status,
-                 jinv_save, ref_save, blade, n_blades, h, omega, w, a0, a1, g_eff, nh, mass,
+                 blocks_save, ref_save, blade, n_blades, h, omega, w, a0, a1, g_eff, nh, mass,
                  inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies,
-                 E, Kgen, tol, max_iter, jinv, ref, Qd, Rd, idx3, axis, rotating, dummy,
+                 E, Kgen, tol, max_iter, blocks, ref, Qd, Rd, idx3, axis, rotating, dummy,
                  dummy_std, quat, vidx):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
@@ -368,8 +670,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     (n_t, n_s), (n_t,); ``P`` (n_a, n_a) in/out the posterior covariance at the current
     step; ``g_eff`` (n_t,) ramped gravity at ``t_k``. On a stop at step ``k``
     (``status = [code, k]``) every record up to ``k`` and ``P`` are the posterior at step
-    ``k``, and ``jinv``/``ref`` are restored to their values at the start of the step,
-    so the step can be redone from there; this also holds when a kernel raises.
+    ``k``, and ``blocks``/``ref`` are restored to their values at the start of the step,
+    so the step can be redone from there; this also holds when a kernel raises. The
+    prediction is :func:`blade_step` (from the second step of a call on with its
+    linearised-previous-step Newton predictor) and :func:`propagate_structured`.
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
@@ -380,11 +684,33 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     m = n_s + n_d
     x = X[k0, blade].copy()
     p = Pp[k0, blade].copy()
+    m_half = n_x // 2
     z = np.empty(n_x)
-    F = np.empty((n_x, n_x))
-    G = np.empty((n_x, n_p))
+    Phi = np.empty((m_half, n_x))
+    Gb = np.empty((m_half, n_p))
+    Gg = np.empty(m_half)
     P_body = np.zeros(N)
-    EMPTY2 = np.zeros((0, 0))
+    c_hist = -a1 / h
+    # columns of [F G] that can be non-zero: E != 0 (the others multiply a zero history)
+    n_sel = n_p
+    for j in range(n_x):
+        if E[j] != 0.0:
+            n_sel += 1
+    sel = np.empty(n_sel, np.int64)
+    cnt = 0
+    for j in range(n_x):
+        if E[j] != 0.0:
+            sel[cnt] = j
+            cnt += 1
+    for j in range(n_p):
+        sel[cnt + j] = n_x + j
+    # the predictor's history: previous posterior, inputs and converged state
+    have_pred = False
+    x_prev = np.empty(n_x)
+    p_prev = np.empty(n_p)
+    z_prev = np.empty(n_x)
+    dx = np.empty(n_x)
+    dpv = np.empty(n_p)
     # H in the sparse form of joseph_update_sparse; dummy rows select one state
     hi = np.zeros((m, 3), np.int64)
     hv = np.zeros((m, 3))
@@ -403,7 +729,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     offset = 2.0 * np.pi * blade / n_blades
     for k in range(k0, k1):
         status[1] = k
-        jinv_save[:, :] = jinv
+        blocks_save[:, :, :] = blocks
         ref_save[:] = ref
         for i in range(n_s):
             if not np.isfinite(ys[k + 1, i]):
@@ -413,20 +739,31 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         t_new = (k + 1) * h
         for j in range(n_p):
             P_body[input_bodies[j]] = p[j]
+        if have_pred:
+            rotate_blade_vector(x, nh, N, -omega * h, dx)
+            for i in range(n_x):
+                dx[i] -= x_prev[i]
+            for j in range(n_p):
+                dpv[j] = p[j] - p_prev[j]
         ok = blade_step(x, P_body, t_new, h, omega * t_new + offset, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
-                        hinge_damp, c_ac, input_bodies, E, Kgen, tol, max_iter, jinv, ref, z,
-                        F, G)
+                        hinge_damp, c_ac, input_bodies, E, Kgen, tol, max_iter, blocks, ref, z,
+                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev)
         if not ok or not np.isfinite(np.dot(z, z)):
-            jinv[:, :] = jinv_save
+            blocks[:, :, :] = blocks_save
             ref[:] = ref_save
             status[0] = STOP_FAILED
             return
-        Pn, total, dmin, dmax = propagate_covariance(F, G, P, Qd, EMPTY2)
+        x_prev[:] = x
+        p_prev[:] = p
+        z_prev[:] = z
+        have_pred = True
+        Pn, total, dmin, dmax = propagate_structured(P, Phi, Gb, blocks, c_hist, w, h, nh, N,
+                                                     sel, Qd)
         if not (np.isfinite(np.dot(z, z) + np.dot(p, p)) and np.isfinite(total)) or (
             dmin < -_DIAG_RTOL * dmax
         ):
-            jinv[:, :] = jinv_save
+            blocks[:, :, :] = blocks_save
             ref[:] = ref_save
             status[0] = STOP_FAILED
             return
@@ -456,7 +793,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, nu, r_diag,
                                                                        n_s)
         if not ok2:
-            jinv[:, :] = jinv_save
+            blocks[:, :, :] = blocks_save
             ref[:] = ref_save
             status[0] = STOP_FAILED
             return
@@ -465,7 +802,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         if not (np.isfinite(np.dot(x_new, x_new) + np.dot(p_new, p_new)) and np.isfinite(total)) or (
             dmin < -_DIAG_RTOL * dmax
         ):
-            jinv[:, :] = jinv_save
+            blocks[:, :, :] = blocks_save
             ref[:] = ref_save
             status[0] = STOP_FAILED
             return

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rotorid.estimation import _rotor_kernels as rk
-from rotorid.estimation._rotor_kernels import blade_step
+from rotorid.estimation._rotor_kernels import blade_step, full_step_jacobians
 from rotorid.estimation.akf import FilterState, check_covariance, predict, update
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import MeasureResult, StepResult
@@ -104,10 +104,10 @@ class BladeFilterModel:
         self.n_p = model.n_inputs_per_blade
         self._E = mass_diagonal(model)
         nh, n_b = model.n_hinges, model.n_bodies
-        # Modified-Newton matrix: the inverse of J_new at hub angle _ref[0], valid iff
-        # _ref[1] == 1 (kept between steps, see step()).
-        self._jinv = np.zeros((self.n_x, self.n_x))
-        self._ref = np.zeros(2)
+        # Modified-Newton matrix: J_new at hub angle _ref[0] by block elimination
+        # (_rotor_kernels.factor_newton), valid iff _ref[1] == 1 (kept between steps).
+        self._blocks = np.zeros((4, self.n_x // 2, self.n_x // 2))
+        self._ref = np.zeros(5)
         self._Kgen = blade_generator_matrix(nh, n_b)
         self._input_bodies = np.asarray(model.input_bodies, dtype=np.int64)
         a = BDF_COEFFICIENTS[1]
@@ -131,11 +131,11 @@ class BladeFilterModel:
 
     @property
     def _lu(self) -> np.ndarray | None:
-        """The stored inverse Newton matrix, None before the first step.
+        """The stored factorised Newton matrix, None before the first step.
 
         Assigning None makes the next step start Newton from a fresh Jacobian.
         """
-        return self._jinv if self._ref[1] else None
+        return self._blocks if self._ref[1] else None
 
     @_lu.setter
     def _lu(self, value: np.ndarray | None) -> None:
@@ -163,16 +163,23 @@ class BladeFilterModel:
         )
         P_body = np.zeros(um.n_bodies)
         P_body[self._input_bodies] = p
-        z = np.empty(self.n_x)
-        F = np.empty((self.n_x, self.n_x))
-        G = np.empty((self.n_x, self.n_p))
+        n, m = self.n_x, self.n_x // 2
+        z = np.empty(n)
+        Phi = np.empty((m, n))
+        Gb = np.empty((m, self.n_p))
         ok = blade_step(
             np.ascontiguousarray(x, dtype=float), P_body, t_new, h,
             blade_azimuth(um, self.blade, t_new), g_eff, *self._consts, self._tol,
-            self._max_iter, self._jinv, self._ref, z, F, G,
+            self._max_iter, self._blocks, self._ref, z, Phi, Gb, np.zeros(m), False,
+            np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n),
         )
         if not ok:
             raise FilterDiverged(f"user-model Newton did not converge (blade {self.blade})", step=k)
+        F = np.empty((n, n))
+        G = np.empty((n, self.n_p))
+        a1 = BDF_COEFFICIENTS[1][1]
+        full_step_jacobians(self._blocks, Phi, Gb, -a1 / h, um.frame_rate, h, um.n_hinges,
+                            um.n_bodies, F, G)
         return StepResult(z, F, G)
 
     def measure(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
@@ -374,15 +381,15 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         """Steps ``k0 .. k1-1`` of blade ``b``; the first failure as ``(k, error)``."""
         m = models[b]
         status = np.zeros(2, dtype=np.int64)
-        jinv_save = np.empty_like(m._jinv)
+        blocks_save = np.empty_like(m._blocks)
         ref_save = np.empty_like(m._ref)
         k = k0
         while k < k1:
             try:
                 rk.filter_steps(
                     k, k1, ys_b[b], X, Pp, Pdiag, Pin, Pv, ypred_b[b], innov_b[b], nis_b[b],
-                    P_b[b], status, jinv_save, ref_save, b, n_bl, dt, *m._consts[:4],
-                    g_eff, *m._consts[4:], m._tol, m._max_iter, m._jinv, m._ref, Qd, Rd,
+                    P_b[b], status, blocks_save, ref_save, b, n_bl, dt, *m._consts[:4],
+                    g_eff, *m._consts[4:], m._tol, m._max_iter, m._blocks, m._ref, Qd, Rd,
                     m._sensor_idx, m._axis, m._rotating, dummy_idx, pb.filter.dummy_std,
                     m.quat_index, vidx,
                 )
@@ -391,7 +398,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
             if status[0] == rk.STOP_NONE:
                 break
             k = int(status[1])
-            m._jinv[...], m._ref[...] = jinv_save, ref_save
+            m._blocks[...], m._ref[...] = blocks_save, ref_save
             try:
                 python_step(k, b)
             except FilterDiverged as exc_:

@@ -11,7 +11,7 @@ import pytest
 from rotorid.config import load_problem
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.rotor_filter import BladeFilterModel, run_rotor_filter, tangent_basis
-from rotorid.multibody.integrator import Excitation
+from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
 from rotorid.multibody.system import blade_state_slices, build_user_model, initial_state
 from tests.conftest import ROOT
 
@@ -110,3 +110,109 @@ def test_diverging_filter_names_step_and_time(problem):
     with pytest.raises(FilterDiverged, match=r"step 3\d, t = 0\.03\d* s") as exc:
         run_rotor_filter(problem, problem.layout("table2"), ys)
     assert "block" in str(exc.value)  # names the blade too
+
+
+def _python_filter(pb, layout, ys):
+    """The filter step by step through the Python path only (``BladeFilterModel.step`` +
+    :func:`akf.predict` / :func:`akf.update` + projection): an independent oracle of the
+    compiled blade loop (``_rotor_kernels.filter_steps``), which shares only the model
+    kernels with it."""
+    from rotorid.estimation.akf import FilterState, predict, update
+    from rotorid.estimation.rotor_filter import _covariances
+
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs,
+                          corotating=pb.user_model.corotating_bdf)
+    exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
+    sensors = pb.layout(layout).sensors
+    n_s = len(sensors)
+    n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
+    Qd, P0, Rd = _covariances(pb, n_x, n_p, um.n_q, um.n_q + um.n_v, n_s, sensors)
+    xs, ps, pdiag = [], [], []
+    for b in range(pb.rotor.n_blades):
+        m = BladeFilterModel(um, b, sensors, pb.simulation.dt, exc)
+        st = FilterState(initial_state(um)[blade_state_slices(um)[b]].copy(),
+                         np.full(n_p, pb.filter.initial_input), P0.copy())
+        xb, pbb, db = [st.x], [st.p], [np.diagonal(st.P).copy()]
+        for k in range(ys.shape[0] - 1):
+            st = predict(st, m, Qd, k)
+            st, _ = update(st, ys[k + 1, b * n_s:(b + 1) * n_s], m, Rd, k + 1)
+            st = FilterState(m.project(st.x), st.p, st.P)
+            xb.append(st.x)
+            pbb.append(st.p)
+            db.append(np.diagonal(st.P).copy())
+        xs.append(xb)
+        ps.append(pbb)
+        pdiag.append(db)
+    sw = lambda a: np.swapaxes(np.array(a), 0, 1)  # noqa: E731 - (blade, t) -> (t, blade)
+    return sw(xs), sw(ps), sw(pdiag)
+
+
+def test_compiled_filter_loop_equals_python_path(problem):
+    """The compiled per-blade loop (structured Newton, block elimination, covariance
+    products) gives the Python path's estimates and covariances, to the Newton tolerance."""
+    ys = _synthetic_measurements(problem, "table3")
+    est = run_rotor_filter(problem, problem.layout("table3"), ys)
+    x, p, pdiag = _python_filter(problem, "table3", ys)
+    scale = np.abs(x).max(axis=(0, 1))
+    np.testing.assert_allclose(est.x, x, rtol=0, atol=1e-8 * max(scale.max(), 1.0))
+    np.testing.assert_allclose(est.p, p, rtol=1e-7, atol=1e-7 * np.abs(p).max())
+    np.testing.assert_allclose(est.P_diag, pdiag, rtol=1e-7, atol=1e-12 * np.abs(pdiag).max())
+
+
+def _stepped_model(pb, n_steps=5):
+    m, x = _blade_model(pb)
+    for k in range(n_steps):
+        x = m.step(x, np.array([40.0, 90.0]), k).x_next
+    return m, x
+
+
+def test_block_elimination_solves_the_newton_matrix(problem):
+    """``factor_newton`` + ``solve_newton`` (Schur complement on the kinematic rows) solve
+    with the exact Newton matrix as a dense LU does."""
+    from rotorid.estimation import _rotor_kernels as rk
+    from rotorid.multibody.stepper import blade_generator_matrix
+    from rotorid.multibody.system import blade_residual
+
+    m, x = _stepped_model(problem)
+    um = m.um
+    omega, w, a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par, damp, c_ac = (
+        m._consts[:14])
+    rng = np.random.default_rng(5)
+    zdot = rng.normal(size=x.size)
+    P = np.array([0.0, 0.0, 40.0, 90.0])
+    _, J, _, _ = blade_residual(x, zdot, 0.7, omega, 9.81, nh, mass, inertia, c_in, c_out,
+                                kst, beta, chain_par, damp, P, c_ac, np.zeros((4, 3)),
+                                np.zeros((4, 3, 3)), np.zeros(3), False, True)
+    dt = problem.simulation.dt
+    J = J + np.diag(a0 / dt * m._E) + w * m._E[:, None] * blade_generator_matrix(nh, um.n_bodies)
+    blocks = np.empty((4, x.size // 2, x.size // 2))
+    assert rk.factor_newton(J, blocks)
+    r = rng.normal(size=x.size)
+    out = np.empty_like(r)
+    rk.solve_newton(blocks, r, out)
+    expected = np.linalg.solve(J, r)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def test_structured_covariance_equals_dense_product(problem):
+    """The prediction ``F_a P F_a^T + Q`` from the ``(v, mu)`` rows and the Newton blocks
+    equals the dense product with the whole ``F`` (``propagate_covariance``)."""
+    from rotorid.estimation import _rotor_kernels as rk
+    from rotorid.estimation._kernels import propagate_covariance
+
+    m, x = _stepped_model(problem)
+    res = m.step(x, np.array([40.0, 90.0]), 5)
+    n, n_p = m.n_x, m.n_p
+    half = n // 2
+    n_a = n + n_p
+    rng = np.random.default_rng(11)
+    A = rng.normal(size=(n_a, n_a)) * np.r_[np.full(n, 1e-3), np.full(n_p, 10.0)]
+    P = A @ A.T
+    q = rng.uniform(1e-9, 1e-6, size=n_a)
+    sel = np.r_[np.flatnonzero(m._E != 0.0), n + np.arange(n_p)].astype(np.int64)
+    dense, *_ = propagate_covariance(res.F, res.G, P, q, np.zeros((0, 0)))
+    h = problem.simulation.dt
+    structured, *_ = rk.propagate_structured(
+        P, np.ascontiguousarray(res.F[half:]), np.ascontiguousarray(res.G[half:]), m._blocks,
+        -BDF_COEFFICIENTS[1][1] / h, m.um.frame_rate, h, m.um.n_hinges, m.um.n_bodies, sel, q)
+    np.testing.assert_allclose(structured, dense, rtol=0, atol=1e-11 * np.abs(dense).max())
