@@ -1,29 +1,115 @@
 """Throughput of the finite-segment user model (prints a table; no assertions).
 
-Run: ``python bench/bench_user_model.py``. Times the compiled stepper (gravity case,
-steady rotation after the ramp, dt = 1 ms, BDF1) for the paper rotor and for larger
-models, plus the Python-level aero stepping and the estimator's ``step`` API.
+Run: ``python bench/bench_user_model.py [--kernels-only]``. Times the blade kernels on
+the paper blade (``configs/paper.yaml``: the residual and Jacobian of
+:func:`~rotorid.multibody.system.blade_residual`, the fast Jacobian
+:func:`~rotorid.multibody.jacobian.blade_jacobian` and the residual-only kernel), the
+compiled stepper (gravity case, steady rotation after the ramp, dt = 1 ms, BDF1) for the
+paper rotor and for larger models, plus the Python-level aero stepping and the
+estimator's ``step`` API. For one-core figures run it under ``taskset -c 0``.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 from rich.console import Console
 from rich.table import Table
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from rotorid.config import load_problem  # noqa: E402
 from rotorid.multibody.integrator import Excitation, StepState, solve_step, step  # noqa: E402
+from rotorid.multibody.jacobian import blade_jacobian  # noqa: E402
 from rotorid.multibody.simulate import _integrate_no_aero  # noqa: E402
-from rotorid.multibody.system import build_user_model, initial_state  # noqa: E402
+from rotorid.multibody.system import (  # noqa: E402
+    blade_residual,
+    blade_residual_only,
+    blade_state_slices,
+    build_user_model,
+    initial_state,
+)
 from rotorid.spec import UserModelSpec  # noqa: E402
 from tests.unit.multibody_fixtures import paper_aero, paper_rotor  # noqa: E402
 
 DT = 1e-3
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@njit
+def _loop_residual_jac(n, z, zdot, psi, omega, g, nh, m, inertia, c_in, c_out, k, beta, par,
+                       damp, P, c_ac, f, D, u):
+    for _ in range(n):
+        blade_residual(z, zdot, psi, omega, g, nh, m, inertia, c_in, c_out, k, beta, par,
+                       damp, P, c_ac, f, D, u, False, True)
+
+
+@njit
+def _loop_jacobian(n, z, zdot, psi, omega, nh, m, inertia, c_in, c_out, k, beta, par, damp,
+                   P, c_ac, J, Jp):
+    for _ in range(n):
+        blade_jacobian(z, zdot, psi, omega, nh, m, inertia, c_in, c_out, k, beta, par, damp,
+                       P, c_ac, J, Jp)
+
+
+@njit
+def _loop_residual_only(n, z, zdot, psi, omega, g, nh, m, inertia, c_in, c_out, k, beta, par,
+                        damp, P, c_ac, f, u, r):
+    for _ in range(n):
+        blade_residual_only(z, zdot, psi, omega, g, nh, m, inertia, c_in, c_out, k, beta,
+                            par, damp, P, c_ac, f, u, False, r)
+
+
+def kernel_costs(n_calls: int = 20000) -> list[tuple[str, float, float]]:
+    """Microseconds per call of the blade kernels on the paper blade.
+
+    Returns ``(kernel, us/call from Python, us/call in a compiled loop)`` rows; the
+    compiled loop is what the GIL-released filter kernels see (no dispatch overhead).
+    """
+    pb = load_problem(ROOT / "configs" / "paper.yaml")
+    model = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    rng = np.random.default_rng(0)
+    z = initial_state(model, 0.3)[blade_state_slices(model)[0]]
+    z = z + 1e-3 * rng.standard_normal(z.size)
+    zdot = rng.standard_normal(z.size)
+    N, n = model.n_bodies, z.size
+    P = np.zeros(N)
+    P[list(model.input_bodies)] = 50.0
+    common = (z, zdot, 0.3, model.rotor.omega)
+    tail = (model.n_hinges, model.bodies.mass, model.bodies.inertia, model.c_inner,
+            model.c_outer, model.stiffness, model.spec.structural_damping,
+            model.chain.params, model.chain.damping, P, model.c_ac)
+    f, D, u = np.zeros((N, 3)), np.zeros((N, 3, 3)), np.zeros(3)
+    J, Jp, r = np.empty((n, n)), np.empty((n, N)), np.empty(n)
+    cases = [
+        ("blade_residual (r, J, Jp)",
+         lambda: blade_residual(*common, pb.rotor.gravity, *tail, f, D, u, False, True),
+         lambda k: _loop_residual_jac(k, *common, pb.rotor.gravity, *tail, f, D, u)),
+        ("blade_jacobian (J, Jp)",
+         lambda: blade_jacobian(*common, *tail, J, Jp),
+         lambda k: _loop_jacobian(k, *common, *tail, J, Jp)),
+        ("blade_residual_only (r)",
+         lambda: blade_residual_only(*common, pb.rotor.gravity, *tail, f, u, False, r),
+         lambda k: _loop_residual_only(k, *common, pb.rotor.gravity, *tail, f, u, r)),
+    ]
+    rows = []
+    for name, call, loop in cases:
+        call()
+        loop(10)
+        t0 = time.perf_counter()
+        for _ in range(n_calls):
+            call()
+        t_py = (time.perf_counter() - t0) / n_calls
+        t0 = time.perf_counter()
+        loop(n_calls)
+        t_nb = (time.perf_counter() - t0) / n_calls
+        rows.append((name, 1e6 * t_py, 1e6 * t_nb))
+    return rows
 
 
 def compiled_cost(n_blades: int, n_bodies: int, n_steps: int,
@@ -69,7 +155,18 @@ def python_cost(api: str, n_steps: int = 200) -> float:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--kernels-only", action="store_true", help="only the blade kernels")
+    args = ap.parse_args()
     console = Console()
+    tk = Table(title="Paper blade (2 hinges, 4 bodies, n = 60): blade kernels")
+    for col in ("kernel", "us/call (Python)", "us/call (compiled loop)"):
+        tk.add_column(col, justify="right")
+    for name, t_py, t_nb in kernel_costs():
+        tk.add_row(name, f"{t_py:.1f}", f"{t_nb:.1f}")
+    console.print(tk)
+    if args.kernels_only:
+        return
     table = Table(title="User model: compiled stepper, gravity, dt = 1 ms, BDF1, one core")
     for col in ("BDF", "blades", "N_b", "states", "us/step", "steps/s", "x real time",
                 "Newton it"):

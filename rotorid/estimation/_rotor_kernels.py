@@ -23,8 +23,9 @@ import numpy as np
 from numba import njit
 
 from rotorid.estimation._kernels import symmetrise_and_scan
+from rotorid.multibody.jacobian import blade_jacobian
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
-from rotorid.multibody.system import blade_residual, blade_residual_only
+from rotorid.multibody.system import blade_residual_only
 
 STOP_NONE = 0
 STOP_FALLBACK = 1
@@ -118,6 +119,18 @@ def invert(A, out):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def _row_pattern(M, cols, counts):  # pragma: no cover
+    """Column indices of the non-zeros of each row of ``M`` (m, m) into ``cols``/``counts``."""
+    for i in range(M.shape[0]):
+        k = 0
+        for j in range(M.shape[1]):
+            if M[i, j] != 0.0:
+                cols[i, k] = j
+                k += 1
+        counts[i] = k
+
+
+@njit(cache=True, nogil=True)
 def factor_newton(J, blocks):  # pragma: no cover
     """Block elimination of the Newton matrix ``J`` (n, n) into ``blocks`` (4, m, m).
 
@@ -152,27 +165,32 @@ def factor_newton(J, blocks):  # pragma: no cover
     for i in range(m):
         for j in range(m):
             Bm[i, j] = J[i, m + j]
-    # C A^{-1}, block by block
+    # C A^{-1}, block by block (rows contiguous)
     for i in range(m):
+        for j in range(m):
+            CAi[i, j] = 0.0
         for j in range(nh):
             CAi[i, j] = J[m + i, j] * Ainv[j, j]
         for o in range(nh, m, 7):
-            for b in range(7):
-                acc = 0.0
-                for a in range(7):
-                    acc += J[m + i, o + a] * Ainv[o + a, o + b]
-                CAi[i, o + b] = acc
-    # S = D - (C A^{-1}) B, with the (sparse) non-zeros of B
+            for a in range(7):
+                cia = J[m + i, o + a]
+                if cia != 0.0:
+                    for b in range(7):
+                        CAi[i, o + b] += cia * Ainv[o + a, o + b]
+    # S = D - (C A^{-1}) B, with the (sparse) rows of B
+    bcols = np.empty((m, m), np.int64)
+    bcnt = np.empty(m, np.int64)
+    _row_pattern(Bm, bcols, bcnt)
     S = np.empty((m, m))
     for i in range(m):
         for j in range(m):
             S[i, j] = J[m + i, m + j]
-    for k in range(m):
-        for j in range(m):
-            bkj = Bm[k, j]
-            if bkj != 0.0:
-                for i in range(m):
-                    S[i, j] -= CAi[i, k] * bkj
+        for k in range(m):
+            a = CAi[i, k]
+            if a != 0.0:
+                for kk in range(bcnt[k]):
+                    j = bcols[k, kk]
+                    S[i, j] -= a * Bm[k, j]
     return invert(S, Sinv)
 
 
@@ -201,11 +219,13 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
     """
     N = mass.shape[0]
     n = zb.shape[0]
-    rr, J, Jp, _ = blade_residual(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
-                                 c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
-                                 np.zeros((N, 3)), np.zeros((N, 3, 3)), np.zeros(3), False,
-                                 True)
-    r[:] = rr
+    J = np.empty((n, n))
+    Jp = np.empty((n, N))
+    blade_jacobian(zb, zdot, psi_b, omega, nh, mass, inertia, c_in, c_out, kst, beta,
+                   chain_par, hinge_damp, P_body, c_ac, J, Jp)
+    blade_residual_only(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
+                        beta, chain_par, hinge_damp, P_body, c_ac, np.zeros((N, 3)),
+                        np.zeros(3), False, r)
     for i in range(n):
         J[i, i] += (a0 / h) * E[i]
     if w != 0.0:
@@ -428,36 +448,22 @@ def full_step_jacobians(blocks, Phi, Gb, c, w, h, nh, N, F, G):  # pragma: no co
 
 
 @njit(cache=True, nogil=True)
-def _row_pattern(M, cols, counts):  # pragma: no cover
-    """Column indices of the non-zeros of each row of ``M`` (m, m) into ``cols``/``counts``."""
-    for i in range(M.shape[0]):
-        k = 0
-        for j in range(M.shape[1]):
-            if M[i, j] != 0.0:
-                cols[i, k] = j
-                k += 1
-        counts[i] = k
-
-
-@njit(cache=True, nogil=True)
-def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, sel, q_diag):  # pragma: no cover
+def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma: no cover
     """``F_a P F_a^T + Q`` (as :func:`rotorid.estimation._kernels.propagate_covariance`)
     from the ``b`` rows of ``[F G]`` and the Newton blocks, without forming ``F_q``.
 
-    With ``Psi_b = [F_b, G_b]`` and ``[F G]_q = A^{-1} (c [G(w h)_q, 0] - B Psi_b)``:
-    ``T = [F G] P`` is ``T_b = Psi_b P`` and ``T_q = A^{-1} (c (G(w h) P)_q - B T_b)``;
-    ``P^-_{x,b} = T Psi_b^T``, ``P^-_{qq} = (c (T_q G(w h)^T)_q - P^-_{q,b} B^T) A^{-T}``,
+    With ``Psi = [F_b, G_b]`` and ``[F G]_q = A^{-1} (c [G(w h)_q, 0] - B Psi)``:
+    ``T = [F G] P`` is ``T_b = Psi P`` and ``T_q = A^{-1} (c (G(w h) P)_q - B T_b)``;
+    ``P^-_{x,b} = T Psi^T``, ``P^-_{qq} = (c (T_q G(w h)^T)_q - P^-_{q,b} B^T) A^{-T}``,
     ``P^-_{x,p} = T_p``, ``P^-_{pp} = P_pp``. ``A^{-1}`` and ``B`` are sparse (block
-    diagonal; at most 4 non-zeros a row), so the cost is two products with ``Psi_b``
-    instead of two with the whole ``[F G]``: about half. ``sel`` (n_sel,) lists the
-    columns of ``[F G]`` that can be non-zero (``E != 0`` and the inputs).
+    diagonal; at most 4 non-zeros a row), so the cost is two products with ``Psi``
+    (m = n/2 rows) instead of two with the whole ``[F G]``.
     Returns the new covariance and the scan of ``symmetrise_and_scan``.
     """
     m = blocks.shape[1]
     n = 2 * m
     n_a = P.shape[0]
     n_p = n_a - n
-    ns = sel.shape[0]
     Ainv = blocks[0]
     Bm = blocks[1]
     acols = np.empty((m, m), np.int64)
@@ -466,24 +472,17 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, sel, q_diag):  # pr
     bcnt = np.empty(m, np.int64)
     _row_pattern(Ainv, acols, acnt)
     _row_pattern(Bm, bcols, bcnt)
-    Psi = np.empty((m, ns))
-    Psel = np.empty((ns, n_a))
-    for cc in range(ns):
-        j = sel[cc]
-        if j < n:
-            for i in range(m):
-                Psi[i, cc] = Phi[i, j]
-        else:
-            for i in range(m):
-                Psi[i, cc] = Gb[i, j - n]
-        Psel[cc, :] = P[j, :]
+    Psi = np.empty((m, n_a))
+    Psi[:, :n] = Phi
+    Psi[:, n:] = Gb
     T = np.empty((n, n_a))
-    T[m:, :] = np.dot(Psi, Psel)  # T_b
+    T[m:, :] = np.dot(Psi, P)  # T_b
     # T_q = A^{-1} (c (G(w h) P)_q - B T_b)
     RP = np.empty((m, n_a))
     if w == 0.0:
         for i in range(m):
-            RP[i, :] = c * P[i, :]
+            for j in range(n_a):
+                RP[i, j] = c * P[i, j]
     else:
         col = np.empty(n)
         out = np.empty(n)
@@ -500,18 +499,17 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, sel, q_diag):  # pr
             for j in range(n_a):
                 RP[i, j] -= f * T[m + k, j]
     for i in range(m):
+        k = acols[i, 0]
+        f = Ainv[i, k]
         for j in range(n_a):
-            T[i, j] = 0.0
-        for kk in range(acnt[i]):
+            T[i, j] = f * RP[k, j]
+        for kk in range(1, acnt[i]):
             k = acols[i, kk]
             f = Ainv[i, k]
             for j in range(n_a):
                 T[i, j] += f * RP[k, j]
-    Tsel = np.empty((n, ns))
-    for i in range(n):
-        for cc in range(ns):
-            Tsel[i, cc] = T[i, sel[cc]]
-    Pxb = np.dot(Tsel, Psi.T)  # (n, m)
+    Pxb = np.dot(T, np.ascontiguousarray(Psi.T))  # (n, m)
+    Pn = np.empty((n_a, n_a))
     # P_qq = (c (T_q G(w h)^T)_q - P_qb B^T) A^{-T}
     W = np.empty((m, m))
     if w == 0.0:
@@ -533,7 +531,6 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, sel, q_diag):  # pr
             f = Bm[j, k]
             for i in range(m):
                 W[i, j] -= Pxb[i, k] * f
-    Pn = np.empty((n_a, n_a))
     for i in range(m):
         for j in range(m):
             acc = 0.0
@@ -544,14 +541,14 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, sel, q_diag):  # pr
     for i in range(n):
         for j in range(m):
             Pn[i, m + j] = Pxb[i, j]
-    for i in range(m):
-        for j in range(m):
-            Pn[m + j, i] = Pxb[i, j]
-    for i in range(n):
         for j in range(n_p):
             Pn[i, n + j] = T[i, n + j]
-            Pn[n + j, i] = T[i, n + j]
+    for i in range(m):
+        for j in range(m):
+            Pn[m + i, j] = Pxb[j, i]
     for i in range(n_p):
+        for j in range(n):
+            Pn[n + i, j] = T[j, n + i]
         for j in range(n_p):
             Pn[n + i, n + j] = P[n + i, n + j]
     for i in range(n_a):
@@ -691,19 +688,6 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     Gg = np.empty(m_half)
     P_body = np.zeros(N)
     c_hist = -a1 / h
-    # columns of [F G] that can be non-zero: E != 0 (the others multiply a zero history)
-    n_sel = n_p
-    for j in range(n_x):
-        if E[j] != 0.0:
-            n_sel += 1
-    sel = np.empty(n_sel, np.int64)
-    cnt = 0
-    for j in range(n_x):
-        if E[j] != 0.0:
-            sel[cnt] = j
-            cnt += 1
-    for j in range(n_p):
-        sel[cnt + j] = n_x + j
     # the predictor's history: previous posterior, inputs and converged state
     have_pred = False
     x_prev = np.empty(n_x)
@@ -759,7 +743,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         z_prev[:] = z
         have_pred = True
         Pn, total, dmin, dmax = propagate_structured(P, Phi, Gb, blocks, c_hist, w, h, nh, N,
-                                                     sel, Qd)
+                                                     Qd)
         if not (np.isfinite(np.dot(z, z) + np.dot(p, p)) and np.isfinite(total)) or (
             dmin < -_DIAG_RTOL * dmax
         ):

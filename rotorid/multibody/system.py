@@ -31,7 +31,7 @@ from numba import njit
 
 from rotorid.multibody._strain_kernels import inner_strain, inner_strain_grad
 from rotorid.multibody.bodies import SegmentBodies, segment_bodies
-from rotorid.multibody.joints import HingeChain, chain_pose, hinge_chain
+from rotorid.multibody.joints import HingeChain, chain_pose, chain_pose_into, hinge_chain
 from rotorid.multibody.loads import add_aero_load, add_input_load, skew
 from rotorid.multibody.quaternion import (
     lmat,
@@ -534,7 +534,9 @@ def blade_residual_only(z, zdot, psi, omega, g_eff, nh, mass, inertia, c_in, c_o
     qdot = np.zeros(14)
     for h in range(nh):
         y[1 + h] = z[h]
-    pose, jc, _ = chain_pose(y, chain_par, False)
+    pose = np.empty(7)
+    jc = np.empty((7, 3))
+    chain_pose_into(y, chain_par, pose, jc, np.empty((7, 3, 3)), np.empty(126), False)
     s = np.zeros(6)
     G14 = np.zeros((6, 14))  # the generated kernel writes only structural non-zeros
     inner_strain_grad(pose, z[nh : nh + 7], np.zeros(3), c_in[0], s, G14)

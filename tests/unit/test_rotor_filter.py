@@ -209,10 +209,9 @@ def test_structured_covariance_equals_dense_product(problem):
     A = rng.normal(size=(n_a, n_a)) * np.r_[np.full(n, 1e-3), np.full(n_p, 10.0)]
     P = A @ A.T
     q = rng.uniform(1e-9, 1e-6, size=n_a)
-    sel = np.r_[np.flatnonzero(m._E != 0.0), n + np.arange(n_p)].astype(np.int64)
     dense, *_ = propagate_covariance(res.F, res.G, P, q, np.zeros((0, 0)))
     h = problem.simulation.dt
     structured, *_ = rk.propagate_structured(
         P, np.ascontiguousarray(res.F[half:]), np.ascontiguousarray(res.G[half:]), m._blocks,
-        -BDF_COEFFICIENTS[1][1] / h, m.um.frame_rate, h, m.um.n_hinges, m.um.n_bodies, sel, q)
+        -BDF_COEFFICIENTS[1][1] / h, m.um.frame_rate, h, m.um.n_hinges, m.um.n_bodies, q)
     np.testing.assert_allclose(structured, dense, rtol=0, atol=1e-11 * np.abs(dense).max())
