@@ -282,12 +282,14 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     z_prev(G(-omega h) x)``, and to first order ``z ~ G(omega h) (z_prev + F_prev dx +
     G_prev dp + dz/dg dg)``; its error is second order in the Kalman correction and the
     blade's motion over a step. Once the observed contraction ``rho`` of the modified
-    iterations predicts the next step below ``tol / 2``, the exact ``J`` is evaluated and
-    factorised at the iterate and a full Newton step taken with it; if that step is
-    below ``tol`` the state is converged and this ``J`` (within ``tol`` of the converged
-    state) gives ``F`` and ``G`` and is the next step's Newton matrix; otherwise the
-    iterations go on (and ``J`` is evaluated again at the end). A step costs one or two
-    residual evaluations and one Jacobian. With
+    iterations predicts the next step below ``50 tol``, the exact ``J`` is evaluated and
+    factorised at the iterate and a full Newton step taken with it. If that step is
+    below ``100 tol`` the state is converged: the error after a full Newton step is
+    quadratic in the step (``~1e-16`` here), and this ``J``, evaluated within ``100 tol``
+    of the solution, gives ``F`` and ``G`` (to that relative accuracy, ``1e-8`` by
+    default) and is the next step's Newton matrix. Otherwise the iterations go on until
+    a modified step is below ``tol`` and ``J`` is evaluated there. A step typically
+    costs one residual evaluation and one Jacobian. With
     ``J F = -J_prev = c E G(w h)``, ``c = -a1/h``, and ``J G = -J_p``, the ``b`` rows are
     ``F_b = c [-S^{-1} C A^{-1}, S^{-1}] E G(w h)`` and ``G_b = -S^{-1} J_{p,b}`` (``J_p``
     has no ``q`` rows); the ``q`` rows follow from the kinematic rows,
@@ -337,6 +339,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     ok = False
     fresh = False  # blocks hold the exact J at (within tol of) the converged state
     rho = ref[4] if ref[4] > 0.0 else 1.0  # contraction of the modified iterations
+    jac_tol = 100.0 * tol  # J_new within this of the solution is exact for F and G
     for it in range(1, max_iter + 1):
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
         blade_residual_only(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
@@ -357,7 +360,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             break
         if last < np.inf:
             rho = min(max(size / last, 1e-6), 1.0)
-        finish = rho * size <= 0.5 * tol  # the next step would be below tol
+        finish = rho * size <= 0.5 * jac_tol  # the next step would be below jac_tol
         if finish or size > 0.25 * last or it % 6 == 0:
             # the exact Jacobian at the iterate; when finishing also a full Newton step
             _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
@@ -379,7 +382,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                         step = v
                 rho = min(max(step / size, 1e-6), 1.0)
                 size = step
-                if size <= tol:
+                if size <= jac_tol:
+                    # converged: the error after a full Newton step is O(step^2)
                     ok = True
                     fresh = True
                     break
@@ -633,22 +637,14 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
             dxa[i] += Mt[r, i] * xr
     # P = (I-KH) P (I-KH)^T + K R K^T  (Joseph form), as W = (I-KH) P = P - K M^T,
     # P+ = W (I-KH)^T + K R K^T = W - (W H^T - K R) K^T
-    W = P.copy()
-    for i in range(n_a):
-        for r in range(m):
-            f = X[r, i]
-            for j in range(n_a):
-                W[i, j] -= f * Mt[r, j]
+    Kt = np.ascontiguousarray(X[:, :n_a])  # K^T
+    W = P - np.dot(Kt.T, Mt)
     V = np.empty((n_a, m))  # W H^T - K R
     for i in range(n_a):
         for q in range(m):
             V[i, q] = ((hv[q, 0] * W[i, hi[q, 0]] + hv[q, 1] * W[i, hi[q, 1]])
                        + hv[q, 2] * W[i, hi[q, 2]]) - X[q, i] * r_diag[q]
-    for i in range(n_a):
-        for q in range(m):
-            f = V[i, q]
-            for j in range(n_a):
-                W[i, j] -= f * X[q, j]
+    W -= np.dot(V, Kt)
     total, dmin, dmax = symmetrise_and_scan(W)
     return W, dxa, nis, True, total, dmin, dmax
 
