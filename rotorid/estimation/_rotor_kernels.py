@@ -210,7 +210,7 @@ def solve_newton(blocks, r, out):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
-                   beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E, Kgen,
+                   beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E,
                    blocks, r):  # pragma: no cover
     """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``, factorised into ``blocks``.
 
@@ -229,15 +229,22 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
     for i in range(n):
         J[i, i] += (a0 / h) * E[i]
     if w != 0.0:
-        for i in range(n):
-            for j in range(n):
-                J[i, j] += w * (E[i] * Kgen[i, j])
+        # + w E K with the shaft generator K (generator_blade_vector): x, y pairs of the
+        # body positions and velocities, and the Euler-parameter pairs
+        nq = nh + 7 * N
+        for i in range(N):
+            o = nh + 7 * i
+            v = nq + nh + 6 * i
+            for a, b, kab in ((o, o + 1, -1.0), (o + 1, o, 1.0), (o + 3, o + 6, -0.5),
+                              (o + 4, o + 5, -0.5), (o + 5, o + 4, 0.5), (o + 6, o + 3, 0.5),
+                              (v, v + 1, -1.0), (v + 1, v, 1.0)):
+                J[a, b] += w * (E[a] * kab)
     return Jp, factor_newton(J, blocks)
 
 
 @njit(cache=True, nogil=True)
 def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, inertia,
-               c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E, Kgen,
+               c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
                z_prev):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
@@ -250,7 +257,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     omega : rad/s hub speed; w : rad/s rate of the BDF frame (0: plain BDF1)
     a0, a1 : BDF1 coefficients
     nh ... c_ac : model arrays (see :func:`rotorid.multibody.system.blade_residual`)
-    input_bodies : (n_p,) int; E : (n,) mass diagonal; Kgen : (n, n) shaft generator
+    input_bodies : (n_p,) int; E : (n,) mass diagonal
     tol : Newton tolerance; max_iter : iteration limit (4 x the model's)
     blocks : (4, m, m) in/out, the factorised Newton matrix (:func:`factor_newton`) at
         hub angle ``ref[0]``
@@ -328,7 +335,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, Kgen, blocks, r)
+                                  h, w, E, blocks, r)
         if not good:
             return False
         ref[0] = psi
@@ -367,7 +374,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             ref[3] += 1.0
             Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                       c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
-                                      a0, h, w, E, Kgen, blocks, r)
+                                      a0, h, w, E, blocks, r)
             if not good:
                 ref[1] = 0.0
                 return False
@@ -397,7 +404,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, Kgen, blocks, r)
+                                  h, w, E, blocks, r)
         if not good:
             ref[1] = 0.0
             return False
@@ -653,7 +660,7 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
 def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status,
                  blocks_save, ref_save, blade, n_blades, h, omega, w, a0, a1, g_eff, nh, mass,
                  inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies,
-                 E, Kgen, tol, max_iter, blocks, ref, Qd, Rd, idx3, axis, rotating, dummy,
+                 E, tol, max_iter, blocks, ref, Qd, Rd, idx3, axis, rotating, dummy,
                  dummy_std, quat, vidx):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
@@ -727,7 +734,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
                 dpv[j] = p[j] - p_prev[j]
         ok = blade_step(x, P_body, t_new, h, omega * t_new + offset, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
-                        hinge_damp, c_ac, input_bodies, E, Kgen, tol, max_iter, blocks, ref, z,
+                        hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
                         Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev)
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save

@@ -58,7 +58,6 @@ from rotorid.estimation.model import MeasureResult, StepResult
 from rotorid.estimation.observability import observability_report
 from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
 from rotorid.multibody.kinematics import hub_matrix
-from rotorid.multibody.stepper import blade_generator_matrix
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -108,15 +107,14 @@ class BladeFilterModel:
         # (_rotor_kernels.factor_newton), valid iff _ref[1] == 1 (kept between steps).
         self._blocks = np.zeros((4, self.n_x // 2, self.n_x // 2))
         self._ref = np.zeros(5)
-        self._Kgen = blade_generator_matrix(nh, n_b)
         self._input_bodies = np.asarray(model.input_bodies, dtype=np.int64)
         a = BDF_COEFFICIENTS[1]
-        # model constants of _rotor_kernels.blade_step, from omega to Kgen
+        # model constants of _rotor_kernels.blade_step, from omega to E
         self._consts = (
             model.rotor.omega, model.frame_rate, a[0], a[1], nh, model.bodies.mass,
             model.bodies.inertia, model.c_inner, model.c_outer, model.stiffness,
             model.spec.structural_damping, model.chain.params, model.chain.damping,
-            model.c_ac, self._input_bodies, self._E, self._Kgen,
+            model.c_ac, self._input_bodies, self._E,
         )
         self._tol = model.spec.newton_tolerance
         self._max_iter = 4 * model.spec.newton_max_iterations
@@ -240,6 +238,9 @@ class RotorEstimate:
     state_names: list[str]
     warnings: list[str]
     constraint_residual: float
+    #: Mean modified-Newton iterations and exact Jacobian evaluations per blade step.
+    newton_iterations_per_step: float = float("nan")
+    jacobians_per_step: float = float("nan")
 
 
 def _covariances(pb: Problem, n_x: int, n_p: int, v0: int, mu0: int, n_y: int, sensors):
@@ -478,6 +479,8 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         velocity_rotating=vel_r, velocity_cov_rotating=vcov,
         state_names=models[0].state_names() + [f"p.{b}" for b in pb.filter.unknown_inputs],
         warnings=warnings, constraint_residual=worst_constraint,
+        newton_iterations_per_step=float(sum(m._ref[2] for m in models)) / (n_bl * (n_t - 1)),
+        jacobians_per_step=float(sum(m._ref[3] for m in models)) / (n_bl * (n_t - 1)),
     )
 
 

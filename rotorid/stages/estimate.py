@@ -129,6 +129,8 @@ def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
             "steps_per_second": n_steps / wall,
             "realtime_factor": sim_seconds / wall,
             "nis_mean": float(np.nanmean(est.nis[1:])),
+            "newton_iterations_per_step": est.newton_iterations_per_step,
+            "jacobians_per_step": est.jacobians_per_step,
             "n_measurements": len(names),
             "warnings": list(est.warnings),
         }
