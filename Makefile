@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install reproduce smoke test test-fast bench lint clean
+.PHONY: install reproduce smoke test test-fast bench lint clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,5 +37,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check rotorid tests bench
 	$(BIN)/mypy rotorid
 
-clean:
+## numba caches only: numba does not notice an edited kernel in another module.
+clean-cache:
+	find rotorid -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-cache
 	rm -rf $(VENV) data/runs .pytest_cache .ruff_cache .mypy_cache
