@@ -86,6 +86,7 @@ filter:
   p0_velocity: 1.0e-4
   p0_input: 1.0e4
   initial_input: 0.0
+  initial_hinge_angles_deg: {}   # by hinge kind, deg, e.g. {flap: -1.7, lag: -1.8}
   dummy_measurements: false
 
 lift:

@@ -287,6 +287,12 @@ class FilterConfig(_Section):
     )
     p0_input: float = Field(default=1e4, gt=0, description="P0, inputs, N^2.")
     initial_input: float = Field(default=0.0, description="Initial input guess, N.")
+    initial_hinge_angles_deg: dict[Literal["lag", "flap"], float] = Field(
+        default_factory=dict,
+        description="Initial hinge angles of the filter state by hinge kind, deg, the same on "
+        "every blade (unlisted hinges start at 0; lag positive = lead, flap positive = tip "
+        "up); the blades start straight along the hinged chain, turning rigidly.",
+    )
     dummy_measurements: bool = Field(
         default=False, description="Zero-displacement dummy measurements (Naets 2015)."
     )
@@ -361,6 +367,20 @@ class Config(_Section):
                     ("filter", "unknown_inputs", i),
                     b,
                     f"no such body: the user model has elem1 ... elem{nb}",
+                )
+        free = [h.kind for h in self.rotor.hinges if h.kind != "pitch"]
+        for kind, angle in self.filter.initial_hinge_angles_deg.items():
+            if kind not in free:
+                raise _FieldError(
+                    ("filter", "initial_hinge_angles_deg", kind),
+                    angle,
+                    f"the rotor has no free {kind} hinge (free hinges: {free or 'none'})",
+                )
+            if not abs(angle) < 90.0:
+                raise _FieldError(
+                    ("filter", "initial_hinge_angles_deg", kind),
+                    angle,
+                    "must lie strictly between -90 and 90 deg",
                 )
         return self
 
@@ -619,6 +639,9 @@ def to_problem(config: Config) -> spec.Problem:
             p0_velocity=f.p0_velocity,
             p0_input=f.p0_input,
             initial_input=f.initial_input,
+            initial_hinge_angles=tuple(
+                (k, math.radians(v)) for k, v in f.initial_hinge_angles_deg.items()
+            ),
             dummy_measurements=f.dummy_measurements,
             dummy_std=f.dummy_std,
         ),

@@ -347,6 +347,9 @@ class FilterSpec:
     p0_input : float, N^2
     initial_input : float, N
         Initial guess of each unknown input.
+    initial_hinge_angles : tuple of (str, float)
+        Initial hinge angles of the filter state, ``(kind, rad)`` pairs, the same on every
+        blade; hinges not listed start at zero.
     dummy_measurements : bool
         Add zero-displacement dummy measurements (Naets et al. 2015).
     dummy_std : float, m
@@ -361,6 +364,7 @@ class FilterSpec:
     p0_velocity: float = 1e-4
     p0_input: float = 1e4
     initial_input: float = 0.0
+    initial_hinge_angles: tuple[tuple[str, float], ...] = ()
     dummy_measurements: bool = False
     dummy_std: float = 1e-2
 

@@ -315,7 +315,8 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
     n_s = len(layout.sensors)
     n_t = ys.shape[0]
-    z0 = initial_state(um)
+    angles = dict(pb.filter.initial_hinge_angles)
+    z0 = initial_state(um, hinge_angles=tuple(angles.get(k, 0.0) for k in um.chain.kinds))
     slices = blade_state_slices(um)
     models = [BladeFilterModel(um, b, layout.sensors, dt, exc) for b in range(n_bl)]
     v0, mu0 = um.n_q, um.n_q + um.n_v

@@ -49,6 +49,14 @@ def test_paper_config_is_table1():
     t3 = [(s.body, s.quantity, s.direction) for s in p.layout("table3").sensors]
     assert sorted(t3) == sorted(t2 + [("elem4", "position", "y")])
     assert p.filter.unknown_inputs == ("elem3", "elem4")
+    assert p.filter.initial_hinge_angles == ()
+
+
+def test_initial_hinge_angles_become_radians(paper_dict):
+    paper_dict["filter"]["initial_hinge_angles_deg"] = {"flap": -1.5, "lag": 2.0}
+    p = to_problem(parse_config(paper_dict))
+    assert dict(p.filter.initial_hinge_angles) == pytest.approx(
+        {"flap": math.radians(-1.5), "lag": math.radians(2.0)})
 
 
 @pytest.mark.parametrize(
@@ -74,6 +82,13 @@ def test_paper_config_is_table1():
         (lambda d: d["filter"].__setitem__("unknown_inputs", ["elem3", "elem5"]),
          "filter.unknown_inputs.1", "no such body"),
         (lambda d: d["aero"].__setitem__("lift_model", "polar"), "aero", "polar_file"),
+        (lambda d: d["filter"].__setitem__("initial_hinge_angles_deg", {"pitch": 1.0}),
+         "filter.initial_hinge_angles_deg.pitch.[key]", "'lag' or 'flap'"),
+        (lambda d: (d["rotor"]["hinges"].pop(0),
+                    d["filter"].__setitem__("initial_hinge_angles_deg", {"lag": 1.0})),
+         "filter.initial_hinge_angles_deg.lag", "no free lag hinge"),
+        (lambda d: d["filter"].__setitem__("initial_hinge_angles_deg", {"flap": 95.0}),
+         "filter.initial_hinge_angles_deg.flap", "between -90 and 90"),
     ],
 )
 def test_invalid_field_is_named(paper_dict, mutate, field, reason_part):

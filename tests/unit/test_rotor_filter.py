@@ -215,3 +215,34 @@ def test_structured_covariance_equals_dense_product(problem):
         P, np.ascontiguousarray(res.F[half:]), np.ascontiguousarray(res.G[half:]), m._blocks,
         -BDF_COEFFICIENTS[1][1] / h, m.um.frame_rate, h, m.um.n_hinges, m.um.n_bodies, q)
     np.testing.assert_allclose(structured, dense, rtol=0, atol=1e-11 * np.abs(dense).max())
+
+
+def test_initial_hinge_angles_start_the_filter_there(problem):
+    """``filter.initial_hinge_angles_deg``: the estimate starts at the given angles, and on
+    measurements of a rotor that started there its first innovations are far smaller
+    than from the default straight start."""
+    angles = {"lag": np.radians(-2.0), "flap": np.radians(3.0)}
+    um = build_user_model(problem.rotor, problem.user_model, problem.filter.unknown_inputs,
+                          corotating=problem.user_model.corotating_bdf)
+    exc = Excitation(gravity_ramp=problem.simulation.gravity_ramp, gravity=True, aero=None)
+    sensors = problem.layout("table3").sensors
+    start = tuple(angles[k] for k in um.chain.kinds)
+    cols = []
+    for b in range(problem.rotor.n_blades):
+        m = BladeFilterModel(um, b, sensors, problem.simulation.dt, exc)
+        x = initial_state(um, hinge_angles=start)[blade_state_slices(um)[b]]
+        ys = [m.measure(x, np.zeros(2), 0).y]
+        for k in range(problem.simulation.n_steps):
+            x = m.step(x, np.zeros(2), k).x_next
+            ys.append(m.measure(x, np.zeros(2), k + 1).y)
+        cols.append(np.array(ys))
+    ys = np.hstack(cols)
+    straight = run_rotor_filter(problem, problem.layout("table3"), ys)
+    filt = dataclasses.replace(problem.filter, initial_hinge_angles=tuple(angles.items()))
+    started = run_rotor_filter(dataclasses.replace(problem, filter=filt),
+                               problem.layout("table3"), ys)
+    for b in range(problem.rotor.n_blades):
+        np.testing.assert_allclose(started.x[0, b, :um.n_hinges], start, atol=1e-15)
+    early = slice(1, 11)
+    assert (np.abs(started.innovations[early]).max()
+            < 1e-3 * np.abs(straight.innovations[early]).max())
