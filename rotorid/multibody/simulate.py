@@ -19,7 +19,6 @@ from rotorid.multibody.integrator import (
     residual_only,
     solve_step,
 )
-from rotorid.multibody.kinematics import body_kinematics, mechanical_energy
 from rotorid.multibody.quaternion import rotation_matrix
 from rotorid.multibody.system import (
     UserModel,
@@ -267,22 +266,24 @@ def _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces
     nb, N, nh = model.n_blades, model.n_bodies, model.n_hinges
     nq, nv = model.n_q, model.n_v
     Zb = Z.reshape(nt, nb, model.n_blade_state)
-    pf = np.empty((nt, nb, N, 3))
-    vf = np.empty_like(pf)
-    pr = np.empty_like(pf)
-    vr = np.empty_like(pf)
-    kin = np.zeros(nt)
-    pot = np.zeros(nt)
-    for k in range(nt):
-        g = rot.gravity * c1_ramp(float(time[k]), exc.gravity_ramp) if exc.gravity else 0.0
-        for b in range(nb):
-            x, xd, _, _ = body_kinematics(model, Zb[k, b], b, float(time[k]), "fixed")
-            pf[k, b], vf[k, b] = x, xd
-            x, xd, _, _ = body_kinematics(model, Zb[k, b], b, float(time[k]), "rotating")
-            pr[k, b], vr[k, b] = x, xd
-            ke, pe = mechanical_energy(model, Zb[k, b], g)
-            kin[k] += ke
-            pot[k] += pe
+    # body-centre kinematics and mechanical energy, vectorised over time and blades
+    # (kinematics.body_kinematics / mechanical_energy per sample)
+    oq = nh + 7 * np.arange(N)
+    ov = nq + nh + 6 * np.arange(N)
+    pf = Zb[:, :, oq[:, None] + np.arange(3)]
+    vf = Zb[:, :, ov[:, None] + np.arange(3)]
+    w = Zb[:, :, ov[:, None] + 3 + np.arange(3)]
+    psi = rot.omega * time[:, None] + 2.0 * np.pi * np.arange(nb)[None, :] / nb
+    c, s_ = np.cos(psi)[:, :, None], np.sin(psi)[:, :, None]
+    pr = np.stack([c * pf[..., 0] + s_ * pf[..., 1], -s_ * pf[..., 0] + c * pf[..., 1],
+                   pf[..., 2]], axis=-1)
+    vr = np.stack([c * vf[..., 0] + s_ * vf[..., 1], -s_ * vf[..., 0] + c * vf[..., 1],
+                   vf[..., 2]], axis=-1)
+    m = model.bodies.mass
+    g = rot.gravity * c1_ramp(time, exc.gravity_ramp) if exc.gravity else np.zeros(nt)
+    kin = 0.5 * np.einsum("i,kbi->k", m, np.sum(vf * vf, axis=-1))
+    kin += 0.5 * np.einsum("ia,kbia->k", model.bodies.inertia, w * w)
+    pot = g * np.einsum("i,kbi->k", m, pf[..., 2])
     return UserModelResult(
         time=time.copy(),
         q=Zb[:, :, :nq].copy(),

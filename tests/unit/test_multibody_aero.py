@@ -87,3 +87,33 @@ def test_steady_coning_balances_aerodynamic_flap_moment():
     beta0 = moment / (rotor.omega**2 * (I + e * S))
     # 2 %: O(beta^2) geometry and the coning's effect on the inflow are ~0.1 %
     np.testing.assert_allclose(beta, beta0, rtol=0.02, atol=0)
+
+
+def test_result_kinematics_and_energy_match_the_per_sample_functions():
+    """The vectorised packaging of UserModelResult equals ``kinematics.body_kinematics``
+    (fixed and hub-rotating axes) and ``mechanical_energy`` sample by sample."""
+    from rotorid.multibody.kinematics import body_kinematics, mechanical_energy
+    from rotorid.spec import c1_ramp
+
+    rotor = paper_rotor()
+    sim = SimulationSpec(dt=2e-3, duration=0.1, gravity_ramp=0.05, aero_ramp=0.05)
+    res = simulate_user_model(rotor, UserModelSpec(bodies_per_blade=4), sim, "aero", paper_aero())
+    model = build_user_model(rotor, UserModelSpec(bodies_per_blade=4))
+    n = model.n_blade_state
+    for k in (0, 17, sim.n_steps):
+        t = float(res.time[k])
+        g = rotor.gravity * c1_ramp(t, sim.gravity_ramp)
+        kin = pot = 0.0
+        for b in range(rotor.n_blades):
+            zb = np.concatenate([res.q[k, b], res.v[k, b], res.mu[k, b]])
+            assert zb.size == n
+            for frame, (pos, vel) in (("fixed", (res.position_fixed, res.velocity_fixed)),
+                                      ("rotating", (res.position_rotating,
+                                                    res.velocity_rotating))):
+                x, xd, _, _ = body_kinematics(model, zb, b, t, frame)
+                np.testing.assert_allclose(pos[k, b], x, rtol=0, atol=1e-13)
+                np.testing.assert_allclose(vel[k, b], xd, rtol=0, atol=1e-12)
+            ke, pe = mechanical_energy(model, zb, g)
+            kin, pot = kin + ke, pot + pe
+        np.testing.assert_allclose(res.kinetic_energy[k], kin, rtol=1e-13)
+        np.testing.assert_allclose(res.potential_energy[k], pot, rtol=1e-12, atol=1e-9)
