@@ -5,8 +5,9 @@ the paper blade (``configs/paper.yaml``: the residual and Jacobian of
 :func:`~rotorid.multibody.system.blade_residual`, the fast Jacobian
 :func:`~rotorid.multibody.jacobian.blade_jacobian` and the residual-only kernel), the
 compiled stepper (gravity case, steady rotation after the ramp, dt = 1 ms, BDF1) for the
-paper rotor and for larger models, plus the Python-level aero stepping and the
-estimator's ``step`` API. For one-core figures run it under ``taskset -c 0``.
+paper rotor and for larger models, the Python-level stepping APIs (``solve_step``, the
+estimator's ``step``), and the whole embedded-aerodynamics loop of ``simulate_model``,
+compiled (:mod:`rotorid.multibody.aero_stepper`) and in Python. For one-core figures run it under ``taskset -c 0``.
 """
 
 from __future__ import annotations
@@ -154,6 +155,19 @@ def python_cost(api: str, n_steps: int = 200) -> float:
     return (time.perf_counter() - t0) / n_steps
 
 
+def aero_cost(compiled: bool, n_steps: int) -> float:
+    """Seconds per step of ``simulate_model`` with embedded aerodynamics (whole loop:
+    inflow, BDF step, diagnostics and packaging), paper rotor, BDF1, after the ramps."""
+    from rotorid.multibody.simulate import simulate_model
+
+    model = build_user_model(paper_rotor(), UserModelSpec(bodies_per_blade=4))
+    exc = Excitation(gravity_ramp=0.01, aero=paper_aero(), aero_ramp=0.01)
+    simulate_model(model, np.arange(21) * DT, exc, compiled=compiled)  # JIT warm-up
+    t0 = time.perf_counter()
+    simulate_model(model, np.arange(n_steps + 1) * DT, exc, compiled=compiled)
+    return (time.perf_counter() - t0) / n_steps
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--kernels-only", action="store_true", help="only the blade kernels")
@@ -186,6 +200,14 @@ def main() -> None:
         c = python_cost(api)
         t2.add_row(api, f"{1e3 * c:.2f}", f"{1 / c:,.0f}")
     console.print(t2)
+    t3 = Table(title="Paper rotor (2 x 4), embedded aerodynamics: simulate_model per step")
+    for col in ("loop", "us/step", "steps/s", "x real time"):
+        t3.add_column(col, justify="right")
+    for compiled, n_steps in ((True, 4000), (False, 300)):
+        c = aero_cost(compiled, n_steps)
+        t3.add_row("compiled (aero_stepper)" if compiled else "Python", f"{1e6 * c:.0f}",
+                   f"{1 / c:,.0f}", f"{DT / c:.2f}")
+    console.print(t3)
 
 
 if __name__ == "__main__":

@@ -171,14 +171,18 @@ def simulate_model(
     progress: Callable[[int], None] | None = None,
     order: int | None = None,
     P: np.ndarray | None = None,
+    compiled: bool = True,
 ) -> UserModelResult:
     """Integrate an assembled model on the time grid ``time`` (shape (n+1,), s).
 
     ``z0`` defaults to :func:`initial_state`; with ``exc.aero`` the uniform inflow is
     re-solved before every step from the thrust of the current state (seed eq. 18, held
     during the step, with the optional first-order lag of ``AeroSpec``). ``P`` (shape
-    (n_inputs,), N) are constant input forces. Without aerodynamics the compiled stepper
-    of :mod:`rotorid.multibody.stepper` runs the loop.
+    (n_inputs,), N) are constant input forces. The compiled steppers run the loop
+    (:mod:`rotorid.multibody.stepper` without aerodynamics,
+    :mod:`rotorid.multibody.aero_stepper` with them); ``compiled=False`` runs the
+    aerodynamic case in the Python loop (the reference the compiled one is tested
+    against, and its fallback for a step it cannot finish).
     """
     from rotorid.aero.inflow import lag_inflow, solve_uniform_inflow
 
@@ -228,7 +232,22 @@ def simulate_model(
             record(k, Z[k], hist, hk)
         return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc)
     record(0, z, (z,), h0)
-    for k in range(nt - 1):
+    k_start = 0
+    if compiled:
+        k_start = _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist,
+                                  iters, forces, progress, order, P)
+        if k_start == nt - 1:
+            return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters,
+                            forces, exc)
+        # the compiled loop could not finish step k_start: the Python loop redoes it and
+        # goes on (it raises the canonical error if the step really fails)
+        lam = float(lam_hist[k_start])
+        k_prev = max(k_start - 1, 0)
+        state = StepState(t=float(time[k_start]), z=Z[k_start].copy(),
+                          z_prev=Z[k_prev].copy() if k_start > 0 else None,
+                          t_prev=float(time[k_prev]) if k_start > 0 else None)
+        exc = Excitation(exc.gravity_ramp, exc.gravity, exc.aero, exc.aero_ramp, lam)
+    for k in range(k_start, nt - 1):
         t_new = float(time[k + 1])
         ex_t = exc
 
@@ -237,6 +256,7 @@ def simulate_model(
             return rotor_thrust(model, zk, e, tt)
 
         a = exc.aero
+        assert a is not None
         sol = solve_uniform_inflow(
             thrust_fn, rot.air_density, rot.disk_area, rot.omega, rot.radius,
             rot.advance_ratio, a.inflow_tolerance, a.inflow_max_iterations,
@@ -314,6 +334,62 @@ def _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces
 _CHUNK = 250
 
 
+def _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist, iters, forces,
+                    progress, order, P) -> int:
+    """The aerodynamic case by :func:`rotorid.multibody.aero_stepper.integrate_aero`.
+
+    Fills the records from step 1 on; returns the last step done (``nt - 1`` unless a
+    step failed in the compiled loop).
+    """
+    from rotorid.aero.airfoil import polar_interpolants
+    from rotorid.multibody.aero_stepper import integrate_aero
+    from rotorid.multibody.integrator import _inputs_per_body
+    from rotorid.multibody.loads import LIFT_LINEAR, LIFT_POLAR, pchip_coefficients
+    from rotorid.multibody.system import mass_diagonal
+
+    rot = model.rotor
+    a = exc.aero
+    nb, n = model.n_blades, model.n_blade_state
+    nt = time.shape[0]
+    order = model.spec.bdf_order if order is None else order
+    px = np.zeros(2)
+    pcl = pcd = np.zeros((4, 1))
+    if a.polar is not None and (a.lift_model == "polar" or a.drag_model == "polar"):
+        cl_i, cd_i = polar_interpolants(a.polar)
+        px, pcl = pchip_coefficients(cl_i)
+        _, pcd = pchip_coefficients(cd_i)
+    lift_kind = LIFT_POLAR if a.lift_model == "polar" else LIFT_LINEAR
+    drag_kind = LIFT_POLAR if a.drag_model == "polar" else LIFT_LINEAR
+    Pb = np.stack([_inputs_per_body(model, P, b) for b in range(nb)])
+    E = mass_diagonal(model)
+    jinv = np.zeros((nb, n, n))
+    psi_ref = np.zeros(nb)
+    h_ref = np.zeros(nb)
+    have = np.zeros(nb, dtype=np.bool_)
+    lam_state = np.zeros(1)  # the lagged inflow starts at 0, as in the Python loop
+    for k0 in range(0, nt - 1, _CHUNK):
+        k1 = min(k0 + _CHUNK, nt - 1)
+        done = integrate_aero(
+            Z, k0, k1, time, order, nb, model.n_hinges, model.bodies.mass,
+            model.bodies.inertia, model.c_inner, model.c_outer, model.stiffness,
+            model.spec.structural_damping, model.chain.params, model.chain.damping, rot.omega,
+            rot.gravity if exc.gravity else 0.0, exc.gravity_ramp, exc.aero_ramp, Pb,
+            model.c_ac, E, model.spec.newton_tolerance, model.spec.newton_max_iterations,
+            np.ascontiguousarray(model.bodies.chord, dtype=float),
+            np.ascontiguousarray(model.bodies.length, dtype=float), rot.air_density,
+            rot.radius, rot.disk_area, rot.advance_ratio, lift_kind, a.lift_slope, drag_kind,
+            a.drag_coefficient, px, pcl, pcd, a.inflow_tolerance, a.inflow_max_iterations,
+            a.inflow_time_constant, lam_state, jinv, psi_ref, h_ref, have, model.frame_rate,
+            hub, elastic, diss, forces, thrust, lam_hist, iters,
+        )
+        if progress is not None:
+            for k in range(k0, done):
+                progress(k)
+        if done < k1:
+            return int(done)
+    return nt - 1
+
+
 def _integrate_no_aero(model, time, exc, Z, iters, progress, order, P):
     from rotorid.multibody.integrator import ConvergenceError, _inputs_per_body
     from rotorid.multibody.stepper import integrate_compiled
@@ -332,7 +408,7 @@ def _integrate_no_aero(model, time, exc, Z, iters, progress, order, P):
     E = mass_diagonal(model)
     for k0 in range(0, nt - 1, _CHUNK):
         k1 = min(k0 + _CHUNK, nt - 1)
-        _, ok = integrate_compiled(
+        ok = integrate_compiled(
             Z, k0, k1, time, order, nb, model.n_hinges, model.bodies.mass,
             model.bodies.inertia, model.c_inner, model.c_outer, model.stiffness,
             model.spec.structural_damping, model.chain.params, model.chain.damping, rot.omega,

@@ -20,10 +20,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rotorid.multibody.system import blade_residual, blade_residual_only
+from rotorid.multibody.jacobian import blade_jacobian
+from rotorid.multibody.loads import add_aero_load, strip_loads
+from rotorid.multibody.system import blade_residual_only
 
 __all__ = [
     "integrate_compiled",
+    "blade_newton",
     "rotate_blade_vector",
     "generator_blade_vector",
     "blade_rotation_matrix",
@@ -130,6 +133,109 @@ def _c1(t, tr):
 
 
 @njit(cache=True)
+def blade_newton(Z, kstep, b, nb, n, nh, N, times, use2, w_frame, omega, g_eff, mass, inertia,
+                 c_in, c_out, k, beta, chain_par, hinge_damp, Pb, c_ac, E, Kgen, tol, maxit,
+                 jinv, psi_ref, h_ref, have, use_aero, u_air, ramp, chord, length, rho,
+                 lift_kind, slope, drag_kind, cd0, px, pcl, pcd, z, f, D):  # pragma: no cover
+    """One BDF step of blade ``b`` from ``Z[kstep]`` by modified Newton; ``z`` (n,) out.
+
+    The Newton matrix ``jinv[b]`` (an inverse, evaluated at azimuth ``psi_ref[b]`` for the
+    step ``h_ref[b]``) is reused through the shaft-rotation equivariance and refreshed
+    when the contraction exceeds 0.3 or after 5 iterations (module docstring). With
+    ``use_aero`` the strip loads (:func:`rotorid.multibody.loads.strip_loads`, inflow
+    velocity ``u_air``, ramp factor ``ramp``, airfoil ``lift_kind ... pcd``) are
+    re-evaluated at every iterate into ``f`` (N, 3), ``D`` (N, 3, 3) and enter the
+    residual and the Newton matrix. Shared by :func:`integrate_compiled` and
+    :func:`rotorid.multibody.aero_stepper.integrate_aero`.
+
+    Returns
+    -------
+    iterations : int
+    q_psi : float, N m
+        Root-element generalised force on the hub azimuth at the converged state.
+    ok : bool
+        False if Newton did not converge or produced a non-finite step.
+    """
+    nq = nh + 7 * N
+    t_new = times[kstep + 1]
+    h = t_new - times[kstep]
+    a0 = 1.5 if use2 else 1.0
+    lo = b * n
+    r = np.empty(n)
+    y = np.empty(n)
+    dz = np.empty(n)
+    zdot = np.empty(n)
+    hsum = np.empty(n)
+    J = np.empty((n, n))
+    Jp = np.empty((n, N))
+    rdummy = np.zeros(n)
+    # history terms of the BDF formula, rotated into the current frame
+    rotate_blade_vector(Z[kstep, lo : lo + n], nh, N, w_frame * h, hsum)
+    hsum *= -2.0 if use2 else -1.0
+    if use2:
+        rotate_blade_vector(Z[kstep - 1, lo : lo + n], nh, N,
+                            w_frame * (t_new - times[kstep - 1]), dz)
+        hsum += 0.5 * dz
+    _predict(Z, kstep, lo, n, nh, N, omega, times, z, y)
+    psi = omega * t_new + 2.0 * np.pi * b / nb
+    fresh = (not have[b]) or abs(h_ref[b] - h / a0) > 1e-8 * h
+    last = np.inf
+    it = 0
+    since = 0
+    while True:
+        generator_blade_vector(z, nh, N, zdot)
+        zdot[:] = (a0 * z + hsum) / h + w_frame * zdot
+        if use_aero:
+            strip_loads(z, nh, N, c_ac, u_air, chord, length, rho, ramp, lift_kind, slope,
+                        drag_kind, cd0, px, pcl, pcd, f, D)
+        if fresh:
+            blade_jacobian(z, zdot, psi, omega, nh, mass, inertia, c_in, c_out, k, beta,
+                           chain_par, hinge_damp, Pb, c_ac, J, Jp)
+            if use_aero:
+                for i in range(N):
+                    oq = nh + 7 * i
+                    ov = nq + nh + 6 * i
+                    add_aero_load(rdummy, J, ov, ov + 3, oq + 3, ov, ov + 3,
+                                  z[oq + 3 : oq + 7].copy(), z[ov : ov + 3].copy(),
+                                  f[i].copy(), D[i].copy(), c_ac, u_air, True)
+            for i in range(n):
+                J[i, i] += a0 / h * E[i]
+            if w_frame != 0.0:
+                J += w_frame * (E.reshape(n, 1) * Kgen)
+            jinv[b] = np.linalg.inv(J)
+            psi_ref[b] = psi
+            h_ref[b] = h / a0
+            have[b] = True
+            fresh = False
+            last = np.inf
+            since = 0
+        qp, _, _ = blade_residual_only(z, zdot, psi, omega, g_eff, nh, mass, inertia, c_in,
+                                       c_out, k, beta, chain_par, hinge_damp, Pb, c_ac, f,
+                                       u_air, use_aero, r)
+        delta = psi - psi_ref[b]
+        rotate_blade_vector(r, nh, N, -delta, y)
+        d = -(jinv[b] @ y)
+        rotate_blade_vector(d, nh, N, delta, dz)
+        z += dz
+        it += 1
+        since += 1
+        size = 0.0
+        for i in range(n):
+            v = abs(dz[i]) / (1.0 + abs(z[i]))
+            if v > size:
+                size = v
+        if not size < np.inf:
+            return it, 0.0, False
+        if size <= tol:
+            return it, qp, True
+        if it > 4 * maxit:
+            return it, 0.0, False
+        if (since > 1 and size > 0.3 * last) or since >= 5:
+            fresh = True
+        last = size
+
+
+@njit(cache=True)
 def integrate_compiled(Z, k0, k1, times, order, nb, nh, mass, inertia, c_in, c_out, k, beta,
                        chain_par, hinge_damp, omega, gravity, g_ramp, P, c_ac, E, tol, maxit,
                        q_psi, iters, jinv, psi_ref, h_ref, have, w_frame):
@@ -157,92 +263,34 @@ def integrate_compiled(Z, k0, k1, times, order, nb, nh, mass, inertia, c_in, c_o
 
     Returns
     -------
-    n_jac : int
-        Jacobian evaluations.
     ok : bool
         False if Newton failed (``Z`` is then valid only up to the failing step).
     """
     N = mass.shape[0]
     n = nh + 7 * N + nh + 6 * N + N
-    r = np.zeros(n)
-    y = np.zeros(n)
-    dz = np.zeros(n)
-    zdot = np.zeros(n)
-    hsum = np.zeros(n)
-    dummy_f = np.zeros((N, 3))
-    dummy_D = np.zeros((N, 3, 3))
+    z = np.empty(n)
+    f = np.zeros((N, 3))
+    D = np.zeros((N, 3, 3))
     u0 = np.zeros(3)
-    n_jac = 0
+    px = np.zeros(2)
+    pc = np.zeros((4, 1))
     Kgen = blade_generator_matrix(nh, N)
     for kstep in range(k0, k1):
         t_new = times[kstep + 1]
-        h = t_new - times[kstep]
         use2 = order == 2 and kstep > 0
-        a0 = 1.5 if use2 else 1.0
         g_eff = gravity * _c1(t_new, g_ramp)
         itmax = 0
         for b in range(nb):
-            lo = b * n
-            zk = Z[kstep, lo : lo + n]
-            z = np.empty(n)
-            # history terms of the BDF formula, rotated into the current frame
-            rotate_blade_vector(zk, nh, N, w_frame * h, hsum)
-            hsum *= -2.0 if use2 else -1.0
-            if use2:
-                rotate_blade_vector(Z[kstep - 1, lo : lo + n], nh, N,
-                                    w_frame * (t_new - times[kstep - 1]), dz)
-                hsum += 0.5 * dz
-            _predict(Z, kstep, lo, n, nh, N, omega, times, z, y)
-            psi = omega * t_new + 2.0 * np.pi * b / nb
-            fresh = (not have[b]) or abs(h_ref[b] - h / a0) > 1e-8 * h
-            last = np.inf
-            it = 0
-            since = 0
-            while True:
-                if fresh:
-                    generator_blade_vector(z, nh, N, zdot)
-                    zdot[:] = (a0 * z + hsum) / h + w_frame * zdot
-                    _, J, _, _ = blade_residual(z, zdot, psi, omega, g_eff, nh, mass, inertia,
-                                                c_in, c_out, k, beta, chain_par, hinge_damp,
-                                                P[b], c_ac, dummy_f, dummy_D, u0, False, True)
-                    for i in range(n):
-                        J[i, i] += a0 / h * E[i]
-                    J += w_frame * (E.reshape(n, 1) * Kgen)
-                    jinv[b] = np.linalg.inv(J)
-                    psi_ref[b] = psi
-                    h_ref[b] = h / a0
-                    have[b] = True
-                    fresh = False
-                    n_jac += 1
-                    last = np.inf
-                    since = 0
-                generator_blade_vector(z, nh, N, zdot)
-                zdot[:] = (a0 * z + hsum) / h + w_frame * zdot
-                qp, _, _ = blade_residual_only(z, zdot, psi, omega, g_eff, nh, mass, inertia, c_in,
-                                         c_out, k, beta, chain_par, hinge_damp, P[b], c_ac,
-                                         dummy_f, u0, False, r)
-                delta = psi - psi_ref[b]
-                rotate_blade_vector(r, nh, N, -delta, y)
-                d = -(jinv[b] @ y)
-                rotate_blade_vector(d, nh, N, delta, dz)
-                z += dz
-                it += 1
-                since += 1
-                size = 0.0
-                for i in range(n):
-                    v = abs(dz[i]) / (1.0 + abs(z[i]))
-                    if v > size:
-                        size = v
-                if size <= tol:
-                    q_psi[kstep + 1, b] = qp
-                    break
-                if it > 4 * maxit:
-                    return n_jac, False
-                if (since > 1 and size > 0.3 * last) or since >= 5:
-                    fresh = True
-                last = size
-            Z[kstep + 1, lo : lo + n] = z
+            it, qp, ok = blade_newton(Z, kstep, b, nb, n, nh, N, times, use2, w_frame, omega,
+                                      g_eff, mass, inertia, c_in, c_out, k, beta, chain_par,
+                                      hinge_damp, P[b], c_ac, E, Kgen, tol, maxit, jinv,
+                                      psi_ref, h_ref, have, False, u0, 0.0, mass, mass, 0.0,
+                                      0, 0.0, 0, 0.0, px, pc, pc, z, f, D)
+            if not ok:
+                return False
+            q_psi[kstep + 1, b] = qp
+            Z[kstep + 1, b * n : (b + 1) * n] = z
             if it > itmax:
                 itmax = it
         iters[kstep + 1] = itmax
-    return n_jac, True
+    return True

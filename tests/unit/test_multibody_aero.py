@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rotorid.aero.bemt import station_loads
 from rotorid.aero.inflow import solve_uniform_inflow
@@ -117,3 +118,54 @@ def test_result_kinematics_and_energy_match_the_per_sample_functions():
             kin, pot = kin + ke, pot + pe
         np.testing.assert_allclose(res.kinetic_energy[k], kin, rtol=1e-13)
         np.testing.assert_allclose(res.potential_energy[k], pot, rtol=1e-12, atol=1e-9)
+
+
+def _synthetic_polar():
+    from rotorid.spec import PolarSpec
+
+    a = np.radians(np.linspace(-180.0, 180.0, 73))
+    return PolarSpec(alpha=a, cl=1.1 * np.sin(2 * a), cd=0.01 + np.sin(a) ** 2)
+
+
+@pytest.mark.parametrize("case", ["linear", "corotating-bdf2-lag", "polar"])
+def test_compiled_aero_stepping_equals_python_loop(case):
+    """``aero_stepper.integrate_aero`` (inflow Newton, strip loads, modified Newton and the
+    diagnostics in one compiled loop) reproduces the Python loop of ``simulate_model``."""
+    import dataclasses
+
+    aero, spec, corot = paper_aero(), UserModelSpec(bodies_per_blade=4), False
+    if case == "corotating-bdf2-lag":
+        aero = dataclasses.replace(aero, inflow_time_constant=0.05)
+        spec, corot = UserModelSpec(bodies_per_blade=4, bdf_order=2), True
+    elif case == "polar":
+        aero = dataclasses.replace(aero, lift_model="polar", drag_model="polar",
+                                   polar=_synthetic_polar())
+    model = build_user_model(paper_rotor(), spec, corotating=corot)
+    exc = Excitation(gravity_ramp=0.05, gravity=True, aero=aero, aero_ramp=0.05)
+    t = np.arange(151) * 1e-3
+    fast = simulate_model(model, t, exc)
+    slow = simulate_model(model, t, exc, compiled=False)
+    # the Newton tolerance is relative to 1 + |z| (1e-10 here)
+    for name in ("q", "v", "mu", "thrust", "lambda_i", "applied_force", "kinetic_energy"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * max(np.abs(b).max(), 1.0),
+                                   err_msg=name)
+    for name in ("hub_torque", "elastic_energy", "dissipation"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * np.abs(b).max(), err_msg=name)
+    np.testing.assert_array_equal(fast.newton_iterations, slow.newton_iterations)
+
+
+def test_compiled_aero_failure_falls_back_to_the_canonical_error():
+    """A step the compiled loop cannot finish is redone by the Python loop, which raises
+    the usual error with its diagnostics (here: the inflow Newton given one iteration)."""
+    import dataclasses
+
+    from rotorid.aero.inflow import InflowNotConverged
+
+    aero = dataclasses.replace(paper_aero(), inflow_max_iterations=1, inflow_tolerance=1e-14)
+    model = build_user_model(paper_rotor(), UserModelSpec(bodies_per_blade=4))
+    exc = Excitation(gravity_ramp=0.01, gravity=True, aero=aero, aero_ramp=0.01)
+    with pytest.raises(InflowNotConverged) as err:
+        simulate_model(model, np.arange(40) * 1e-3, exc)
+    assert len(err.value.lambda_history) >= 1
