@@ -206,7 +206,9 @@ class UserModelConfig(_Section):
         default=1e-4, ge=0, le=1, description="Stiffness-proportional damping beta (D = beta K), s."
     )
     newton_tolerance: float = Field(
-        default=1e-10, gt=0, lt=1e-2, description="Newton tolerance (scaled residual), -."
+        default=1e-10, gt=0, lt=1e-2,
+        description="Newton tolerance on the step max |dz_i| / (1 + |z_i|), -; the filter's "
+        "step Jacobians F, G are exact to about 100 x this (relative).",
     )
     newton_max_iterations: int = Field(default=20, ge=1, le=200, description="Newton cap, -.")
     corotating_bdf: bool = Field(

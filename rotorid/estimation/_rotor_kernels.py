@@ -1,15 +1,18 @@
 """Compiled blade step and blade filter loop of :mod:`rotorid.estimation.rotor_filter`.
 
-One numba call per blade step (:func:`blade_step`: modified Newton, exact Jacobian at the
-converged state, ``F`` and ``G`` by the implicit function theorem) and one per stretch of
-filter steps (:func:`filter_steps`: model step, covariance prediction, measurement,
-Joseph update and constraint projection for many steps). They compute what
-``BladeFilterModel.step`` and :func:`rotorid.estimation.akf.predict` /
-:func:`~rotorid.estimation.akf.update` compute in Python, with the same compiled
-kernels (:func:`rotorid.multibody.system.blade_residual`,
-:mod:`rotorid.estimation._kernels`), and release the GIL so blades can run on
-different threads. The maths is documented in :mod:`rotorid.estimation.rotor_filter`;
-these functions are private.
+One numba call per blade step (:func:`blade_step`: modified Newton on the block-eliminated
+Newton matrix, the exact Jacobian evaluated within ``100 tol`` of the solution, the
+``(v, mu)`` rows of ``F`` and ``G`` by the implicit function theorem) and one per stretch
+of filter steps (:func:`filter_steps`: model step, covariance prediction from those rows
+(:func:`propagate_structured`), measurement, Joseph update and constraint projection for
+many steps). They compute what ``BladeFilterModel.step`` and
+:func:`rotorid.estimation.akf.predict` / :func:`~rotorid.estimation.akf.update` compute
+in Python (to rounding and the Newton tolerance), with the model's compiled kernels
+(:func:`rotorid.multibody.jacobian.blade_jacobian`,
+:func:`rotorid.multibody.system.blade_residual_only`), and release the GIL so blades can
+run on different threads. The maths is documented in
+:mod:`rotorid.estimation.rotor_filter` and in the functions below (block elimination:
+:func:`factor_newton`); timings in ``docs/performance.md``. These functions are private.
 
 Status codes returned by :func:`filter_steps` (the step is then redone in Python, which
 raises the canonical error or handles the case): ``STOP_NONE`` (all steps done),
@@ -263,7 +266,9 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         hub angle ``ref[0]``
     ref : (5,) in/out, ``[hub angle of blocks, blocks valid (1.0) or not (0.0),
         modified-Newton iterations so far, Jacobian evaluations so far (two counters for
-        benchmarks), last observed contraction of the modified iterations]``
+        benchmarks), the last observed contraction]``; the contraction is the ratio of
+        two successive modified steps, or after a finishing step the ratio of the full
+        Newton step to the modified step before it (clipped to ``[1e-6, 1]``)
     z : (n,) out, converged state at ``t_new``
     Phi : (m, n) in/out, the rows ``b = (v, mu)`` of ``F = dz/dx``
     Gb : (m, n_p) in/out, the rows ``b`` of ``G = dz/dp``
@@ -362,6 +367,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             if v > size:
                 size = v
         ref[2] += 1.0
+        if not np.isfinite(np.sum(dz)):
+            return False
         if size <= tol:
             ok = True
             break
@@ -387,6 +394,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                     v = abs(dz[i]) / (1.0 + abs(z[i]))
                     if v > step:
                         step = v
+                if not np.isfinite(np.sum(dz)):
+                    return False
                 rho = min(max(step / size, 1e-6), 1.0)
                 size = step
                 if size <= jac_tol:

@@ -18,9 +18,14 @@ velocity-level constraint, see :mod:`rotorid.multibody.system`).
 Transition
 ----------
 Prediction is one BDF step of the GGL residual with ``p`` held (modified Newton, reusing
-the previous step's inverse Newton matrix); the step Jacobians come from the implicit
-function theorem on that same discrete residual with the exact analytic Jacobians at the
-converged state: ``F = -J_new^{-1} J_prev``, ``G = -J_new^{-1} J_p``.
+the previous step's factorised Newton matrix, from a predictor that linearises the
+previous step); the step Jacobians come from the implicit function theorem on that same
+discrete residual with the exact analytic Jacobians, evaluated within ``100 x``
+``user_model.newton_tolerance`` of the converged state (so ``F`` and ``G`` are exact to
+that relative accuracy, 1e-8 by default): ``F = -J_new^{-1} J_prev``,
+``G = -J_new^{-1} J_p``. ``J_new`` is factorised by block elimination of the kinematic
+rows and only the ``(v, mu)`` rows of ``F`` and ``G`` are formed in the compiled loop
+(:mod:`rotorid.estimation._rotor_kernels`, ``docs/performance.md``).
 
 Speed
 -----
@@ -149,9 +154,12 @@ class BladeFilterModel:
         state, turned with the hub: the model is equivariant under rotations ``G`` about
         the shaft, so ``J(G z)^{-1} = G J(z)^{-1} G^T`` (see
         :mod:`rotorid.multibody.stepper`). The first guess is ``x`` turned by the hub's
-        rotation over the step (exact for a rigidly turning blade). The exact Jacobians
-        at the converged state give F and G, and their inverse Newton matrix is the next
-        step's. One compiled call, :func:`rotorid.estimation._rotor_kernels.blade_step`.
+        rotation over the step (exact for a rigidly turning blade; the compiled filter loop
+        uses the linearised previous step instead). The exact Jacobians evaluated within
+        ``100 tol`` of the solution give F and G, and their factorisation (block
+        elimination) is the next step's Newton matrix. One compiled call,
+        :func:`rotorid.estimation._rotor_kernels.blade_step`, then
+        :func:`~rotorid.estimation._rotor_kernels.full_step_jacobians` for the whole F, G.
         """
         um = self.um
         h = self.dt
@@ -471,6 +479,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         vals = field[(sen.quantity, sen.frame)][:, :, sen.body_index, _AXIS[sen.direction]]
         for b in range(n_bl):
             ypost[1:, b * n_s + j] = vals[1:, b]
+    n_blade_steps = n_bl * max(n_t - 1, 1)
     qp = X[:, :, models[0].quat_index]
     worst_constraint = float(np.max(np.abs((qp * qp).sum(-1) - 1.0)))
     return RotorEstimate(
@@ -480,8 +489,8 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         velocity_rotating=vel_r, velocity_cov_rotating=vcov,
         state_names=models[0].state_names() + [f"p.{b}" for b in pb.filter.unknown_inputs],
         warnings=warnings, constraint_residual=worst_constraint,
-        newton_iterations_per_step=float(sum(m._ref[2] for m in models)) / (n_bl * (n_t - 1)),
-        jacobians_per_step=float(sum(m._ref[3] for m in models)) / (n_bl * (n_t - 1)),
+        newton_iterations_per_step=float(sum(m._ref[2] for m in models)) / n_blade_steps,
+        jacobians_per_step=float(sum(m._ref[3] for m in models)) / n_blade_steps,
     )
 
 

@@ -224,7 +224,7 @@ def blade_newton(Z, kstep, b, nb, n, nh, N, times, use2, w_frame, omega, g_eff, 
             v = abs(dz[i]) / (1.0 + abs(z[i]))
             if v > size:
                 size = v
-        if not size < np.inf:
+        if not np.isfinite(np.sum(dz)):
             return it, 0.0, False
         if size <= tol:
             return it, qp, True

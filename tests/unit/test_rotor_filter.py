@@ -246,3 +246,18 @@ def test_initial_hinge_angles_start_the_filter_there(problem):
     early = slice(1, 11)
     assert (np.abs(started.innovations[early]).max()
             < 1e-3 * np.abs(straight.innovations[early]).max())
+
+
+def test_non_finite_state_is_a_newton_failure_not_a_converged_step(problem):
+    m, x = _blade_model(problem)
+    x = x.copy()
+    x[5] = np.nan
+    with pytest.raises(FilterDiverged, match="Newton"):
+        m.step(x, np.zeros(2), 0)
+
+
+def test_a_single_sample_gives_the_initial_state():
+    pb = load_problem(ROOT / "configs" / "smoke.yaml")
+    n_s = len(pb.layout("table2").sensors) * pb.rotor.n_blades
+    est = run_rotor_filter(pb, pb.layout("table2"), np.zeros((1, n_s)))
+    assert est.x.shape[0] == 1 and np.isfinite(est.newton_iterations_per_step)
