@@ -296,7 +296,7 @@ def _lift_figure(inputs: ReportInputs, style: ReportStyle, lay: str, title: str)
     lo = lift.steady_lift[0] - 2.0 * lift.steady_lift_std[0]
     hi = lift.steady_lift[0] + 2.0 * lift.steady_lift_std[0]
     ax.fill_between(r, lo, hi, color=style.estimate_color, alpha=0.2, lw=0,
-                    label="estimate ± 2σ")
+                    label="± 2σ of the estimation noise (model error not included)")
     ax.plot(r, lift.steady_lift[0], "-", color=style.estimate_color,
             label=f"reconstructed, layout {lay}")
     ax.plot(ref.station_radius, ref.steady_lift[0], "o-", ms=4, lw=0.8,
