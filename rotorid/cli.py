@@ -15,6 +15,7 @@ from rich.table import Table
 from rotorid import __version__
 from rotorid.artefacts import ArtefactError
 from rotorid.config import Config, ConfigError, load_config, to_problem
+from rotorid.measurements import MeasurementError
 from rotorid.progress import console
 from rotorid.stages.base import StageContext
 
@@ -28,6 +29,9 @@ app = typer.Typer(
 )
 config_app = typer.Typer(help="Show, validate and describe configuration files.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
+measurements_app = typer.Typer(help="Measurement files (CSV) for `rotorid estimate --measurements`.",
+                               no_args_is_help=True)
+app.add_typer(measurements_app, name="measurements")
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 
@@ -72,6 +76,17 @@ def render_config_error(err: ConfigError) -> None:
     console.print(table)
 
 
+def render_measurement_error(err: MeasurementError) -> None:
+    """Print a short table of the problems of a measurement file."""
+    table = Table(title=f"invalid measurements: {err.path}", title_justify="left")
+    table.add_column("where", style="bold red")
+    table.add_column("given")
+    table.add_column("reason")
+    for where, value, reason in err.problems:
+        table.add_row(escape(where), escape(value), escape(reason))
+    console.print(table)
+
+
 def _load(path: Path) -> Config:
     try:
         return load_config(path)
@@ -106,6 +121,9 @@ def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
         raise typer.Exit(1) from None
     except ConfigError as err:
         render_config_error(err)
+        raise typer.Exit(2) from None
+    except MeasurementError as err:
+        render_measurement_error(err)
         raise typer.Exit(2) from None
     except KeyError as err:  # unknown layout names
         console.print(f"[bold red]error:[/] {escape(str(err.args[0]))}", soft_wrap=True)
@@ -197,19 +215,73 @@ def simulate_cmd(
     _guard(lambda: (simulate_reference_stage(ctx), simulate_user_model_stage(ctx)), ctx)
 
 
+MeasurementsOpt = Annotated[
+    Path | None,
+    typer.Option("--measurements", "-m",
+                 help="Measurement CSV to filter instead of reference.h5's channels "
+                      "(format: docs/artefacts.md, `rotorid measurements export`)."),
+]
+
+
 @app.command("estimate")
 def estimate_cmd(
     layout: LayoutOpt,
     config: ConfigOpt = DEFAULT_CONFIG,
     workdir: WorkdirOpt = None,
+    measurements: MeasurementsOpt = None,
     force: ForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Run the augmented Kalman filter on one sensor layout (reads reference.h5)."""
+    """Run the augmented Kalman filter on one sensor layout (reads reference.h5 or -m CSV)."""
     from rotorid.stages.estimate import estimate_stage
 
     ctx = _context(config, workdir, force, quiet)
-    _guard(lambda: estimate_stage(ctx, layout), ctx)
+    _guard(lambda: estimate_stage(ctx, layout, measurements), ctx)
+
+
+@measurements_app.command("export")
+def measurements_export(
+    output: Annotated[Path, typer.Argument(help="CSV file to write.")],
+    config: ConfigOpt = DEFAULT_CONFIG,
+    workdir: WorkdirOpt = None,
+    layout: Annotated[
+        str | None, typer.Option("--layout", "-l", help="Only this layout's channels.")
+    ] = None,
+) -> None:
+    """Write the reference's noisy sensor channels as a measurement CSV (reads reference.h5).
+
+    The file is the format `rotorid estimate --measurements` reads: a template for your
+    own signals, and with it the estimate equals the one from reference.h5.
+    """
+    from rotorid.measurements import write_measurement_csv
+    from rotorid.stages.estimate import read_measurements
+    from rotorid.stages.reference import OUTPUT
+
+    ctx = _context(config, workdir, False, True)
+
+    def export() -> None:
+        pb = ctx.problem
+        src = ctx.path(OUTPUT)
+        if layout is None:
+            from rotorid import artefacts
+            from rotorid.stages.reference import SCHEMA_VERSION
+
+            d = artefacts.read_datasets(src, "simulate-reference", SCHEMA_VERSION,
+                                        ["sensors/names"])
+            names = [str(n) for n in d["sensors/names"]]
+        else:
+            lay = pb.layout(layout)
+            names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
+        values = read_measurements(src, names)
+        write_measurement_csv(
+            output, pb.simulation.time, names, values,
+            comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
+                    "SI units (m, m/s), one row per time step, empty = dropped sample",
+        )
+        console.print(f"[green]✓[/] wrote {output} ({len(names)} channels, "
+                      f"{values.shape[0]} samples)")
+
+    _guard(export, ctx)
 
 
 @app.command("reconstruct-lift")

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rich.markup import escape
+
 from rotorid import artefacts
 from rotorid.config import Config, section_hash, to_problem
 from rotorid.progress import console
@@ -76,7 +78,7 @@ def run_cached(
     label = f"{stage}" + (f" [{layout}]" if layout else "")
     if not ctx.force and artefacts.is_up_to_date(output, stage, schema_version, chash, inputs):
         prov = artefacts.read_provenance(output, stage, schema_version)
-        ctx.say(f"[green]✓[/] {label}: up to date ({output})")
+        ctx.say(f"[green]✓[/] {escape(label)}: up to date ({escape(str(output))})")
         return StageOutcome(stage, output, False, prov.wall_seconds)
     t0 = time.perf_counter()
     datasets, attrs = compute()
@@ -91,5 +93,5 @@ def run_cached(
         attrs=attrs,
         wall_seconds=wall,
     )
-    ctx.say(f"[green]✓[/] {label}: wrote {output} in {wall:.1f} s")
+    ctx.say(f"[green]✓[/] {escape(label)}: wrote {escape(str(output))} in {wall:.1f} s")
     return StageOutcome(stage, output, True, wall)

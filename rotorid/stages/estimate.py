@@ -2,7 +2,8 @@
 
 The stage reads only the *measurement* datasets of ``reference.h5`` (``sensors/names``
 and ``sensors/measured``), exactly what a test rig would deliver; the reference's true
-kinematics and loads are never read here.
+kinematics and loads are never read here. With ``measurements`` it reads a measurement
+CSV instead (:mod:`rotorid.measurements`: your own signals) and needs no reference.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rich.markup import escape
 
 from rotorid import artefacts
 from rotorid.progress import progress_bar
@@ -61,8 +63,14 @@ def read_measurements(path: Path, names: list[str]) -> np.ndarray:
     return d["sensors/measured"][:, [have[n] for n in names]]
 
 
-def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
-    """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``."""
+def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = None
+                   ) -> StageOutcome:
+    """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``.
+
+    ``measurements``: a measurement CSV (:func:`rotorid.measurements.read_measurement_csv`)
+    to filter instead of the reference's channels; it is validated before anything runs
+    (:class:`rotorid.measurements.MeasurementError` names every bad column and row).
+    """
     lay = ctx.problem.layout(layout)
     if ctx.problem.user_model.bdf_order != 1:
         from rotorid.config import ConfigError
@@ -73,15 +81,24 @@ def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
               "the estimator linearises the BDF1 step (seed eq. 8, 11); BDF2 would need the "
               "previous state in the filter state: use bdf_order 1 to estimate")],
         )
-    src = ctx.path(REFERENCE_OUTPUT)
-    artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+    pb = ctx.problem
+    names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
+    own: np.ndarray | None = None
+    if measurements is None:
+        src = ctx.path(REFERENCE_OUTPUT)
+        artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        role = "reference"
+    else:
+        from rotorid.measurements import read_measurement_csv
+
+        src = Path(measurements)
+        role = "measurements"
+        own = read_measurement_csv(src, names, pb.simulation.time)  # fails before writing
 
     def compute():
         from rotorid.estimation.rotor_filter import run_rotor_filter
 
-        pb = ctx.problem
-        names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
-        ys = read_measurements(src, names)
+        ys = read_measurements(src, names) if own is None else own
         n_steps = pb.simulation.n_steps
         if ys.shape[0] != n_steps + 1:
             raise artefacts.ArtefactError(
@@ -93,7 +110,7 @@ def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
             est = run_rotor_filter(pb, lay, ys, progress=adv)
         wall = time.perf_counter() - t0
         for w in est.warnings:
-            ctx.say(f"[yellow]warning[/] [{layout}]: {w}")
+            ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
         sim_seconds = n_steps * pb.simulation.dt
         datasets: dict[str, Any] = {
             "time": (pb.simulation.time, "s"),
@@ -132,12 +149,13 @@ def estimate_stage(ctx: StageContext, layout: str) -> StageOutcome:
             "newton_iterations_per_step": est.newton_iterations_per_step,
             "jacobians_per_step": est.jacobians_per_step,
             "n_measurements": len(names),
+            "measurements_source": str(src),
             "warnings": list(est.warnings),
         }
         return datasets, attrs
 
     return run_cached(
         ctx, stage="estimate", schema_version=SCHEMA_VERSION,
-        output=estimate_output(ctx, layout), inputs={"reference": src}, compute=compute,
+        output=estimate_output(ctx, layout), inputs={role: src}, compute=compute,
         layout=layout,
     )

@@ -264,3 +264,50 @@ def test_bdf2_estimate_is_refused_clearly(tmp_path, workdir):
     res = _run("estimate", "--layout", "table2", "--config", str(cfg), "--workdir", str(wd))
     assert res.exit_code == 2
     assert "user_model.bdf_order" in res.output
+
+
+def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_path):
+    """`rotorid measurements export` then `rotorid estimate --measurements`: the same
+    estimate as from reference.h5 (the CSV holds the channels exactly), with no reference
+    in the work directory; `reconstruct-lift` then runs on it."""
+    csv_path = tmp_path / "rig.csv"
+    res = _run("measurements", "export", str(csv_path), "--config", str(SMOKE), "--workdir",
+               str(workdir), "--layout", "table3")
+    assert res.exit_code == 0, res.output
+    wd = tmp_path / "own"
+    res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path), "--quiet")
+    assert res.exit_code == 0, res.output
+    assert not (wd / "reference.h5").exists()
+    with h5py.File(wd / "estimate_table3.h5") as a, h5py.File(workdir / "estimate_table3.h5") as b:
+        np.testing.assert_array_equal(a["x"][()], b["x"][()])
+        np.testing.assert_array_equal(a["p"][()], b["p"][()])
+        assert json.loads(a.attrs["extra"])["measurements_source"] == str(csv_path)
+    res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+               str(wd), "--quiet")
+    assert res.exit_code == 0, res.output
+    # an unchanged CSV is up to date; an edited one reruns the filter
+    res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert "up to date" in res.output
+    lines = csv_path.read_text().splitlines()
+    cells = lines[10].split(",")
+    cells[1] = ""  # a dropped sample
+    lines[10] = ",".join(cells)
+    csv_path.write_text("\n".join(lines) + "\n")
+    res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert res.exit_code == 0 and "wrote" in res.output, res.output
+
+
+def test_bad_measurements_csv_exits_2_and_writes_nothing(tmp_path):
+    csv_path = tmp_path / "rig.csv"
+    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n")
+    wd = tmp_path / "never"
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert res.exit_code == 2, res.output
+    assert "invalid measurements" in res.output
+    assert "blade0/elem4/position/z/fixed" in res.output  # the first missing column
+    assert "Traceback" not in res.output
+    assert not wd.exists() or not any(wd.iterdir())

@@ -1,0 +1,166 @@
+"""Measurement files: your own sensor signals in, the reference's synthetic ones out.
+
+A measurement file is a CSV table, one row per time step of the config's grid
+(``simulation.dt``, from ``t = 0`` to ``simulation.duration``), SI units:
+
+.. code-block:: text
+
+    # any comment lines first
+    time,blade0/elem3/position/z/fixed,blade0/elem4/position/z/fixed,...
+    0.000,0.0,0.0,...
+    0.001,-1.2e-05,,...
+
+* ``time`` (s) must be the config's grid (to a thousandth of a step);
+* one column per channel the layout needs, named ``blade<b>/<body>/<quantity>/<direction>/
+  <frame>`` (:meth:`rotorid.spec.SensorSpec.channel_name`), positions in m, velocities in
+  m/s, in the fixed or the blade's hub-rotating axes as the name says; other columns are
+  ignored, so one file can serve several layouts;
+* an empty cell or ``nan`` is a dropped sample (the filter skips that channel's update).
+
+:func:`read_measurement_csv` validates a file against a layout and a time grid and
+collects every problem (column, row, value, reason) into one :class:`MeasurementError`;
+:func:`write_measurement_csv` writes the same format (``rotorid measurements export``
+writes the reference's noisy channels, a ready-made example).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["MeasurementError", "read_measurement_csv", "write_measurement_csv"]
+
+#: Problems listed in one error at most (a wrong file usually is wrong everywhere).
+_MAX_PROBLEMS = 12
+
+
+class MeasurementError(Exception):
+    """An unusable measurement file.
+
+    Attributes
+    ----------
+    path : str
+    problems : list of (str, str, str)
+        ``(where, given value, reason)``, ``where`` a column and/or row.
+    """
+
+    def __init__(self, path: str | Path, problems: list[tuple[str, str, str]]):
+        self.path = str(path)
+        self.problems = problems
+        lines = "; ".join(f"{w}: {reason} (given: {value})" for w, value, reason in problems)
+        super().__init__(f"invalid measurements {self.path}: {lines}")
+
+
+def _rows(path: Path):
+    with path.open(newline="") as fh:
+        for line_no, row in enumerate(csv.reader(fh), start=1):
+            if not row or (row[0].lstrip().startswith("#")):
+                continue
+            yield line_no, [c.strip() for c in row]
+
+
+def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarray) -> np.ndarray:
+    """The channels ``names`` of a measurement CSV on the time grid ``time``.
+
+    Parameters
+    ----------
+    path : str or Path
+    names : sequence of str
+        Channel names, in the order of the returned columns.
+    time : ndarray, shape (n_t,), s
+        The config's time grid (uniform, from 0).
+
+    Returns
+    -------
+    ndarray, shape (n_t, len(names))
+        m or m/s; NaN where a sample was dropped.
+
+    Raises
+    ------
+    MeasurementError
+        Naming every missing column, malformed cell, wrong time and wrong row count (up
+        to 12 problems).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MeasurementError(path, [("file", str(path), "no such file")])
+    problems: list[tuple[str, str, str]] = []
+    try:
+        rows = list(_rows(path))
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise MeasurementError(
+            path, [("file", str(path), f"not a readable CSV table: {err}")]
+        ) from None
+    if not rows:
+        raise MeasurementError(path, [("header", "", "empty file: expected a header line "
+                                                     "'time,<channel>,...'")])
+    header_line, header = rows[0]
+    col = {name: i for i, name in enumerate(header)}
+    if "time" not in col:
+        problems.append((f"header (line {header_line})", ",".join(header[:3]) + ",...",
+                         "no 'time' column"))
+    for name in names:
+        if name not in col:
+            problems.append((f"column {name}", "missing", "the layout measures this channel"))
+    if problems:
+        raise MeasurementError(path, problems[:_MAX_PROBLEMS])
+    body = rows[1:]
+    n_t = time.shape[0]
+    if len(body) != n_t:
+        dt = float(time[1] - time[0]) if n_t > 1 else 0.0
+        raise MeasurementError(path, [(
+            "rows", str(len(body)),
+            f"the config's grid has {n_t} samples (t = 0 ... {time[-1]:g} s, dt = {dt:g} s)",
+        )])
+    dt = float(time[1] - time[0]) if n_t > 1 else 1.0
+    wanted = ["time", *names]
+    out = np.empty((n_t, len(wanted)))
+    for k, (line_no, row) in enumerate(body):
+        for j, name in enumerate(wanted):
+            i = col[name]
+            cell = row[i] if i < len(row) else ""
+            where = f"line {line_no}, column {name}"
+            if cell == "" or cell.lower() == "nan":
+                value = math.nan
+            else:
+                try:
+                    value = float(cell)
+                except ValueError:
+                    problems.append((where, cell, "not a number"))
+                    continue
+                if not math.isfinite(value):
+                    problems.append((where, cell, "infinite: leave the cell empty or write "
+                                                  "nan for a dropped sample"))
+                    continue
+            if name == "time" and not abs(value - time[k]) <= 1e-3 * dt:
+                problems.append((where, cell, f"the config's grid has t = {time[k]:.9g} s "
+                                              f"here (dt = {dt:g} s)"))
+            out[k, j] = value
+        if len(problems) >= _MAX_PROBLEMS:
+            break
+    if problems:
+        raise MeasurementError(path, problems[:_MAX_PROBLEMS])
+    return out[:, 1:]
+
+
+def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[str],
+                          values: np.ndarray, comment: str = "") -> None:
+    """Write channels in the format :func:`read_measurement_csv` reads (atomically).
+
+    ``values`` (n_t, len(names)) in m or m/s; NaN is written as an empty cell. Numbers
+    are written with 17 significant digits, so a round trip is exact.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w", newline="") as fh:
+        for line in comment.splitlines():
+            fh.write(f"# {line}\n")
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["time", *names])
+        for t, row in zip(time, values, strict=True):
+            w.writerow([repr(float(t))] + ["" if math.isnan(v) else repr(float(v)) for v in row])
+    tmp.replace(path)
