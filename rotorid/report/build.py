@@ -21,10 +21,21 @@ from rich.table import Table
 
 from rotorid.report.figures import FIGURES, ReportStyle
 from rotorid.report.html import format_value, render_index
-from rotorid.report.inputs import SCHEMA_VERSIONS, load_inputs
+from rotorid.report.inputs import SCHEMA_VERSIONS, discover_layouts, load_inputs
+from rotorid.report.measured import (
+    is_measurement_run,
+    load_measured,
+    measured_figures,
+    measured_metrics,
+)
 from rotorid.report.metrics import compute_metrics
 
 FIGURES_DIR = "figures"
+_MEASURED_INTRO = """Estimates from your own measurements (<code>rotorid estimate
+--measurements</code>): there is no reference truth, so the page shows what the filter
+itself can say: the signals it fitted, the estimated inputs and lift with their
+uncertainty, and its consistency (NIS). Raw values: <a href="metrics.json">metrics.json</a>;
+definitions: <code>rotorid/report/measured.py</code>."""
 INDEX = "index.html"
 METRICS = "metrics.json"
 
@@ -97,7 +108,9 @@ def build_report(
     ----------
     workdir : Path
         Work directory with ``reference.h5``, ``user_model.h5``, ``estimate_<layout>.h5``
-        and ``lift_<layout>.h5``.
+        and ``lift_<layout>.h5``; or, for estimates made from measurement CSVs and no
+        ``reference.h5``, only the estimates (and lifts): then the report is the
+        measurement report of :mod:`rotorid.report.measured`.
     out_dir : Path
         Report folder: ``index.html``, ``metrics.json``, ``figures/fig06_*.png`` ...
         Replaced atomically (a failure leaves the previous report intact).
@@ -120,16 +133,31 @@ def build_report(
     """
     workdir, out_dir = Path(workdir), Path(out_dir)
     w = omega if omega is not None else omega_from_config(config_yaml)
-    inputs = load_inputs(workdir, layouts, schema_versions)
-    metrics = compute_metrics(inputs, w)
+    lays = tuple(layouts) if layouts else discover_layouts(workdir)
+    measured = is_measurement_run(workdir, lays, schema_versions["estimate"])
+    if measured:
+        runs, provenance = load_measured(workdir, lays, dict(schema_versions))
+        metrics = measured_metrics(runs, provenance, w)
+    else:
+        inputs = load_inputs(workdir, layouts, schema_versions)
+        metrics = compute_metrics(inputs, w)
+        provenance = inputs.provenance
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp.", dir=out_dir.parent))
     try:
         tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
         (tmp / METRICS).write_text(json.dumps(metrics, indent=2) + "\n")
-        paths = [f(inputs, w, style, tmp / FIGURES_DIR) for f in FIGURES]
-        rel = [(f"{FIGURES_DIR}/{p.name}", _caption(f)) for p, f in zip(paths, FIGURES, strict=True)]
-        html = render_index(metrics, rel, config_yaml, inputs.provenance)
+        if measured:
+            made = measured_figures(runs, w, style, tmp / FIGURES_DIR)
+            paths = [p for p, _ in made]
+            rel = [(f"{FIGURES_DIR}/{p.name}", cap) for p, cap in made]
+            html = render_index(metrics, rel, config_yaml, provenance,
+                                title="rotorid report: your measurements", intro=_MEASURED_INTRO)
+        else:
+            paths = [f(inputs, w, style, tmp / FIGURES_DIR) for f in FIGURES]
+            rel = [(f"{FIGURES_DIR}/{p.name}", _caption(f))
+                   for p, f in zip(paths, FIGURES, strict=True)]
+            html = render_index(metrics, rel, config_yaml, provenance)
         (tmp / INDEX).write_text(html, encoding="utf-8")
         _replace_dir(tmp, out_dir)
     except BaseException:

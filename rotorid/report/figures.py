@@ -204,26 +204,38 @@ def fig11(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path,
     """Seed Fig. 11: measured vs estimated sensor signals (layout table2), last revolutions."""
     lay, note = first_layout(inputs)
     est = inputs.estimates[lay]
-    names = list(est.channel_names)
+    fig = sensor_figure(est.time, est.measured, est.estimated, est.channel_names, omega,
+                        style, max_channels, n_rev)
+    fig.suptitle(f"Fig. 11 - sensor signals, layout {lay}{note}", fontsize=10)
+    return _save(fig, out_dir, "fig11_sensors_table2.png", style)
+
+
+def sensor_figure(time: np.ndarray, measured: np.ndarray, estimated: np.ndarray,
+                  names, omega: float, style: ReportStyle, max_channels: int = 4,
+                  n_rev: float = 2.0) -> Figure:
+    """Measured vs estimated channels of blade 0 (at most ``max_channels``), last revolutions.
+
+    ``measured``, ``estimated`` : (n_t, n_y), m or m/s; ``names`` the channel names.
+    """
+    names = list(names)
     chosen = [j for j, n in enumerate(names) if n.startswith("blade0/")][:max_channels]
     chosen = chosen or list(range(min(max_channels, len(names))))
-    sel = last_revolutions(est.time, omega, n_rev)
-    t = est.time[sel]
+    sel = last_revolutions(time, omega, n_rev)
+    t = time[sel]
     fig, axes = plt.subplots(len(chosen), 1, figsize=(7, 1.9 * len(chosen) + 0.8),
                              sharex=True, squeeze=False)
     for ax, j in zip(axes[:, 0], chosen, strict=True):
         label, unit = _channel_label(names[j])
-        ax.plot(t, est.measured[sel, j], ".", ms=2.5, color=style.reference_color,
+        ax.plot(t, measured[sel, j], ".", ms=2.5, color=style.reference_color,
                 label="measured")
-        ax.plot(t, est.estimated[sel, j], "-", lw=1.3, color=style.estimate_color,
+        ax.plot(t, estimated[sel, j], "-", lw=1.3, color=style.estimate_color,
                 label="estimated (a posteriori)")
         ax.set_ylabel(f"[{unit}]")
         ax.set_title(label, fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1, 0].set_xlabel("time t [s]")
-    fig.suptitle(f"Fig. 11 - sensor signals, layout {lay}{note}", fontsize=10)
-    return _save(fig, out_dir, "fig11_sensors_table2.png", style)
+    return fig
 
 
 def _velocity_figure(inputs: ReportInputs, omega: float, style: ReportStyle, lay: str,

@@ -89,12 +89,18 @@ def _provenance_rows(provenance: Mapping[str, Provenance]) -> str:
     return "\n".join(rows)
 
 
+_PAPER_INTRO = """Reproduction of Cumbo et al., Kalman-based identification of distributed aerodynamic
+loads on a rotating blade, Section 5 (Figs. 6-16). Definitions of every metric:
+<code>docs/metrics.md</code>; raw values: <a href="metrics.json">metrics.json</a>."""
+
+
 def render_index(
     metrics: Mapping[str, Mapping[str, float]],
     figures: Sequence[tuple[str, str]],
     config_yaml: str,
     provenance: Mapping[str, Provenance],
     title: str = "rotorid report",
+    intro: str | None = None,
 ) -> str:
     """The HTML text of ``index.html``.
 
@@ -105,7 +111,10 @@ def render_index(
     config_yaml : the YAML text of the config used.
     provenance : ``{artefact file name: Provenance}``.
     title : page title.
+    intro : the paragraph under the title (HTML); default: the paper reproduction's.
     """
+    if intro is None:
+        intro = _PAPER_INTRO
     figs = "\n".join(
         f'<figure><a href="{escape(src)}"><img src="{escape(src)}" alt="{escape(cap)}"></a>'
         f"<figcaption>{escape(cap)}</figcaption></figure>"
@@ -120,9 +129,7 @@ def render_index(
 </head>
 <body>
 <h1>{escape(title)}</h1>
-<p>Reproduction of Cumbo et al., Kalman-based identification of distributed aerodynamic
-loads on a rotating blade, Section 5 (Figs. 6-16). Definitions of every metric:
-<code>docs/metrics.md</code>; raw values: <a href="metrics.json">metrics.json</a>.</p>
+<p>{intro}</p>
 
 <h2>Results</h2>
 <table id="results">

@@ -286,6 +286,26 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
                str(wd), "--quiet")
     assert res.exit_code == 0, res.output
+    # the report of a measurement run: no reference, the estimate's own figures and metrics
+    res = _run("report", "--config", str(SMOKE), "--workdir", str(wd), "--quiet")
+    assert res.exit_code == 0, res.output
+    metrics = json.loads((wd / "report" / "metrics.json").read_text())
+    assert set(metrics) == {"nis_mean", "n_measurements", "filter_realtime_factor",
+                            "steady_input_N", "reconstructed_thrust_N"}
+    assert set(metrics["steady_input_N"]) == {"table3/elem3", "table3/elem4"}
+    ref = json.loads((workdir / "report" / "metrics.json").read_text())
+    with h5py.File(workdir / "estimate_table3.h5") as fh:
+        nis_ref = json.loads(fh.attrs["extra"])["nis_mean"]
+    assert metrics["nis_mean"]["table3"] == pytest.approx(nis_ref, rel=1e-12)
+    # the reconstructed thrust is the reference's within the reconstruction error
+    assert metrics["reconstructed_thrust_N"]["table3"] == pytest.approx(
+        ref["thrust_N"]["reference"], rel=0.02)
+    parser = _Refs()
+    parser.feed((wd / "report" / "index.html").read_text())
+    images = {r for r in parser.refs if r.endswith(".png")}
+    assert len(images) == 4
+    for src in images:
+        assert (wd / "report" / src).is_file()
     # an unchanged CSV is up to date; an edited one reruns the filter
     res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir", str(wd),
                "--measurements", str(csv_path))
@@ -298,6 +318,17 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir", str(wd),
                "--measurements", str(csv_path))
     assert res.exit_code == 0 and "wrote" in res.output, res.output
+
+
+def test_report_without_reference_of_a_reference_run_names_the_file(workdir, tmp_path):
+    """Estimates made from reference.h5 still need it: a missing reference is an error
+    naming the file and its producer, not a measurement report."""
+    wd = tmp_path / "wd"
+    shutil.copytree(workdir, wd)
+    (wd / "reference.h5").unlink()
+    res = _run("report", "--config", str(SMOKE), "--workdir", str(wd))
+    assert res.exit_code == 1, res.output
+    assert "reference.h5" in res.output and "rotorid simulate-reference" in res.output
 
 
 def test_bad_measurements_csv_exits_2_and_writes_nothing(tmp_path):
