@@ -131,6 +131,9 @@ def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
     except KeyboardInterrupt:
         console.print("[bold red]interrupted[/]: no artefact was written by the interrupted stage")
         raise typer.Exit(130) from None
+    except OSError as err:  # e.g. an output path in a missing directory
+        console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
+        raise typer.Exit(1) from None
     except (RuntimeError, ValueError) as err:  # diverging filter, Newton failure, metrics
         console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
         raise typer.Exit(1) from None

@@ -15,7 +15,10 @@ A measurement file is a CSV table, one row per time step of the config's grid
   <frame>`` (:meth:`rotorid.spec.SensorSpec.channel_name`), positions in m, velocities in
   m/s, in the fixed or the blade's hub-rotating axes as the name says; other columns are
   ignored, so one file can serve several layouts;
-* an empty cell or ``nan`` is a dropped sample (the filter skips that channel's update).
+* an empty cell or ``nan`` is a dropped sample (the filter skips that channel's update);
+  every row has as many cells as the header (a short row is an error);
+* UTF-8 (a byte-order mark is accepted), comma-separated; lines starting with ``#`` and
+  blank lines are skipped wherever they are.
 
 :func:`read_measurement_csv` validates a file against a layout and a time grid and
 collects every problem (column, row, value, reason) into one :class:`MeasurementError`;
@@ -56,11 +59,16 @@ class MeasurementError(Exception):
 
 
 def _rows(path: Path):
-    with path.open(newline="") as fh:
+    """``(line number, stripped cells)`` of the non-blank, non-comment lines."""
+    with path.open(newline="", encoding="utf-8-sig") as fh:
         for line_no, row in enumerate(csv.reader(fh), start=1):
-            if not row or (row[0].lstrip().startswith("#")):
-                continue
-            yield line_no, [c.strip() for c in row]
+            cells = [c.strip() for c in row]
+            if not any(cells) or cells[0].startswith("#"):
+                continue  # blank (also ",,," as spreadsheets write it) or a comment
+            yield line_no, cells
+
+
+_NAN = {"nan", "+nan", "-nan"}
 
 
 def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarray) -> np.ndarray:
@@ -99,10 +107,18 @@ def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarra
         raise MeasurementError(path, [("header", "", "empty file: expected a header line "
                                                      "'time,<channel>,...'")])
     header_line, header = rows[0]
-    col = {name: i for i, name in enumerate(header)}
+    col: dict[str, int] = {}
+    for i, name in enumerate(header):
+        if name in col and name in ("time", *names):
+            problems.append((f"header (line {header_line})", name,
+                             f"column {name!r} appears twice (columns {col[name] + 1} and "
+                             f"{i + 1})"))
+        col.setdefault(name, i)
     if "time" not in col:
+        hint = ("; cells must be separated by commas" if len(header) == 1 and ";" in header[0]
+                else "")
         problems.append((f"header (line {header_line})", ",".join(header[:3]) + ",...",
-                         "no 'time' column"))
+                         f"no 'time' column{hint}"))
     for name in names:
         if name not in col:
             problems.append((f"column {name}", "missing", "the layout measures this channel"))
@@ -120,14 +136,20 @@ def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarra
     wanted = ["time", *names]
     out = np.empty((n_t, len(wanted)))
     for k, (line_no, row) in enumerate(body):
+        if len(row) < len(header):
+            problems.append((f"line {line_no}", f"{len(row)} cells",
+                             f"the header has {len(header)} columns (an empty cell is a "
+                             "dropped sample; a short row is a damaged file)"))
+            continue
         for j, name in enumerate(wanted):
-            i = col[name]
-            cell = row[i] if i < len(row) else ""
+            cell = row[col[name]]
             where = f"line {line_no}, column {name}"
-            if cell == "" or cell.lower() == "nan":
+            if cell == "" or cell.lower() in _NAN:
                 value = math.nan
             else:
                 try:
+                    if "_" in cell:
+                        raise ValueError(cell)
                     value = float(cell)
                 except ValueError:
                     problems.append((where, cell, "not a number"))
@@ -152,15 +174,21 @@ def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[st
     """Write channels in the format :func:`read_measurement_csv` reads (atomically).
 
     ``values`` (n_t, len(names)) in m or m/s; NaN is written as an empty cell. Numbers
-    are written with 17 significant digits, so a round trip is exact.
+    are written as the shortest decimal that reads back to the same double, so a round
+    trip is exact. UTF-8; nothing is left behind if writing fails.
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="") as fh:
-        for line in comment.splitlines():
-            fh.write(f"# {line}\n")
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(["time", *names])
-        for t, row in zip(time, values, strict=True):
-            w.writerow([repr(float(t))] + ["" if math.isnan(v) else repr(float(v)) for v in row])
-    tmp.replace(path)
+    try:
+        with tmp.open("w", newline="", encoding="utf-8") as fh:
+            for line in comment.splitlines():
+                fh.write(f"# {line}\n")
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(["time", *names])
+            for t, row in zip(time, values, strict=True):
+                w.writerow([repr(float(t))]
+                           + ["" if math.isnan(v) else repr(float(v)) for v in row])
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

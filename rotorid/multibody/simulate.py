@@ -232,22 +232,22 @@ def simulate_model(
             record(k, Z[k], hist, hk)
         return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc)
     record(0, z, (z,), h0)
-    k_start = 0
-    if compiled:
-        k_start = _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist,
-                                  iters, forces, progress, order, P)
-        if k_start == nt - 1:
-            return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters,
-                            forces, exc)
-        # the compiled loop could not finish step k_start: the Python loop redoes it and
-        # goes on (it raises the canonical error if the step really fails)
-        lam = float(lam_hist[k_start])
-        k_prev = max(k_start - 1, 0)
-        state = StepState(t=float(time[k_start]), z=Z[k_start].copy(),
-                          z_prev=Z[k_prev].copy() if k_start > 0 else None,
-                          t_prev=float(time[k_prev]) if k_start > 0 else None)
-        exc = Excitation(exc.gravity_ramp, exc.gravity, exc.aero, exc.aero_ramp, lam)
-    for k in range(k_start, nt - 1):
+    k = 0
+    while k < nt - 1:
+        if compiled:
+            k = _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist,
+                                iters, forces, progress, order, P, k, lam)
+            if k == nt - 1:
+                break
+            # the compiled loop could not finish step k: the Python loop redoes it (and
+            # raises the canonical error if the step really fails), then the compiled
+            # loop takes over again from a fresh Newton matrix
+            lam = float(lam_hist[k])
+            state = StepState(t=float(time[k]), z=Z[k].copy(),
+                              z_prev=Z[k - 1].copy() if k > 0 else None,
+                              t_prev=float(time[k - 1]) if k > 0 else None)
+            exc = Excitation(exc.gravity_ramp, exc.gravity, exc.aero, exc.aero_ramp, lam)
+            cache.clear()
         t_new = float(time[k + 1])
         ex_t = exc
 
@@ -277,6 +277,7 @@ def simulate_model(
         )
         if progress is not None:
             progress(k)
+        k += 1
     return _package(model, time, Z, hub, elastic, diss, thrust, lam_hist, iters, forces, exc)
 
 
@@ -335,11 +336,12 @@ _CHUNK = 250
 
 
 def _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist, iters, forces,
-                    progress, order, P) -> int:
+                    progress, order, P, k_begin=0, lam0=0.0) -> int:
     """The aerodynamic case by :func:`rotorid.multibody.aero_stepper.integrate_aero`.
 
-    Fills the records from step 1 on; returns the last step done (``nt - 1`` unless a
-    step failed in the compiled loop).
+    Fills the records from step ``k_begin + 1`` on (the lagged inflow after step
+    ``k_begin`` is ``lam0``); returns the last step done (``nt - 1`` unless a step
+    failed in the compiled loop).
     """
     from rotorid.aero.airfoil import polar_interpolants
     from rotorid.multibody.aero_stepper import integrate_aero
@@ -366,8 +368,8 @@ def _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist, i
     psi_ref = np.zeros(nb)
     h_ref = np.zeros(nb)
     have = np.zeros(nb, dtype=np.bool_)
-    lam_state = np.zeros(1)  # the lagged inflow starts at 0, as in the Python loop
-    for k0 in range(0, nt - 1, _CHUNK):
+    lam_state = np.array([lam0])  # the lagged inflow (0 at the start, as the Python loop)
+    for k0 in range(k_begin, nt - 1, _CHUNK):
         k1 = min(k0 + _CHUNK, nt - 1)
         done = integrate_aero(
             Z, k0, k1, time, order, nb, model.n_hinges, model.bodies.mass,

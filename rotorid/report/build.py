@@ -108,9 +108,9 @@ def build_report(
     ----------
     workdir : Path
         Work directory with ``reference.h5``, ``user_model.h5``, ``estimate_<layout>.h5``
-        and ``lift_<layout>.h5``; or, for estimates made from measurement CSVs and no
-        ``reference.h5``, only the estimates (and lifts): then the report is the
-        measurement report of :mod:`rotorid.report.measured`.
+        and ``lift_<layout>.h5``; or, when every estimate was made from a measurement
+        CSV, only the estimates (and lifts): then the report is the measurement report
+        of :mod:`rotorid.report.measured`.
     out_dir : Path
         Report folder: ``index.html``, ``metrics.json``, ``figures/fig06_*.png`` ...
         Replaced atomically (a failure leaves the previous report intact).

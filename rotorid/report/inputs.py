@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rotorid.artefacts import ArtefactError, Provenance, read_datasets, read_provenance
+from rotorid.artefacts import ArtefactError, Provenance, file_sha256, read_datasets, read_provenance
 
 #: Schema version of each stage's artefact that this report reads.
 SCHEMA_VERSIONS: dict[str, int] = {
@@ -343,6 +343,20 @@ def load_inputs(
     for lay in lays:
         ep, lp = workdir / estimate_file(lay), workdir / lift_file(lay)
         prov[ep.name] = read_provenance(ep, "estimate", sv["estimate"], layout=lay)
+        made_from = prov[ep.name].input_hashes
+        if "measurements" in made_from:
+            raise ArtefactError(
+                f"{ep}: made from a measurement file ({prov[ep.name].extra.get('measurements_source')}"
+                f", `rotorid estimate --measurements`) while other estimates here come from "
+                f"{ref_path.name}: a report cannot grade your measurements against the "
+                "synthetic reference; put them in their own --workdir, or rerun "
+                f"`rotorid estimate --layout {lay} --force` without --measurements"
+            )
+        if made_from.get("reference") not in (None, file_sha256(ref_path)):
+            raise ArtefactError(
+                f"{ep}: computed from a different {ref_path.name} than the one present; "
+                f"rerun `rotorid estimate --layout {lay}`"
+            )
         estimates[lay] = _load_estimate(ep, lay, sv["estimate"])
         prov[lp.name] = read_provenance(lp, "reconstruct-lift", sv["reconstruct-lift"], layout=lay)
         lifts[lay] = _load_lift(lp, lay, sv["reconstruct-lift"])

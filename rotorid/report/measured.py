@@ -1,9 +1,10 @@
 """The report of a run on your own measurements: no reference truth to compare with.
 
 When every estimate in the work directory was made from a measurement CSV
-(``rotorid estimate --measurements``, :mod:`rotorid.measurements`) and there is no
-``reference.h5``, :func:`rotorid.report.build.build_report` writes this report instead of
-the paper's Figs. 6-16. Per layout it shows what the estimate itself can say:
+(``rotorid estimate --measurements``, :mod:`rotorid.measurements`),
+:func:`rotorid.report.build.build_report` writes this report instead of the paper's
+Figs. 6-16, whether or not a ``reference.h5`` is present (a measurement is never graded
+against the synthetic reference). Per layout it shows what the estimate itself can say:
 
 * the measured and the estimated (a posteriori) sensor signals of blade 0 over the last
   two revolutions (the seed's Fig. 11 without the reference);
@@ -73,8 +74,13 @@ class MeasuredRun:
 
 
 def is_measurement_run(workdir: Path, layouts: Sequence[str], schema: int) -> bool:
-    """True if there is no ``reference.h5`` and every estimate came from a measurement CSV."""
-    if (Path(workdir) / "reference.h5").exists() or not layouts:
+    """True if every estimate came from a measurement CSV (``reference.h5`` or not).
+
+    A mix of measurement and reference estimates is refused by the reference report
+    (:func:`rotorid.report.inputs.load_inputs`), which never grades measurements against
+    the synthetic truth.
+    """
+    if not layouts:
         return False
     for lay in layouts:
         try:

@@ -342,3 +342,19 @@ def test_bad_measurements_csv_exits_2_and_writes_nothing(tmp_path):
     assert "blade0/elem4/position/z/fixed" in res.output  # the first missing column
     assert "Traceback" not in res.output
     assert not wd.exists() or not any(wd.iterdir())
+
+
+def test_report_never_grades_own_measurements_against_the_reference(workdir, tmp_path):
+    """An estimate from a CSV next to reference-based ones: the report refuses to mix them
+    (it would score unrelated data against the synthetic truth)."""
+    wd = tmp_path / "wd"
+    shutil.copytree(workdir, wd)
+    csv_path = tmp_path / "rig.csv"
+    assert _run("measurements", "export", str(csv_path), "--config", str(SMOKE), "--workdir",
+                str(wd)).exit_code == 0
+    res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path), "--quiet")
+    assert res.exit_code == 0, res.output
+    res = _run("report", "--config", str(SMOKE), "--workdir", str(wd))
+    assert res.exit_code == 1, res.output
+    assert "estimate_table3.h5" in res.output and "cannot grade" in res.output

@@ -68,3 +68,30 @@ def test_wrong_number_of_rows_names_the_grid(tmp_path):
 def test_missing_file_and_empty_file(tmp_path):
     assert _problems(tmp_path / "nope.csv")[0][2] == "no such file"
     assert "empty file" in _problems(_csv(tmp_path, "# nothing\n"))[0][2]
+
+
+def test_spreadsheet_habits_are_read(tmp_path):
+    """A byte-order mark, blank ',,,' lines, CRLF, spaces and '-nan' are what spreadsheet
+    exports contain; they read as the data they mean."""
+    rows = [f"{t}, 1e-3 ,-nan" for t in TIME]
+    text = "\ufefftime," + ",".join(NAMES) + "\r\n" + "\r\n".join(rows) + "\r\n,,\r\n"
+    p = tmp_path / "m.csv"
+    p.write_bytes(text.encode("utf-8"))
+    back = read_measurement_csv(p, NAMES, TIME)
+    assert np.all(back[:, 0] == 1e-3) and np.all(np.isnan(back[:, 1]))
+
+
+def test_ambiguous_or_damaged_files_are_refused(tmp_path):
+    head = "time," + ",".join(NAMES)
+    good = [f"{t},0,0" for t in TIME]
+    dup = _problems(_csv(tmp_path, head + f",{NAMES[0]}\n" + "\n".join(r + ",1" for r in good)))
+    assert "appears twice" in dup[0][2]
+    short = good.copy()
+    short[3] = f"{TIME[3]},0"
+    (where, value, reason), = _problems(_csv(tmp_path, head + "\n" + "\n".join(short) + "\n"))
+    assert where == "line 5" and "short row" in reason
+    under = good.copy()
+    under[1] = f"{TIME[1]},1_0,0"
+    assert _problems(_csv(tmp_path, head + "\n" + "\n".join(under)))[0][2] == "not a number"
+    semi = head.replace(",", ";") + "\n" + "\n".join(r.replace(",", ";") for r in good)
+    assert "separated by commas" in _problems(_csv(tmp_path, semi))[0][2]

@@ -169,3 +169,30 @@ def test_compiled_aero_failure_falls_back_to_the_canonical_error():
     with pytest.raises(InflowNotConverged) as err:
         simulate_model(model, np.arange(40) * 1e-3, exc)
     assert len(err.value.lambda_history) >= 1
+
+
+def test_compiled_aero_resumes_after_a_python_step(monkeypatch):
+    """A step the compiled loop gives up on is done by the Python loop, and the compiled
+    loop takes over again after it: the run equals the all-Python one."""
+    import rotorid.multibody.aero_stepper as aero_stepper
+
+    real = aero_stepper.integrate_aero
+    calls = []
+
+    def give_up_at_step_7(Z, k0, k1, *args):
+        calls.append(k0)
+        if k0 <= 7 < k1 and len(calls) == 1:
+            return real(Z, k0, 7, *args)  # stops after step 6: "fails" at step 7
+        return real(Z, k0, k1, *args)
+
+    monkeypatch.setattr(aero_stepper, "integrate_aero", give_up_at_step_7)
+    model = build_user_model(paper_rotor(), UserModelSpec(bodies_per_blade=4))
+    exc = Excitation(gravity_ramp=0.02, gravity=True, aero=paper_aero(), aero_ramp=0.02)
+    t = np.arange(41) * 1e-3
+    resumed = simulate_model(model, t, exc)
+    assert calls == [0, 8]  # compiled 0..6, Python step 7, compiled again from 8
+    slow = simulate_model(model, t, exc, compiled=False)
+    np.testing.assert_allclose(resumed.q, slow.q, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(resumed.thrust, slow.thrust, rtol=0,
+                               atol=1e-10 * np.abs(slow.thrust).max())
+    np.testing.assert_allclose(resumed.lambda_i, slow.lambda_i, rtol=0, atol=1e-12)
