@@ -17,17 +17,13 @@ quarter chord of a section whose elastic axis is at mid-chord is ``y_ac = c / 4`
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from rotorid.aero.sections import strip_force
 from rotorid.multibody.quaternion import rotation_matrix, rotation_matrix_derivatives
 
-__all__ = [
-    "air_velocities", "add_input_load", "add_aero_load", "skew", "strip_loads",
-    "pchip_coefficients", "LIFT_LINEAR", "LIFT_POLAR",
-]
+__all__ = ["air_velocities", "add_input_load", "add_aero_load", "skew", "strip_loads"]
 
 
 @njit(cache=True)
@@ -133,49 +129,17 @@ def add_aero_load(r, J, row_x, row_w, col_p, col_xd, col_w, p, x_dot, f, D, c_ac
                 J[row_w + a, col_w + b] -= E[a, b]
 
 
-#: ``lift_kind`` / ``drag_kind`` codes: linear lift (constant drag) or the polar table.
-LIFT_LINEAR = 0
-LIFT_POLAR = 1
-
-#: As :data:`rotorid.aero.sections.SPEED_THRESHOLD`.
-_SPEED_THRESHOLD = 1e-9
-
-
-def pchip_coefficients(interp) -> tuple[np.ndarray, np.ndarray]:
-    """Breakpoints (n,) and cubic coefficients (4, n-1) of a scipy ``PchipInterpolator``.
-
-    On ``[x_i, x_{i+1})`` the interpolant is ``sum_m c[m, i] (a - x_i)^(3 - m)``.
-    """
-    return np.ascontiguousarray(interp.x, dtype=float), np.ascontiguousarray(interp.c,
-                                                                              dtype=float)
-
-
-@njit(cache=True)
-def _pchip(alpha, x, c):  # pragma: no cover
-    """Value and slope of a polar interpolant at ``alpha`` (rad), as ``airfoil._polar_eval``."""
-    a = (alpha + np.pi) % (2.0 * np.pi) - np.pi
-    lo, hi = x[0], x[x.shape[0] - 1]
-    inside = lo <= a <= hi
-    a = min(max(a, lo), hi)
-    i = np.searchsorted(x, a, side="right") - 1
-    i = min(max(i, 0), x.shape[0] - 2)
-    d = a - x[i]
-    value = ((c[0, i] * d + c[1, i]) * d + c[2, i]) * d + c[3, i]
-    slope = (3.0 * c[0, i] * d + 2.0 * c[1, i]) * d + c[2, i] if inside else 0.0
-    return value, slope
-
-
 @njit(cache=True)
 def strip_loads(zb, nh, N, c_ac, u_air, chord, length, rho, ramp, lift_kind, slope, drag_kind,
                 cd0, px, pcl, pcd, f, D):  # pragma: no cover
     """Ramped strip force ``f`` (N, 3) and ``D = df/dw`` (N, 3, 3) on one blade's bodies.
 
     The compiled :func:`rotorid.multibody.integrator.aero_section_loads` (used by the
-    compiled steppers): relative air
-    velocity ``w = R^T (u_air - xd) - omega x c_ac`` at the aerodynamic centres (body
-    frames), then seed eq. 12-13 with ``alpha = atan2(w_z, -w_y)``; ``px``, ``pcl``,
-    ``pcd`` are the polar's PCHIP breakpoints and coefficients (empty for the linear
-    model). Loads are zero below a relative speed of 1e-9 m/s.
+    compiled steppers): relative air velocity ``w = R^T (u_air - xd) - omega x c_ac`` at
+    the aerodynamic centres (body frames), then seed eq. 12-13 by
+    :func:`rotorid.aero.sections.strip_force`; ``lift_kind ... pcd`` are the fields of
+    :class:`rotorid.aero.airfoil.AirfoilTables` (``lift_kind, slope, drag_kind, cd0, x, cl,
+    cd``). ``ramp`` scales the loads.
     """
     nq = nh + 7 * N
     for i in range(N):
@@ -198,35 +162,16 @@ def strip_loads(zb, nh, N, c_ac, u_air, chord, length, rho, ramp, lift_kind, slo
         wxc2 = w0 * c_ac[1] - w1 * c_ac[0]
         wy = r01 * rel0 + r11 * rel1 + r21 * rel2 - wxc1
         wz = r02 * rel0 + r12 * rel1 + r22 * rel2 - wxc2
+        fy, fz, d11, d12, d21, d22, _, _, _, _ = strip_force(
+            wy, wz, 0.5 * rho * chord[i] * length[i], lift_kind, slope, drag_kind, cd0, px,
+            pcl, pcd)
         for a in range(3):
             f[i, a] = 0.0
             for b in range(3):
                 D[i, a, b] = 0.0
-        speed = math.hypot(wy, wz)
-        if not speed > _SPEED_THRESHOLD:
-            continue
-        v = speed
-        alpha = math.atan2(wz, -wy)
-        if lift_kind == LIFT_LINEAR:
-            cl, dcl = slope * alpha, slope
-        else:
-            cl, dcl = _pchip(alpha, px, pcl)
-        if drag_kind == LIFT_LINEAR:
-            cd, dcd = cd0, 0.0
-        else:
-            cd, dcd = _pchip(alpha, px, pcd)
-        k = 0.5 * rho * chord[i] * length[i]
-        fy = k * v * (cl * wz + cd * wy)
-        fz = k * v * (-cl * wy + cd * wz)
-        dv_dy, dv_dz = wy / v, wz / v
-        da_dy, da_dz = wz / v**2, -wy / v**2
         f[i, 1] = ramp * fy
         f[i, 2] = ramp * fz
-        D[i, 1, 1] = ramp * (k * (dv_dy * (cl * wz + cd * wy)
-                                  + v * (da_dy * (dcl * wz + dcd * wy) + cd)))
-        D[i, 1, 2] = ramp * (k * (dv_dz * (cl * wz + cd * wy)
-                                  + v * (da_dz * (dcl * wz + dcd * wy) + cl)))
-        D[i, 2, 1] = ramp * (k * (dv_dy * (-cl * wy + cd * wz)
-                                  + v * (da_dy * (-dcl * wy + dcd * wz) - cl)))
-        D[i, 2, 2] = ramp * (k * (dv_dz * (-cl * wy + cd * wz)
-                                  + v * (da_dz * (-dcl * wy + dcd * wz) + cd)))
+        D[i, 1, 1] = ramp * d11
+        D[i, 1, 2] = ramp * d12
+        D[i, 2, 1] = ramp * d21
+        D[i, 2, 2] = ramp * d22

@@ -343,10 +343,9 @@ def _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist, i
     ``k_begin`` is ``lam0``); returns the last step done (``nt - 1`` unless a step
     failed in the compiled loop).
     """
-    from rotorid.aero.airfoil import polar_interpolants
+    from rotorid.aero.airfoil import airfoil_tables
     from rotorid.multibody.aero_stepper import integrate_aero
     from rotorid.multibody.integrator import _inputs_per_body
-    from rotorid.multibody.loads import LIFT_LINEAR, LIFT_POLAR, pchip_coefficients
     from rotorid.multibody.system import mass_diagonal
 
     rot = model.rotor
@@ -354,14 +353,7 @@ def _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist, i
     nb, n = model.n_blades, model.n_blade_state
     nt = time.shape[0]
     order = model.spec.bdf_order if order is None else order
-    px = np.zeros(2)
-    pcl = pcd = np.zeros((4, 1))
-    if a.polar is not None and (a.lift_model == "polar" or a.drag_model == "polar"):
-        cl_i, cd_i = polar_interpolants(a.polar)
-        px, pcl = pchip_coefficients(cl_i)
-        _, pcd = pchip_coefficients(cd_i)
-    lift_kind = LIFT_POLAR if a.lift_model == "polar" else LIFT_LINEAR
-    drag_kind = LIFT_POLAR if a.drag_model == "polar" else LIFT_LINEAR
+    af = airfoil_tables(a)
     Pb = np.stack([_inputs_per_body(model, P, b) for b in range(nb)])
     E = mass_diagonal(model)
     jinv = np.zeros((nb, n, n))
@@ -379,8 +371,9 @@ def _integrate_aero(model, time, exc, Z, hub, elastic, diss, thrust, lam_hist, i
             model.c_ac, E, model.spec.newton_tolerance, model.spec.newton_max_iterations,
             np.ascontiguousarray(model.bodies.chord, dtype=float),
             np.ascontiguousarray(model.bodies.length, dtype=float), rot.air_density,
-            rot.radius, rot.disk_area, rot.advance_ratio, lift_kind, a.lift_slope, drag_kind,
-            a.drag_coefficient, px, pcl, pcd, a.inflow_tolerance, a.inflow_max_iterations,
+            rot.radius, rot.disk_area, rot.advance_ratio, af.lift_kind, af.slope,
+            af.drag_kind, af.cd0, af.x, af.cl, af.cd, a.inflow_tolerance,
+            a.inflow_max_iterations,
             a.inflow_time_constant, lam_state, jinv, psi_ref, h_ref, have, model.frame_rate,
             hub, elastic, diss, forces, thrust, lam_hist, iters,
         )
