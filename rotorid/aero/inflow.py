@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "InflowSolution",
@@ -73,6 +74,36 @@ class InflowNotConverged(RuntimeError):
 def thrust_coefficient(thrust: float, rho: float, area: float, omega: float, radius: float):
     """``C_T = T / (rho A (Omega R)^2)`` (seed, text after eq. 18)."""
     return thrust / (rho * area * (omega * radius) ** 2)
+
+
+@njit(cache=True)
+def inflow_newton_step(lam: float, thrust: float, dthrust: float, scale: float,
+                       mu: float) -> float:  # pragma: no cover
+    """One Newton step on ``g = 2 lambda sqrt(mu^2 + lambda^2) - C_T`` (seed eq. 18).
+
+    ``thrust``, ``dthrust`` (N): ``T`` and ``dT/dlambda`` at ``lam``; ``scale`` (N):
+    ``rho A (Omega R)^2`` (``C_T = T / scale``). Returns the step (0 if ``g = 0``), NaN if
+    the derivative is zero or not finite. Shared by :func:`solve_uniform_inflow` and the
+    compiled user-model loop (:mod:`rotorid.multibody.aero_stepper`).
+    """
+    s = math.hypot(mu, lam)
+    g = 2.0 * lam * s - thrust / scale
+    dg = 2.0 * s + (2.0 * lam * lam / s if s > 0.0 else 0.0) - dthrust / scale
+    if g == 0.0:
+        return 0.0
+    if dg == 0.0 or not math.isfinite(dg):
+        return math.nan
+    return -g / dg
+
+
+@njit(cache=True)
+def _inflow_newton_steps(lam, thrust, dthrust, scale, mu):  # pragma: no cover
+    """:func:`inflow_newton_step` element by element (arrays of the same shape)."""
+    out = np.empty_like(lam)
+    for i in range(lam.size):
+        out.flat[i] = inflow_newton_step(lam.flat[i], thrust.flat[i], dthrust.flat[i], scale,
+                                         mu)
+    return out
 
 
 def solve_uniform_inflow(
@@ -150,21 +181,14 @@ def solve_uniform_inflow(
         t, dt_dlam = thrust_fn(lam)
         t, dt_dlam = float(t), float(dt_dlam)
         thrusts.append(t)
-        ct, dct = t / scale, dt_dlam / scale
-        s = math.hypot(mu, lam)
-        g = 2.0 * lam * s - ct
-        dg = 2.0 * s + (2.0 * lam * lam / s if s > 0.0 else 0.0) - dct
-        if g == 0.0:
-            step = 0.0
-        elif dg == 0.0 or not math.isfinite(dg):
+        step = inflow_newton_step(lam, t, dt_dlam, scale, mu)
+        if math.isnan(step):
             raise InflowNotConverged(
                 f"uniform inflow: zero or non-finite Newton derivative at lambda_i={lam:.6g} "
                 f"(thrust {t:.6g} N)",
                 thrusts,
                 lambdas,
             )
-        else:
-            step = -g / dg
         lam_new = lam + step
         if not math.isfinite(lam_new):
             raise InflowNotConverged(
@@ -263,11 +287,8 @@ def solve_uniform_inflow_batch(
     for _ in range(max_iter):
         t, dt_dlam = thrust_fn(lam)
         t_hist.append(np.asarray(t, dtype=float))
-        s = np.hypot(mu, lam)
-        g = 2.0 * lam * s - t / scale
-        safe_s = np.where(s > 0.0, s, 1.0)
-        dg = 2.0 * s + np.where(s > 0.0, 2.0 * lam * lam / safe_s, 0.0) - dt_dlam / scale
-        step = np.where(g == 0.0, 0.0, -g / np.where(dg == 0.0, np.nan, dg))
+        step = _inflow_newton_steps(lam, np.asarray(t, dtype=float),
+                                    np.asarray(dt_dlam, dtype=float), scale, mu)
         lam = lam + step
         lam_hist.append(lam.copy())
         if np.all(np.abs(step) <= tol):

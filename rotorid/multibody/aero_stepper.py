@@ -32,6 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
+from rotorid.aero.inflow import inflow_newton_step
 from rotorid.multibody.loads import strip_loads
 from rotorid.multibody.stepper import _c1, blade_generator_matrix, blade_newton
 from rotorid.multibody.system import blade_residual_only
@@ -124,16 +125,9 @@ def integrate_aero(Z, k0, k1, times, order, nb, nh, mass, inertia, c_in, c_out, 
             tt, dtt = _rotor_thrust(Z, kstep, nb, n, nh, N, lam, omega, radius, c_ac, chord,
                                     length, rho, ramp, lift_kind, slope, drag_kind, cd0, px,
                                     pcl, pcd, f, D)
-            ct, dct = tt / scale, dtt / scale
-            s = math.hypot(mu, lam)
-            g = 2.0 * lam * s - ct
-            dg = 2.0 * s + (2.0 * lam * lam / s if s > 0.0 else 0.0) - dct
-            if g == 0.0:
-                step = 0.0
-            elif dg == 0.0 or not math.isfinite(dg):
+            step = inflow_newton_step(lam, tt, dtt, scale, mu)
+            if math.isnan(step):
                 break
-            else:
-                step = -g / dg
             lam_new = lam + step
             if not math.isfinite(lam_new):
                 break
