@@ -468,6 +468,29 @@ def full_step_jacobians(blocks, Phi, Gb, c, w, h, nh, N, F, G):  # pragma: no co
 
 
 @njit(cache=True, nogil=True)
+def _scaled_rotated_q(M, c, delta, nh, N, out):  # pragma: no cover
+    """``out[i, j] = c (G(delta) M[:, j])_i`` for the ``m`` rows of ``out`` (the ``q`` part).
+
+    ``M`` (n, k), any layout; ``out`` (m, k). ``delta = 0`` skips the rotation.
+    """
+    m, k = out.shape
+    if delta == 0.0:
+        for i in range(m):
+            for j in range(k):
+                out[i, j] = c * M[i, j]
+        return
+    n = M.shape[0]
+    col = np.empty(n)
+    rot = np.empty(n)
+    for j in range(k):
+        for i in range(n):
+            col[i] = M[i, j]
+        rotate_blade_vector(col, nh, N, delta, rot)
+        for i in range(m):
+            out[i, j] = c * rot[i]
+
+
+@njit(cache=True, nogil=True)
 def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma: no cover
     """``F_a P F_a^T + Q`` (as :func:`rotorid.estimation._kernels.propagate_covariance`)
     from the ``b`` rows of ``[F G]`` and the Newton blocks, without forming ``F_q``.
@@ -499,19 +522,7 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
     T[m:, :] = np.dot(Psi, P)  # T_b
     # T_q = A^{-1} (c (G(w h) P)_q - B T_b)
     RP = np.empty((m, n_a))
-    if w == 0.0:
-        for i in range(m):
-            for j in range(n_a):
-                RP[i, j] = c * P[i, j]
-    else:
-        col = np.empty(n)
-        out = np.empty(n)
-        for j in range(n_a):
-            for i in range(n):
-                col[i] = P[i, j]
-            rotate_blade_vector(col, nh, N, w * h, out)
-            for i in range(m):
-                RP[i, j] = c * out[i]
+    _scaled_rotated_q(P[:n, :], c, w * h, nh, N, RP)
     for i in range(m):
         for kk in range(bcnt[i]):
             k = bcols[i, kk]
@@ -531,20 +542,9 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
     Pxb = np.dot(T, np.ascontiguousarray(Psi.T))  # (n, m)
     Pn = np.empty((n_a, n_a))
     # P_qq = (c (T_q G(w h)^T)_q - P_qb B^T) A^{-T}
-    W = np.empty((m, m))
-    if w == 0.0:
-        for i in range(m):
-            for j in range(m):
-                W[i, j] = c * T[i, j]
-    else:
-        row = np.empty(n)
-        out = np.empty(n)
-        for i in range(m):
-            for j in range(n):
-                row[j] = T[i, j]
-            rotate_blade_vector(row, nh, N, w * h, out)
-            for j in range(m):
-                W[i, j] = c * out[j]
+    Wt = np.empty((m, m))  # W^T: the rows of T_q are the columns of T_q^T
+    _scaled_rotated_q(T[:m, :n].T, c, w * h, nh, N, Wt)
+    W = np.ascontiguousarray(Wt.T)
     for j in range(m):
         for kk in range(bcnt[j]):
             k = bcols[j, kk]
