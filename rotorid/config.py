@@ -238,13 +238,76 @@ class SimulationConfig(_Section):
         return self
 
 
+_STATION_DIRECTIONS = {
+    "strain": ("flap", "lag"),
+    "bending_moment": ("flap", "lag"),
+    "acceleration": ("spanwise", "chordwise", "normal"),
+}
+
+
 class SensorConfig(_Section):
-    body: str = Field(pattern=r"^elem[1-9][0-9]*$", description="Body name elem1 ... elemN_b.")
-    quantity: Literal["position", "velocity"] = Field(description="Measured quantity.")
-    direction: Literal["x", "y", "z"] = Field(description="Measured direction.")
-    frame: Literal["fixed", "rotating"] = Field(
-        default="fixed", description="Fixed (inertial) or hub-rotating axes."
+    body: str | None = Field(
+        default=None, pattern=r"^elem[1-9][0-9]*$",
+        description="Body name elem1 ... elemN_b (position and velocity sensors only).",
     )
+    quantity: Literal["position", "velocity", "strain", "bending_moment", "acceleration"] = Field(
+        description="Measured quantity: position (m), velocity (m/s) of a body centre; surface "
+        "strain (-), bending moment (N m) or specific force (acceleration minus gravity, m/s^2) "
+        "at a radial station."
+    )
+    direction: Literal["x", "y", "z", "flap", "lag", "spanwise", "chordwise", "normal"] = Field(
+        description="x|y|z (position, velocity); flap|lag (strain, bending_moment); "
+        "spanwise|chordwise|normal (acceleration, the blade's local section axes)."
+    )
+    frame: Literal["fixed", "rotating", "local"] | None = Field(
+        default=None,
+        description="fixed (inertial, default) or rotating (hub) axes for position and "
+        "velocity; local (the default and only choice) for the station quantities.",
+    )
+    radius: float | None = Field(
+        default=None, gt=0,
+        description="Radial station from the hub centre, m (strain, bending_moment, "
+        "acceleration; between the blade root and the tip).",
+    )
+    gauge_offset: float | None = Field(
+        default=None, gt=0,
+        description="Strain gauge distance from the neutral axis, m (strain only; default half "
+        "the section thickness, 0.06 chord for a NACA0012).",
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SensorConfig:
+        q = self.quantity
+        if q in ("position", "velocity"):
+            if self.body is None:
+                raise _FieldError(("body",), None, f"this {q} sensor needs a body (elem1 ... elemN_b)")
+            for name in ("radius", "gauge_offset"):
+                if getattr(self, name) is not None:
+                    raise _FieldError(
+                        (name,), getattr(self, name), f"this {q} sensor sits at a body centre; "
+                        f"{name} is for strain, bending_moment and acceleration sensors"
+                    )
+            if self.direction not in ("x", "y", "z"):
+                raise _FieldError(("direction",), self.direction, f"this {q} sensor needs x, y or z")
+            if self.frame == "local":
+                raise _FieldError(("frame",), self.frame, f"this {q} sensor is fixed or rotating")
+            return self
+        if self.body is not None:
+            raise _FieldError(
+                ("body",), self.body, f"this {q} sensor sits at a radius (radius: m), not on a body"
+            )
+        if self.radius is None:
+            raise _FieldError(("radius",), None, f"this {q} sensor needs its radial station, m")
+        allowed = _STATION_DIRECTIONS[q]
+        if self.direction not in allowed:
+            raise _FieldError(
+                ("direction",), self.direction, f"this {q} sensor needs one of {', '.join(allowed)}"
+            )
+        if self.frame not in (None, "local"):
+            raise _FieldError(("frame",), self.frame, f"this {q} sensor is in the blade's local axes")
+        if self.gauge_offset is not None and q != "strain":
+            raise _FieldError(("gauge_offset",), self.gauge_offset, "only strain sensors have it")
+        return self
 
 
 class SensorsConfig(_Section):
@@ -263,6 +326,15 @@ class SensorsConfig(_Section):
 class NoiseConfig(_Section):
     position_std: float = Field(gt=0, description="Position noise standard deviation, m.")
     velocity_std: float = Field(gt=0, description="Velocity noise standard deviation, m/s.")
+    strain_std: float = Field(
+        default=1e-6, gt=0, description="Strain noise standard deviation, - (1e-6: 1 microstrain)."
+    )
+    moment_std: float = Field(
+        default=10.0, gt=0, description="Bending-moment noise standard deviation, N m."
+    )
+    acceleration_std: float = Field(
+        default=0.5, gt=0, description="Accelerometer noise standard deviation, m/s^2."
+    )
     seed: int = Field(default=20201, ge=0, description="Seed of the noise generator, -.")
 
 
@@ -357,7 +429,14 @@ class Config(_Section):
             )
         for name, sensors in self.sensors.layouts.items():
             for i, s in enumerate(sensors):
-                if int(s.body[4:]) > nb:
+                if s.radius is not None and not root - 1e-9 <= s.radius <= self.rotor.radius + 1e-9:
+                    raise _FieldError(
+                        ("sensors", "layouts", name, i, "radius"),
+                        s.radius,
+                        f"must lie on the blade, between its root {root:.6g} m and the tip "
+                        f"{self.rotor.radius:.6g} m",
+                    )
+                if s.body is not None and int(s.body[4:]) > nb:
                     raise _FieldError(
                         ("sensors", "layouts", name, i, "body"),
                         s.body,
@@ -561,6 +640,21 @@ def _blade_spec(b: BladeConfig) -> spec.BladeSpec:
     )
 
 
+#: Half the thickness of a NACA0012 section, in chords: the default strain-gauge offset.
+DEFAULT_GAUGE_OFFSET_CHORDS = 0.06
+
+
+def _sensor_spec(s: SensorConfig, blade: BladeConfig) -> spec.SensorSpec:
+    """The frozen sensor, with its frame and gauge offset defaults resolved."""
+    if s.quantity in spec.KINEMATIC_QUANTITIES:
+        return spec.SensorSpec(s.body, s.quantity, s.direction, s.frame or "fixed")
+    offset = s.gauge_offset
+    if s.quantity == "strain" and offset is None:
+        offset = DEFAULT_GAUGE_OFFSET_CHORDS * blade.chord
+    return spec.SensorSpec(None, s.quantity, s.direction, "local", radius=s.radius,
+                           gauge_offset=offset)
+
+
 def to_problem(config: Config) -> spec.Problem:
     """Convert a validated config into the frozen :class:`rotorid.spec.Problem`."""
     c = config
@@ -601,7 +695,7 @@ def to_problem(config: Config) -> spec.Problem:
     layouts = tuple(
         spec.LayoutSpec(
             name,
-            tuple(spec.SensorSpec(s.body, s.quantity, s.direction, s.frame) for s in sensors),
+            tuple(_sensor_spec(s, c.blade) for s in sensors),
         )
         for name, sensors in c.sensors.layouts.items()
     )
@@ -630,7 +724,11 @@ def to_problem(config: Config) -> spec.Problem:
             aero_ramp=c.simulation.aero_ramp,
         ),
         layouts=layouts,
-        noise=spec.NoiseSpec(c.noise.position_std, c.noise.velocity_std, c.noise.seed),
+        noise=spec.NoiseSpec(
+            c.noise.position_std, c.noise.velocity_std, c.noise.seed,
+            strain_std=c.noise.strain_std, moment_std=c.noise.moment_std,
+            acceleration_std=c.noise.acceleration_std,
+        ),
         filter=spec.FilterSpec(
             unknown_inputs=tuple(f.unknown_inputs),
             q_position=f.q_position,

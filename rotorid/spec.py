@@ -29,9 +29,22 @@ from typing import Literal
 import numpy as np
 
 HingeKind = Literal["lag", "flap", "pitch"]
-Quantity = Literal["position", "velocity"]
-Direction = Literal["x", "y", "z"]
-Frame = Literal["fixed", "rotating"]
+Quantity = Literal["position", "velocity", "strain", "bending_moment", "acceleration"]
+Direction = Literal["x", "y", "z", "flap", "lag", "spanwise", "chordwise", "normal"]
+Frame = Literal["fixed", "rotating", "local"]
+
+#: Quantities measured at a user-model body centre (the seed's Tables 2-3).
+KINEMATIC_QUANTITIES = ("position", "velocity")
+#: Quantities measured at a radial station of the blade (feasible sensors).
+STATION_QUANTITIES = ("strain", "bending_moment", "acceleration")
+#: UDUNITS string of each quantity.
+QUANTITY_UNITS = {
+    "position": "m",
+    "velocity": "m/s",
+    "strain": "1",
+    "bending_moment": "N m",
+    "acceleration": "m/s2",
+}
 
 
 @dataclass(frozen=True)
@@ -277,29 +290,66 @@ class SensorSpec:
 
     Attributes
     ----------
-    body : str
-        ``elem1`` ... ``elemN_b``.
-    quantity : {"position", "velocity"}
-        Of the body's centre of mass (on the blade axis).
-    direction : {"x", "y", "z"}
-    frame : {"fixed", "rotating"}
+    body : str or None
+        ``elem1`` ... ``elemN_b`` for the kinematic quantities (position, velocity), measured
+        at the body's centre of mass (on the blade axis); None for station quantities.
+    quantity : {"position", "velocity", "strain", "bending_moment", "acceleration"}
+    direction : str
+        ``x``, ``y``, ``z`` for position and velocity (axes of ``frame``); ``flap`` (bending
+        out of the chord plane) or ``lag`` (bending in the chord plane) for strain and
+        bending moment; ``spanwise``, ``chordwise`` or ``normal`` (the blade section's local
+        axes x, y, z at the station, deformed) for acceleration.
+    frame : {"fixed", "rotating", "local"}
         ``fixed``: inertial axes (as the seed); ``rotating``: the blade's hub-rotating
-        axes i1, i2, i3.
+        axes i1, i2, i3; ``local``: the blade section's own axes at the station (strain,
+        bending moment, acceleration).
+    radius : float or None, m
+        Radial station from the hub centre of a strain gauge, moment bridge or
+        accelerometer (between the blade root and the tip); None for kinematic sensors.
+    gauge_offset : float or None, m
+        Distance of a strain gauge from the section's neutral axis (along the section normal
+        for flap, along the chord for lag); resolved from the config's default (half the
+        section thickness) before the spec is built. None for other quantities.
+
+    Notes
+    -----
+    An accelerometer measures the specific force ``R_s^T (a - g)`` in its own axes (a
+    DC-response sensor: the centripetal ``Omega^2 r`` is part of the signal).
     """
 
-    body: str
+    body: str | None
     quantity: Quantity
     direction: Direction
     frame: Frame = "fixed"
+    radius: float | None = None
+    gauge_offset: float | None = None
+
+    @property
+    def is_kinematic(self) -> bool:
+        """True for position and velocity sensors at a body centre."""
+        return self.quantity in KINEMATIC_QUANTITIES
 
     @property
     def body_index(self) -> int:
-        """0-based body index along the blade."""
+        """0-based body index along the blade (kinematic sensors only)."""
+        if self.body is None:
+            raise ValueError(f"a {self.quantity} sensor sits at a radius, not on a body")
         return int(self.body.removeprefix("elem")) - 1
 
+    @property
+    def location(self) -> str:
+        """``elemK`` for a kinematic sensor, ``r<radius in m>`` for a station sensor."""
+        return self.body if self.body is not None else f"r{self.radius:.6g}"
+
+    @property
+    def units(self) -> str:
+        """UDUNITS string of the measured quantity (``1`` for strain)."""
+        return QUANTITY_UNITS[self.quantity]
+
     def channel_name(self, blade: int) -> str:
-        """Unique channel name, e.g. ``blade0/elem3/position/z/fixed``."""
-        return f"blade{blade}/{self.body}/{self.quantity}/{self.direction}/{self.frame}"
+        """Unique channel name, e.g. ``blade0/elem3/position/z/fixed`` or
+        ``blade1/r2.5/strain/flap/local``."""
+        return f"blade{blade}/{self.location}/{self.quantity}/{self.direction}/{self.frame}"
 
 
 @dataclass(frozen=True)
@@ -320,11 +370,27 @@ class NoiseSpec:
     velocity_std : float, m/s
     seed : int
         Seed of the ``numpy.random.Generator`` that draws the noise.
+    strain_std : float, - (strain)
+    moment_std : float, N m
+    acceleration_std : float, m/s^2
     """
 
     position_std: float
     velocity_std: float
     seed: int
+    strain_std: float = 1e-6
+    moment_std: float = 10.0
+    acceleration_std: float = 0.5
+
+    def std(self, quantity: str) -> float:
+        """Standard deviation of the noise of one quantity, in its SI unit."""
+        return {
+            "position": self.position_std,
+            "velocity": self.velocity_std,
+            "strain": self.strain_std,
+            "bending_moment": self.moment_std,
+            "acceleration": self.acceleration_std,
+        }[quantity]
 
 
 @dataclass(frozen=True)
