@@ -393,6 +393,22 @@ class ReportConfig(_Section):
     user_model_color: str = Field(default="tab:blue", description="Colour of the user model.")
 
 
+class OutputConfig(_Section):
+    """What the stages keep in their HDF5 artefacts (``docs/artefacts.md``, "Store")."""
+
+    store: Literal["full", "summary"] = Field(
+        default="full",
+        description="full: every dataset; summary: what the lift and the report read plus "
+        "the small labelled results, without the full state, covariance and duplicate "
+        "frames (about a third of the size).",
+    )
+    float32: bool = Field(
+        default=False,
+        description="Store time histories as 32-bit floats (coordinates stay 64-bit): half "
+        "the size; 7 significant digits.",
+    )
+
+
 class Config(_Section):
     """The whole rotorid configuration file."""
 
@@ -408,6 +424,7 @@ class Config(_Section):
     filter: FilterConfig = Field(default_factory=FilterConfig)
     lift: LiftConfig = Field(default_factory=LiftConfig)
     report: ReportConfig = Field(default_factory=ReportConfig)
+    output: OutputConfig = Field(default_factory=OutputConfig)
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Config:
@@ -551,8 +568,11 @@ STAGE_READS: dict[str, tuple[str, ...]] = {
         "sensors",
         "noise",
         "user_model.bodies_per_blade",
+        "output",
     ),
-    "simulate-user-model": ("rotor", "blade", "flight", "aero", "user_model", "simulation"),
+    "simulate-user-model": (
+        "rotor", "blade", "flight", "aero", "user_model", "simulation", "output",
+    ),
     "estimate": (
         "rotor",
         "blade",
@@ -562,8 +582,9 @@ STAGE_READS: dict[str, tuple[str, ...]] = {
         "sensors.layouts.{layout}",
         "noise",
         "filter",
+        "output",
     ),
-    "reconstruct-lift": ("rotor", "blade", "flight", "aero", "lift"),
+    "reconstruct-lift": ("rotor", "blade", "flight", "aero", "lift", "output"),
     "report": ("report",),
 }
 
@@ -592,6 +613,25 @@ def section_hash(config: Config, stage: str, **fmt: str) -> str:
             picked["aero.polar_file.sha256"] = "unreadable"
     blob = json.dumps(picked, sort_keys=True, separators=(",", ":")).encode()
     return hashlib.sha256(blob).hexdigest()
+
+
+def config_yaml(config: Config) -> str:
+    """The full validated config (every default filled in) as YAML text, for artefacts.
+
+    An absolute ``aero.polar_file`` is replaced by its file name (an artefact names no path
+    of the machine that made it); a comment line gives the replaced file's SHA-256.
+    """
+    dump = config.model_dump(mode="json")
+    head = "# rotorid validated config (every default filled in)\n"
+    polar = dump.get("aero", {}).get("polar_file")
+    if polar and Path(polar).is_absolute():
+        dump["aero"]["polar_file"] = Path(polar).name
+        try:
+            digest = hashlib.sha256(Path(polar).read_bytes()).hexdigest()
+        except OSError:
+            digest = "unreadable"
+        head += f"# aero.polar_file: absolute path replaced by its name; sha256 {digest}\n"
+    return head + yaml.safe_dump(dump, sort_keys=False)
 
 
 # ----------------------------------------------------------------------------- conversion

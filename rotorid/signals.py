@@ -29,3 +29,22 @@ def last_revolution_mean(time: np.ndarray, values: np.ndarray, omega: float) -> 
     if t.size < 2:
         return np.asarray(values[-1])
     return np.trapezoid(values[sel], t, axis=0) / (t[-1] - t[0])
+
+
+def blade_azimuth(time: np.ndarray, omega: float, n_blades: int) -> np.ndarray:
+    """Azimuth of each blade at a constant rotor speed, unwrapped.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n_t,), s
+    omega : float, rad/s
+    n_blades : int
+
+    Returns
+    -------
+    ndarray, shape (n_t, n_blades), rad
+        ``psi_b = omega t + 2 pi b / n_blades``: the angle of blade ``b``'s hub-rotating
+        axis i1 from the fixed x axis (``np.mod(psi, 2 pi)`` wraps it).
+    """
+    time = np.asarray(time, dtype=float)
+    return omega * time[:, None] + 2.0 * np.pi * np.arange(n_blades)[None, :] / n_blades

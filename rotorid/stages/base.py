@@ -15,7 +15,7 @@ from typing import Any
 from rich.markup import escape
 
 from rotorid import artefacts
-from rotorid.config import Config, section_hash, to_problem
+from rotorid.config import Config, config_yaml, section_hash, to_problem
 from rotorid.progress import console
 from rotorid.spec import Problem
 
@@ -67,10 +67,14 @@ def run_cached(
     inputs: Mapping[str, Path],
     compute: Callable[[], tuple[Mapping[str, Any], Mapping[str, Any]]],
     layout: str | None = None,
+    summary_drop: tuple[str, ...] = (),
 ) -> StageOutcome:
     """Run ``compute`` unless ``output`` is up to date, then write it atomically.
 
     ``compute`` returns ``(datasets, attrs)`` for :func:`rotorid.artefacts.write_artefact`.
+    The config's ``output`` section selects what is written (:func:`rotorid.artefacts.
+    select_store`; ``summary_drop``: the stage's datasets a summary store leaves out), and
+    the full validated config is stored as YAML text in the root attribute ``config_yaml``.
     Input artefacts are checked (one clear line if missing or foreign) by the caller before.
     """
     fmt = {"layout": layout} if layout else {}
@@ -82,6 +86,10 @@ def run_cached(
         return StageOutcome(stage, output, False, prov.wall_seconds)
     t0 = time.perf_counter()
     datasets, attrs = compute()
+    out = ctx.config.output
+    datasets = artefacts.select_store(
+        datasets, store=out.store, float32=out.float32, summary_drop=summary_drop
+    )
     wall = time.perf_counter() - t0
     artefacts.write_artefact(
         output,
@@ -92,6 +100,7 @@ def run_cached(
         datasets=datasets,
         attrs=attrs,
         wall_seconds=wall,
+        config_yaml=config_yaml(ctx.config),
     )
     ctx.say(f"[green]✓[/] {escape(label)}: wrote {escape(str(output))} in {wall:.1f} s")
     return StageOutcome(stage, output, True, wall)

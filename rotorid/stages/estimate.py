@@ -18,23 +18,101 @@ from rich.markup import escape
 from rotorid import artefacts
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.coords import (
+    ComponentUnits,
+    channel_coords,
+    channel_units,
+    component_unit,
+    coord,
+    labels,
+    rotor_coords,
+    squared,
+    units_along,
+)
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
-def state_unit(name: str) -> str:
-    """SI unit of an augmented-state component from its name (see ``state_names``)."""
-    if name.startswith("p."):
-        return "N"
-    if name.endswith("_angle"):
-        return "rad"
-    if name.endswith("_rate"):
-        return "rad/s"
-    comp = name.rsplit(".", 1)[-1]
-    return {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s",
-            "wx": "rad/s", "wy": "rad/s", "wz": "rad/s", "mu": "1/s"}.get(comp, "-")
+#: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
+SUMMARY_DROP = ("x", "P_diag", "channels/predicted", "bodies/position_rotating")
+
+_NOT_AT_T0 = ("NaN at t = 0: the filter starts from its initial state and makes its first "
+              "update at t = dt (the t = 0 sample is not used)")
+
+
+def _estimate_datasets(pb: Any, est: Any, names: list[str], ys: np.ndarray) -> dict[str, Any]:
+    """The dataset tree of ``estimate_<layout>.h5`` (docs/artefacts.md)."""
+    n_bl, n_x = est.x.shape[1], est.x.shape[2]
+    aug_names = list(est.state_names)
+    aug_units = [component_unit(n) for n in aug_names]
+    hinges = [n.removesuffix("_angle") for n in aug_names[:n_x] if n.endswith("_angle")]
+    i_angle = [aug_names.index(f"{h}_angle") for h in hinges]
+    i_rate = [aug_names.index(f"{h}_rate") for h in hinges]
+    inputs = list(pb.filter.unknown_inputs)
+    n_b = est.body_radius.size
+    bodies = [f"elem{i + 1}" for i in range(n_b)]
+    vcomp = [f"{b}/i2" for b in bodies] + [f"{b}/i3" for b in bodies]
+    tb, per_channel = ("time", "blade"), ComponentUnits("channel_units")
+    body3 = (*tb, "body", "xyz")
+    return {
+        **rotor_coords(pb.simulation.time, n_bl, pb.rotor.omega),
+        "body": coord("body", bodies, None, "user-model body"),
+        "hinge": coord("hinge", hinges, None, "free hinge, hub outwards"),
+        "input": coord("input", inputs, None, "body of each unknown input"),
+        "input2": coord("input2", inputs, None, "body of each unknown input (second axis)"),
+        "state": coord("state", aug_names[:n_x], None, "filter state component [q, v, mu]"),
+        "x_units": units_along("state", aug_units[:n_x]),
+        "augmented_state": coord("augmented_state", aug_names, None,
+                                 "augmented state component [q, v, mu, p]"),
+        "P_diag_units": units_along("augmented_state", [squared(u) for u in aug_units]),
+        "velocity_component": coord("velocity_component", vcomp, None,
+                                    "body-centre velocity along i2 or i3"),
+        "velocity_component2": coord("velocity_component2", vcomp, None,
+                                     "body-centre velocity along i2 or i3 (second axis)"),
+        **channel_coords(names, channel_units(pb.layouts, n_bl, names)),
+        "x": (est.x, ComponentUnits("x_units"), (*tb, "state"),
+              {"long_name": "corrected (a-posteriori) state"}),
+        "p": (est.p, "N", (*tb, "input"), {"long_name": "estimated unknown input"}),
+        "hinge_angles": (est.x[..., i_angle], "rad", (*tb, "hinge")),
+        "hinge_rates": (est.x[..., i_rate], "rad/s", (*tb, "hinge")),
+        "input_bodies": labels(inputs, "input", "body of each unknown input"),
+        "state_names": labels(aug_names, "augmented_state", "augmented state component"),
+        "state_units": units_along("augmented_state", aug_units),
+        "P_diag": (est.P_diag, ComponentUnits("P_diag_units"), (*tb, "augmented_state"),
+                   {"long_name": "diagonal of the augmented covariance"}),
+        "P_input": (est.P_input, "N^2", (*tb, "input", "input2"),
+                    {"long_name": "input block of the covariance"}),
+        "channels": {
+            "names": labels(names, "channel", "channel name (as the channel coordinate)"),
+            "units": labels([str(u) for u in channel_units(pb.layouts, n_bl, names)],
+                            "channel", "UDUNITS unit of each channel"),
+            "measured": (ys, per_channel, ("time", "channel"),
+                         {"long_name": "measurements the filter used"}),
+            "predicted": (est.y_pred, per_channel, ("time", "channel"),
+                          {"long_name": "predicted (a-priori) measurement",
+                           "comment": _NOT_AT_T0}),
+            "estimated": (est.y_post, per_channel, ("time", "channel"),
+                          {"long_name": "a-posteriori estimate of the measured quantity",
+                           "comment": _NOT_AT_T0}),
+        },
+        "innovations": (est.innovations, per_channel, ("time", "channel"),
+                        {"long_name": "measured minus predicted", "comment": _NOT_AT_T0}),
+        "nis": (est.nis, "1", ("time",),
+                {"long_name": "normalised innovation squared", "comment": _NOT_AT_T0}),
+        "bodies": {
+            "radius": (est.body_radius, "m", ("body",), {"long_name": "body-centre radius"}),
+            "position_fixed": (est.position_fixed, "m", body3),
+            "velocity_fixed": (est.velocity_fixed, "m/s", body3),
+            "position_rotating": (est.position_rotating, "m", body3),
+            "velocity_rotating": (est.velocity_rotating, "m/s", body3),
+            "velocity_cov_rotating": (
+                est.velocity_cov_rotating, "m^2/s^2",
+                (*tb, "velocity_component", "velocity_component2"),
+                {"long_name": "covariance of [v_i2 (bodies), v_i3 (bodies)]"}),
+        },
+    }
 
 
 def estimate_output(ctx: StageContext, layout: str) -> Path:
@@ -112,34 +190,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         for w in est.warnings:
             ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
         sim_seconds = n_steps * pb.simulation.dt
-        datasets: dict[str, Any] = {
-            "time": (pb.simulation.time, "s"),
-            "x": (est.x, "per component: state_units"),
-            "p": (est.p, "N"),
-            "input_bodies": (np.array(pb.filter.unknown_inputs, dtype=str), "-"),
-            "state_names": (np.array(est.state_names, dtype=str), "-"),
-            "state_units": (np.array([state_unit(n) for n in est.state_names], dtype=str), "-"),
-            "P_diag": (est.P_diag, "per component: state_units squared"),
-            "P_input": (est.P_input, "N^2"),
-            "channels": {
-                "names": (np.array(names, dtype=str), "-"),
-                "units": (np.array(["m" if "/position/" in n else "m/s" for n in names],
-                                   dtype=str), "-"),
-                "measured": (ys, "m or m/s"),
-                "predicted": (est.y_pred, "m or m/s"),
-                "estimated": (est.y_post, "m or m/s"),
-            },
-            "innovations": (est.innovations, "m or m/s"),
-            "nis": (est.nis, "-"),
-            "bodies": {
-                "radius": (est.body_radius, "m"),
-                "position_fixed": (est.position_fixed, "m"),
-                "velocity_fixed": (est.velocity_fixed, "m/s"),
-                "position_rotating": (est.position_rotating, "m"),
-                "velocity_rotating": (est.velocity_rotating, "m/s"),
-                "velocity_cov_rotating": (est.velocity_cov_rotating, "m^2/s^2"),
-            },
-        }
+        datasets = _estimate_datasets(pb, est, names, ys)
         attrs = {
             "layout": layout,
             "wall_seconds_filter": wall,
@@ -149,7 +200,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             "newton_iterations_per_step": est.newton_iterations_per_step,
             "jacobians_per_step": est.jacobians_per_step,
             "n_measurements": len(names),
-            "measurements_source": str(src),
+            "measurements_source": src.name,  # the file's SHA-256 is in input_sha256
             "warnings": list(est.warnings),
         }
         return datasets, attrs
@@ -157,5 +208,5 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
     return run_cached(
         ctx, stage="estimate", schema_version=SCHEMA_VERSION,
         output=estimate_output(ctx, layout), inputs={role: src}, compute=compute,
-        layout=layout,
+        layout=layout, summary_drop=SUMMARY_DROP,
     )

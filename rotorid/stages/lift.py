@@ -8,10 +8,14 @@ from rotorid import artefacts
 from rotorid.lift import last_revolution_mean, reconstruct_lift
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.coords import coord, labels, rotor_coords
 from rotorid.stages.estimate import SCHEMA_VERSION as ESTIMATE_SCHEMA
 from rotorid.stages.estimate import estimate_output
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+
+#: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
+SUMMARY_DROP = ("fit/*",)
 
 
 def lift_output(ctx: StageContext, layout: str):
@@ -40,22 +44,29 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                 d["bodies/velocity_cov_rotating"], pb.lift.n_stations, adv,
             )
         om = pb.rotor.omega
+        inputs = [str(b) for b in np.atleast_1d(d["input_bodies"])]
+        tbs, bs = ("time", "blade", "station"), ("blade", "station")
+        band = {"comment": "one standard deviation, linearised propagation of the estimate's "
+                           "velocity covariance"}
         datasets = {
-            "time": (t, "s"),
-            "stations": {"radius": (rec.r, "m")},
-            "lift": (rec.lift, "N/m"),
-            "lift_std": (rec.lift_std, "N/m"),
+            **rotor_coords(t, rec.lift.shape[1], om),
+            "station": coord("station", rec.r, "m", "radial station, root cut-out to tip"),
+            "input": coord("input", inputs, None, "body of each unknown input"),
+            "stations": {"radius": (rec.r, "m", ("station",))},
+            "lift": (rec.lift, "N/m", tbs, {"long_name": "reconstructed lift per unit span"}),
+            "lift_std": (rec.lift_std, "N/m", tbs, band),
             "steady": {
-                "lift": (last_revolution_mean(t, rec.lift, om), "N/m"),
-                "lift_std": (last_revolution_mean(t, rec.lift_std, om), "N/m"),
+                "lift": (last_revolution_mean(t, rec.lift, om), "N/m", bs),
+                "lift_std": (last_revolution_mean(t, rec.lift_std, om), "N/m", bs, band),
             },
-            "thrust": (rec.thrust, "N"),
-            "lambda_i": (rec.lambda_i, "-"),
-            "fit": {"v_inplane": (rec.v_inplane, "m/s"), "v_outplane": (rec.v_outplane, "m/s")},
+            "thrust": (rec.thrust, "N", ("time",)),
+            "lambda_i": (rec.lambda_i, "1", ("time",)),
+            "fit": {"v_inplane": (rec.v_inplane, "m/s", tbs),
+                    "v_outplane": (rec.v_outplane, "m/s", tbs)},
             "direct": {
-                "input_bodies": (np.asarray(d["input_bodies"], dtype=str), "-"),
-                "p": (d["p"], "N"),
-                "steady_p": (last_revolution_mean(t, d["p"], om), "N"),
+                "input_bodies": labels(inputs, "input", "body of each unknown input"),
+                "p": (d["p"], "N", ("time", "blade", "input")),
+                "steady_p": (last_revolution_mean(t, d["p"], om), "N", ("blade", "input")),
             },
         }
         return datasets, {"layout": layout}
@@ -63,5 +74,5 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
     return run_cached(
         ctx, stage="reconstruct-lift", schema_version=SCHEMA_VERSION,
         output=lift_output(ctx, layout), inputs={"estimate": src}, compute=compute,
-        layout=layout,
+        layout=layout, summary_drop=SUMMARY_DROP,
     )

@@ -8,9 +8,24 @@ import numpy as np
 
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.coords import (
+    ComponentUnits,
+    channel_coords,
+    channel_units,
+    coord,
+    labels,
+    rotor_coords,
+)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 OUTPUT = "reference.h5"
+
+
+#: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
+SUMMARY_DROP = ("*/nodes/position_fixed", "*/nodes/position_rotating",
+                "*/nodes/velocity_rotating")
+
+_TB = ("time", "blade")
 
 
 def _case_datasets(res: Any, s_bodies: np.ndarray, omega: float) -> dict[str, Any]:
@@ -19,32 +34,50 @@ def _case_datasets(res: Any, s_bodies: np.ndarray, omega: float) -> dict[str, An
 
     r_bodies = res.node_radius[0] - res.node_s[0] + s_bodies
     z_bodies = interpolate_along_span(res.position, res.node_s, s_bodies)[..., 2]
+    node3 = (*_TB, "node", "xyz")
     out: dict[str, Any] = {
         "nodes": {
-            "span": (res.node_s, "m"),
-            "radius": (res.node_radius, "m"),
-            "position_fixed": (res.position, "m"),
-            "velocity_fixed": (res.velocity, "m/s"),
-            "position_rotating": (res.position_rotating, "m"),
-            "velocity_rotating": (res.velocity_rotating, "m/s"),
+            "span": (res.node_s, "m", ("node",), {"long_name": "distance from the blade root"}),
+            "radius": (res.node_radius, "m", ("node",), {"long_name": "undeformed radius"}),
+            "position_fixed": (res.position, "m", node3),
+            "velocity_fixed": (res.velocity, "m/s", node3),
+            "position_rotating": (res.position_rotating, "m", node3),
+            "velocity_rotating": (res.velocity_rotating, "m/s", node3),
         },
-        "hinge_angles": (res.hinge_angles, "rad"),
-        "hinge_names": (np.array(res.hinge_kinds, dtype=str), "-"),
+        "hinge_angles": (res.hinge_angles, "rad", (*_TB, "hinge")),
+        "hinge_names": labels(res.hinge_kinds, "hinge", "hinge kind"),
         "steady": {
-            "displacement_z": (last_revolution_mean(res.time, res.position[..., 2], omega), "m")
+            "displacement_z": (last_revolution_mean(res.time, res.position[..., 2], omega), "m",
+                               ("blade", "node"))
         },
-        "bodies": {"radius": (r_bodies, "m"), "displacement_z": (z_bodies, "m")},
+        "bodies": {"radius": (r_bodies, "m", ("body",)),
+                   "displacement_z": (z_bodies, "m", (*_TB, "body"))},
     }
     if res.load_case == "aero":
-        out["stations"] = {"radius": (res.station_radius, "m"), "span": (res.station_s, "m")}
-        out["lift"] = (res.lift_per_length, "N/m")
-        out["drag"] = (res.drag_per_length, "N/m")
-        out["steady"]["lift"] = (res.lift_per_length_mean, "N/m")
-        out["steady"]["drag"] = (res.drag_per_length_mean, "N/m")
-        out["body_lift"] = (res.body_lift, "N")
-        out["thrust"] = (res.thrust, "N")
-        out["lambda_i"] = (res.lambda_i, "-")
+        station = ("station",)
+        out["station"] = coord("station", res.station_radius, "m",
+                               "aerodynamic (Gauss) station radius")
+        out["stations"] = {"radius": (res.station_radius, "m", station),
+                           "span": (res.station_s, "m", station)}
+        out["lift"] = (res.lift_per_length, "N/m", (*_TB, "station"))
+        out["drag"] = (res.drag_per_length, "N/m", (*_TB, "station"))
+        out["steady"]["lift"] = (res.lift_per_length_mean, "N/m", ("blade", "station"))
+        out["steady"]["drag"] = (res.drag_per_length_mean, "N/m", ("blade", "station"))
+        out["body_lift"] = (res.body_lift, "N", (*_TB, "body"))
+        out["thrust"] = (res.thrust, "N", ("time",))
+        out["lambda_i"] = (res.lambda_i, "1", ("time",))
     return out
+
+
+def _coords(res: Any, time: np.ndarray, omega: float, n_bodies: int) -> dict[str, Any]:
+    """Root coordinates of ``reference.h5`` (the same for both load cases)."""
+    return {
+        **rotor_coords(time, res.azimuth.shape[1], omega, azimuth=res.azimuth),
+        "node": coord("node", res.node_radius, "m", "beam node, undeformed radius"),
+        "body": coord("body", [f"elem{i + 1}" for i in range(n_bodies)], None,
+                      "user-model body (for the body-centre datasets)"),
+        "hinge": coord("hinge", res.hinge_kinds, None, "hinge, hub outwards"),
+    }
 
 
 def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
@@ -58,7 +91,7 @@ def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
         pb = ctx.problem
         rotor, nb = pb.rotor, pb.user_model.bodies_per_blade
         s_bodies = body_centre_span(nb, rotor.blade.length)
-        datasets: dict[str, Any] = {"time": (pb.simulation.time, "s")}
+        datasets: dict[str, Any] = {}
         results = {}
         for case in ("gravity", "aero"):
             with progress_bar(f"reference [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
@@ -70,14 +103,17 @@ def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
         rng = np.random.default_rng(pb.noise.seed)
         channels = sample_sensors(results["aero"], pb.layouts, nb, pb.noise, rng)
         names = list(channels)
+        units = channel_units(pb.layouts, rotor.n_blades, names)
+        per_channel = ComponentUnits("channel_units")
+        datasets = {**_coords(results["aero"], pb.simulation.time, rotor.omega, nb),
+                    **channel_coords(names, units), **datasets}
         datasets["sensors"] = {
-            "names": (np.array(names, dtype=str), "-"),
-            "true": (np.stack([channels[n][0] for n in names], axis=1), "m or m/s"),
-            "measured": (np.stack([channels[n][1] for n in names], axis=1), "m or m/s"),
-            "units": (
-                np.array(["m" if "/position/" in n else "m/s" for n in names], dtype=str),
-                "-",
-            ),
+            "names": labels(names, "channel", "channel name (as the channel coordinate)"),
+            "true": (np.stack([channels[n][0] for n in names], axis=1), per_channel,
+                     ("time", "channel"), {"long_name": "noise-free reference signal"}),
+            "measured": (np.stack([channels[n][1] for n in names], axis=1), per_channel,
+                         ("time", "channel"), {"long_name": "true + Gaussian noise"}),
+            "units": labels(units, "channel", "UDUNITS unit of each channel"),
         }
         attrs = {
             "noise_seed": pb.noise.seed,
@@ -88,5 +124,5 @@ def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
 
     return run_cached(
         ctx, stage="simulate-reference", schema_version=SCHEMA_VERSION, output=out,
-        inputs={}, compute=compute,
+        inputs={}, compute=compute, summary_drop=SUMMARY_DROP,
     )

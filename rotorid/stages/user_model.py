@@ -7,9 +7,19 @@ from typing import Any
 import numpy as np
 
 from rotorid.progress import progress_bar
+from rotorid.signals import blade_azimuth
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.coords import (
+    ComponentUnits,
+    component_unit,
+    coord,
+    coordinate_names,
+    labels,
+    rotor_coords,
+    units_along,
+)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 OUTPUT = "user_model.h5"
 
 
@@ -28,8 +38,7 @@ def to_rotating_axes(vec: np.ndarray, time: np.ndarray, omega: float) -> np.ndar
     (for a velocity: the absolute velocity on the rotating axes, i2 component ~ omega r,
     the convention of the reference and of the sensors).
     """
-    n_bl = vec.shape[1]
-    psi = omega * time[:, None] + 2.0 * np.pi * np.arange(n_bl)[None, :] / n_bl
+    psi = blade_azimuth(time, omega, vec.shape[1])
     c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
     out = vec.copy()
     out[..., 0] = c * vec[..., 0] + s * vec[..., 1]
@@ -37,37 +46,71 @@ def to_rotating_axes(vec: np.ndarray, time: np.ndarray, omega: float) -> np.ndar
     return out
 
 
+#: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
+SUMMARY_DROP = ("*/q", "*/v", "*/lam", "*/mu", "*/applied_force", "*/bodies/position_rotating",
+                "*/bodies/velocity_rotating")
+
+_T, _TB = ("time",), ("time", "blade")
+
+
 def _case_datasets(res: Any, case: str, omega: float) -> dict[str, Any]:
+    body3 = ("time", "blade", "body", "xyz")
     out: dict[str, Any] = {
-        "q": (res.q, "mixed: m, -"),
-        "v": (res.v, "mixed: m/s, rad/s"),
-        "lam": (res.lam, "mixed: N, N m"),
-        "mu": (res.mu, "mixed"),
+        "q": (res.q, ComponentUnits("q_units"), (*_TB, "q_component")),
+        "v": (res.v, ComponentUnits("v_units"), (*_TB, "v_component")),
+        "lam": (res.lam, ComponentUnits("velocity_constraint_units"),
+                (*_TB, "velocity_constraint"),
+                {"comment": "velocity-level multipliers: none exist in this formulation"}),
+        "mu": (res.mu, "1/s", (*_TB, "body"),
+               {"long_name": "GGL multiplier of each body's Euler-parameter norm"}),
         "bodies": {
-            "radius": (res.body_radius, "m"),
-            "position_fixed": (res.position_fixed, "m"),
-            "velocity_fixed": (res.velocity_fixed, "m/s"),
-            "position_rotating": (to_rotating_axes(res.position_fixed, res.time, omega), "m"),
-            "velocity_rotating": (to_rotating_axes(res.velocity_fixed, res.time, omega), "m/s"),
+            "radius": (res.body_radius, "m", ("body",), {"long_name": "body-centre radius"}),
+            "position_fixed": (res.position_fixed, "m", body3),
+            "velocity_fixed": (res.velocity_fixed, "m/s", body3),
+            "position_rotating": (to_rotating_axes(res.position_fixed, res.time, omega), "m",
+                                  body3),
+            "velocity_rotating": (to_rotating_axes(res.velocity_fixed, res.time, omega), "m/s",
+                                  body3),
         },
-        "hinge_angles": (res.hinge_angles, "rad"),
-        "hinge_rates": (res.hinge_rates, "rad/s"),
-        "hinge_names": (np.array(res.hinge_kinds, dtype=str), "-"),
-        "hub_torque": (res.hub_torque, "N m"),
-        "applied_force": (res.applied_force, "N"),
+        "hinge_angles": (res.hinge_angles, "rad", (*_TB, "hinge")),
+        "hinge_rates": (res.hinge_rates, "rad/s", (*_TB, "hinge")),
+        "hinge_names": labels(res.hinge_kinds, "hinge", "hinge kind"),
+        "hub_torque": (res.hub_torque, "N m", _T),
+        "applied_force": (res.applied_force, "N", body3),
         "energy": {
-            "kinetic": (res.kinetic_energy, "J"),
-            "potential": (res.potential_energy, "J"),
-            "elastic": (res.elastic_energy, "J"),
-            "dissipation": (res.dissipation, "W"),
+            "kinetic": (res.kinetic_energy, "J", _T),
+            "potential": (res.potential_energy, "J", _T),
+            "elastic": (res.elastic_energy, "J", _T),
+            "dissipation": (res.dissipation, "W", _T),
         },
-        "newton_iterations": (res.newton_iterations, "-"),
-        "steady": {"displacement_z": (res.steady_vertical_displacement, "m")},
+        "newton_iterations": (res.newton_iterations, "1", _T),
+        "steady": {"displacement_z": (res.steady_vertical_displacement, "m", ("blade", "body"))},
     }
     if case == "aero":
-        out["thrust"] = (res.thrust, "N")
-        out["lambda_i"] = (res.lambda_i, "-")
+        out["thrust"] = (res.thrust, "N", _T)
+        out["lambda_i"] = (res.lambda_i, "1", _T)
     return out
+
+
+def _coords(res: Any, time: np.ndarray, omega: float) -> dict[str, Any]:
+    """Root coordinates of ``user_model.h5`` (the same for both load cases)."""
+    n_b = res.body_radius.size
+    q_names, v_names = coordinate_names(res.hinge_kinds, n_b)
+    if len(q_names) != res.q.shape[-1] or len(v_names) != res.v.shape[-1]:
+        raise RuntimeError(f"user model: q/v have {res.q.shape[-1]}/{res.v.shape[-1]} "
+                           f"components, names {len(q_names)}/{len(v_names)}")
+    return {
+        **rotor_coords(time, res.q.shape[1], omega),
+        "body": coord("body", [f"elem{i + 1}" for i in range(n_b)], None, "user-model body"),
+        "hinge": coord("hinge", res.hinge_kinds, None, "free hinge, hub outwards"),
+        "q_component": coord("q_component", q_names, None, "coordinate of q"),
+        "q_units": units_along("q_component", [component_unit(n) for n in q_names]),
+        "v_component": coord("v_component", v_names, None, "component of v"),
+        "v_units": units_along("v_component", [component_unit(n) for n in v_names]),
+        "velocity_constraint": coord("velocity_constraint", np.array([], dtype=str), None,
+                                     "velocity-level constraint (none)"),
+        "velocity_constraint_units": units_along("velocity_constraint", []),
+    }
 
 
 def simulate_user_model_stage(ctx: StageContext) -> StageOutcome:
@@ -77,7 +120,7 @@ def simulate_user_model_stage(ctx: StageContext) -> StageOutcome:
         from rotorid.multibody.simulate import simulate_user_model
 
         pb = ctx.problem
-        datasets: dict[str, Any] = {"time": (pb.simulation.time, "s")}
+        datasets: dict[str, Any] = {}
         for case in ("gravity", "aero"):
             with progress_bar(f"user model [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
                 res = simulate_user_model(
@@ -85,9 +128,10 @@ def simulate_user_model_stage(ctx: StageContext) -> StageOutcome:
                     corotating=pb.user_model.corotating_bdf,
                 )
             datasets[case] = _case_datasets(res, case, pb.rotor.omega)
+        datasets = {**_coords(res, pb.simulation.time, pb.rotor.omega), **datasets}
         return datasets, {}
 
     return run_cached(
         ctx, stage="simulate-user-model", schema_version=SCHEMA_VERSION,
-        output=ctx.path(OUTPUT), inputs={}, compute=compute,
+        output=ctx.path(OUTPUT), inputs={}, compute=compute, summary_drop=SUMMARY_DROP,
     )
