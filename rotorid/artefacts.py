@@ -250,6 +250,17 @@ def select_store(
     return walk(tree, "")
 
 
+def _all_datasets(group: h5py.Group, prefix: str = "") -> dict[str, Any]:
+    """Every dataset under ``group`` by slash path, a hard-linked coordinate at each path."""
+    out: dict[str, Any] = {}
+    for name, obj in group.items():
+        if isinstance(obj, h5py.Group):
+            out.update(_all_datasets(obj, f"{prefix}{name}/"))
+        elif _NOT_A_VARIABLE not in str(obj.attrs.get("NAME", "")):
+            out[f"{prefix}{name}"] = obj[()]
+    return out
+
+
 def dimension_names(path: str | Path, dataset: str) -> tuple[str, ...]:
     """The netCDF dimension names of ``dataset`` in the artefact ``path`` (from its scales)."""
     with h5py.File(path, "r") as fh:
@@ -401,11 +412,7 @@ def read_datasets(
     try:
         with h5py.File(path, "r") as fh:
             if names is None:
-                fh.visititems(
-                    lambda n, obj: out.__setitem__(n, obj[()])
-                    if isinstance(obj, h5py.Dataset)
-                    else None
-                )
+                out.update(_all_datasets(fh))
             else:
                 for n in names:
                     if n not in fh:

@@ -80,7 +80,7 @@ def squared(unit: str) -> str:
     if unit == "1":
         return "1"
     num, _, den = unit.partition("/")
-    sq = " ".join(f"{u}^2" for u in num.split())
+    sq = " ".join(f"{u}^2" if u != "1" else u for u in num.split())
     if den:
         sq += "/" + " ".join(f"{u}^2" for u in den.split())
     return sq

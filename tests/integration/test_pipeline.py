@@ -282,7 +282,7 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     with h5py.File(wd / "estimate_table3.h5") as a, h5py.File(workdir / "estimate_table3.h5") as b:
         np.testing.assert_array_equal(a["x"][()], b["x"][()])
         np.testing.assert_array_equal(a["p"][()], b["p"][()])
-        assert json.loads(a.attrs["extra"])["measurements_source"] == str(csv_path)
+        assert json.loads(a.attrs["extra"])["measurements_source"] == csv_path.name  # no abs path
     res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
                str(wd), "--quiet")
     assert res.exit_code == 0, res.output
