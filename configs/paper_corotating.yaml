@@ -94,3 +94,7 @@ lift:
 
 report:
   dpi: 120
+
+output:                    # what the artefacts keep (docs/artefacts.md, "Store")
+  store: full              # full | summary
+  float32: false           # time histories as 32-bit floats

@@ -278,7 +278,7 @@ def measurements_export(
         values = read_measurements(src, names)
         write_measurement_csv(
             output, pb.simulation.time, names, values,
-            comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
+            comment=f"rotorid {__version__}: measured channels of {src.name} (config {config.name}); "
                     "SI units (m, m/s), one row per time step, empty = dropped sample",
         )
         console.print(f"[green]✓[/] wrote {output} ({len(names)} channels, "
