@@ -112,11 +112,15 @@ def channel_units(layouts: Sequence[Any], n_blades: int, names: Sequence[str]) -
 
     Raises
     ------
-    KeyError
+    ValueError
         For a channel that no layout defines.
     """
     known = {s.channel_name(b): s.units for lay in layouts for s in lay.sensors
              for b in range(n_blades)}
+    missing = [n for n in names if n not in known]
+    if missing:
+        raise ValueError(f"channel {missing[0]!r}: no sensor of the config's layouts; "
+                         "its unit is unknown")
     return [known[n] for n in names]
 
 

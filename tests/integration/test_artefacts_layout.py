@@ -127,8 +127,8 @@ def test_components_of_q_v_and_x_are_named_alike(full):
         state = list(est["state"][()].astype(str))
         assert um["aero/q"].shape[-1] == len(q) and um["aero/v"].shape[-1] == len(v)
         assert state[: len(q) + len(v)] == q + v  # the filter state is [q, v, mu]
-        assert dict(zip(q, um["q_units"][()].astype(str)))["elem2.z"] == "m"
-        assert dict(zip(v, um["v_units"][()].astype(str)))["flap_rate"] == "rad/s"
+        assert dict(zip(q, um["q_units"][()].astype(str), strict=True))["elem2.z"] == "m"
+        assert dict(zip(v, um["v_units"][()].astype(str), strict=True))["flap_rate"] == "rad/s"
 
 
 def test_azimuth_follows_the_rotor(full):
