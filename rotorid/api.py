@@ -73,11 +73,6 @@ def run(
         unknown layout), before the failing stage writes anything.
     """
     from rotorid.stages.base import StageContext
-    from rotorid.stages.estimate import estimate_stage
-    from rotorid.stages.lift import reconstruct_lift_stage
-    from rotorid.stages.reference import simulate_reference_stage
-    from rotorid.stages.report import report_stage
-    from rotorid.stages.user_model import simulate_user_model_stage
 
     wanted = list(STAGES if stages is None else stages)
     unknown = [s for s in wanted if s not in STAGES]
@@ -95,26 +90,42 @@ def run(
     to_problem(cfg)  # resolves referenced files (polar) before anything runs
     ctx = StageContext(config=cfg, config_path=cfg_path, workdir=workdir, force=force,
                        quiet=quiet)
+    return run_stages(ctx, wanted, layouts, measurements)
+
+
+def run_stages(
+    ctx: Any,
+    stages: Sequence[str] = STAGES,
+    layouts: Sequence[str] | None = None,
+    measurements: str | Path | None = None,
+) -> dict[str, Any]:
+    """Run ``stages`` (pipeline order) in a :class:`rotorid.stages.base.StageContext`.
+
+    The one definition of the pipeline's order, shared by :func:`run` and ``rotorid run``;
+    the arguments and the returned dict are :func:`run`'s.
+    """
+    from rotorid.stages.estimate import estimate_stage
+    from rotorid.stages.lift import reconstruct_lift_stage
+    from rotorid.stages.reference import simulate_reference_stage
+    from rotorid.stages.report import report_stage
+    from rotorid.stages.user_model import simulate_user_model_stage
+
     lays = list(layouts) if layouts is not None else [lay.name for lay in ctx.problem.layouts]
     for lay in lays:
         ctx.problem.layout(lay)  # KeyError naming the known layouts, before any stage runs
+    own = Path(measurements) if measurements is not None else None
     out: dict[str, Any] = {}
-    for stage in STAGES:
-        if stage not in wanted:
-            continue
-        if stage == "simulate-reference":
-            out[stage] = simulate_reference_stage(ctx)
-        elif stage == "simulate-user-model":
-            out[stage] = simulate_user_model_stage(ctx)
-        elif stage == "estimate":
-            for lay in lays:
-                out[f"estimate[{lay}]"] = estimate_stage(
-                    ctx, lay, Path(measurements) if measurements is not None else None)
-        elif stage == "reconstruct-lift":
-            for lay in lays:
-                out[f"reconstruct-lift[{lay}]"] = reconstruct_lift_stage(ctx, lay)
-        else:
-            out[stage] = report_stage(ctx, lays)
+    if "simulate-reference" in stages:
+        out["simulate-reference"] = simulate_reference_stage(ctx)
+    if "simulate-user-model" in stages:
+        out["simulate-user-model"] = simulate_user_model_stage(ctx)
+    for lay in lays:  # layout by layout, as `rotorid run` always has
+        if "estimate" in stages:
+            out[f"estimate[{lay}]"] = estimate_stage(ctx, lay, own)
+        if "reconstruct-lift" in stages:
+            out[f"reconstruct-lift[{lay}]"] = reconstruct_lift_stage(ctx, lay)
+    if "report" in stages:
+        out["report"] = report_stage(ctx, lays)
     return out
 
 

@@ -106,7 +106,8 @@ class ComponentUnits:
 
     A leaf with this in place of a units string gets no ``units`` attribute but
     ``component_units = variable``: a dataset of UDUNITS strings, one per component of
-    the axis it shares with the leaf (e.g. ``state_units`` along ``state``).
+    the axis it shares with the leaf (e.g. ``x_units`` along ``state``). The variable is
+    also listed in the CF ``coordinates`` attribute, so xarray attaches it to the leaf.
     """
 
     variable: str
@@ -194,10 +195,7 @@ def _attach_dimensions(root: h5py.Group, written: list[tuple[h5py.Dataset, tuple
             ds.dims[axis].attach_scale(scale)
             if scale.parent != group and scale.name not in dim_only:
                 _link(group, dim, scale)
-        extra = str(ds.attrs.get("coordinates", "")).split()
-        if "component_units" in ds.attrs:
-            extra.append(str(ds.attrs["component_units"]))
-        for name in extra:
+        for name in str(ds.attrs.get("coordinates", "")).split():
             target = _find(group, name)
             if target is None:
                 raise ValueError(f"{ds.name}: names {name!r}, which is not in scope")

@@ -336,20 +336,10 @@ def run_cmd(
 
 
 def _run_all(ctx: StageContext) -> None:
+    from rotorid.api import run_stages
     from rotorid.report.build import metrics_table
-    from rotorid.stages.estimate import estimate_stage
-    from rotorid.stages.lift import reconstruct_lift_stage
-    from rotorid.stages.reference import simulate_reference_stage
-    from rotorid.stages.report import report_stage
-    from rotorid.stages.user_model import simulate_user_model_stage
 
-    simulate_reference_stage(ctx)
-    simulate_user_model_stage(ctx)
-    layouts = [lay.name for lay in ctx.problem.layouts]
-    for name in layouts:
-        estimate_stage(ctx, name)
-        reconstruct_lift_stage(ctx, name)
-    res = report_stage(ctx, layouts)
+    res = run_stages(ctx)["report"]
     console.print(metrics_table(res.metrics))
     console.print(f"report: [bold]{res.index}[/]")
 
