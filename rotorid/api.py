@@ -166,7 +166,7 @@ _XARRAY_MISSING = (
 )
 
 
-def _open_tree(path: Path) -> Any:
+def _open_tree(path: Path, lazy: bool) -> Any:
     try:
         import h5netcdf  # noqa: F401  (the engine xarray opens the artefacts with)
         import xarray as xr
@@ -175,6 +175,8 @@ def _open_tree(path: Path) -> Any:
     if not hasattr(xr, "open_datatree"):
         raise ImportError(f"{_XARRAY_MISSING}; xarray {xr.__version__} has no open_datatree "
                           "(needs xarray >= 2024.10)")
+    if lazy:
+        return xr.open_datatree(path, engine="h5netcdf")
     with xr.open_datatree(path, engine="h5netcdf") as tree:
         return tree.load()
 
@@ -187,7 +189,7 @@ def _open_dict(path: Path, stage: str, schema: int, layout: str | None) -> dict[
     return out
 
 
-def load(workdir: str | Path, *, as_dict: bool = False) -> Results:
+def load(workdir: str | Path, *, as_dict: bool = False, lazy: bool = False) -> Results:
     """Load every artefact of ``workdir`` as labelled data.
 
     Parameters
@@ -195,6 +197,9 @@ def load(workdir: str | Path, *, as_dict: bool = False) -> Results:
     workdir : a work directory made by ``rotorid run`` or :func:`run`.
     as_dict : plain ``{slash/path: ndarray}`` dicts instead of xarray DataTrees (no
         optional dependency needed).
+    lazy : keep the files open and read values only when used (for records longer than
+        memory); close each tree with ``tree.close()`` when done. Default: everything is
+        read into memory and the files are closed.
 
     Returns
     -------
@@ -222,7 +227,7 @@ def load(workdir: str | Path, *, as_dict: bool = False) -> Results:
         if not path.exists():
             return None
         read_provenance(path, stage, schema, layout)  # complete, of this stage and schema
-        return _open_dict(path, stage, schema, layout) if as_dict else _open_tree(path)
+        return _open_dict(path, stage, schema, layout) if as_dict else _open_tree(path, lazy)
 
     def layouts(prefix: str) -> list[str]:
         return sorted(p.name.removeprefix(prefix).removesuffix(".h5")

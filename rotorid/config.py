@@ -399,13 +399,13 @@ class OutputConfig(_Section):
     store: Literal["full", "summary"] = Field(
         default="full",
         description="full: every dataset; summary: what the lift and the report read plus "
-        "the small labelled results, without the full state, covariance and duplicate "
-        "frames (about a third of the size).",
+        "the small labelled results, without the full state, covariance diagonal and "
+        "duplicate frames (0.44 of the size on the paper case, docs/artefacts.md).",
     )
     float32: bool = Field(
         default=False,
-        description="Store time histories as 32-bit floats (coordinates stay 64-bit): half "
-        "the size; 7 significant digits.",
+        description="Store time histories as 32-bit floats (coordinates stay 64-bit): 0.39 "
+        "of the size on the paper case; 7 significant digits.",
     )
 
 

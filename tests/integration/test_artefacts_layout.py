@@ -177,6 +177,13 @@ def test_load_gives_labelled_trees_and_plain_dicts(full):
     assert lift.dims == ("blade", "station") and lift.attrs["units"] == "N/m"
     assert float(lift.sel(station=7.0, method="nearest").mean()) > 0
     assert res.reference["aero/thrust"].dims == ("time",)
+    lazy = rotorid.load(full, lazy=True)
+    try:
+        np.testing.assert_array_equal(lazy.lifts["table3"]["steady/lift"].values, lift.values)
+    finally:
+        for tree in (lazy.reference, lazy.user_model, *lazy.estimates.values(),
+                     *lazy.lifts.values()):
+            tree.close()
     plain = rotorid.load(full, as_dict=True)
     np.testing.assert_array_equal(plain.lifts["table3"]["steady/lift"], lift.values)
     assert plain.estimates["table2"]["attrs"]["stage"] == "estimate"
