@@ -60,6 +60,8 @@ def summary(tmp_path_factory) -> Path:
     out = api.run(_tiny(root, store="summary", float32=True), wd)  # a mapping, every stage
     assert (wd / "report" / "index.html").is_file()
     assert out["report"].metrics
+    # a config given as a mapping is kept next to the artefacts (the report embeds its text)
+    assert parse_config(yaml.safe_load((wd / api.CONFIG_FILE).read_text())).output.float32
     return wd
 
 
