@@ -17,12 +17,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from rotorid.artefacts import ArtefactError, read_datasets, read_provenance
 from rotorid.config import Config, load_config, parse_config, to_problem
+
+if TYPE_CHECKING:
+    from rotorid.stages.base import StageContext
 
 #: Stages in pipeline order, as the command line names them.
 STAGES = ("simulate-reference", "simulate-user-model", "estimate", "reconstruct-lift", "report")
@@ -94,7 +97,7 @@ def run(
 
 
 def run_stages(
-    ctx: Any,
+    ctx: StageContext,
     stages: Sequence[str] = STAGES,
     layouts: Sequence[str] | None = None,
     measurements: str | Path | None = None,
