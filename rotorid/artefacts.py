@@ -210,6 +210,11 @@ def _link(group: h5py.Group, name: str, target: h5py.Dataset) -> None:
         raise ValueError(f"{group.name}/{name}: clashes with {target.name}")
 
 
+#: Time histories that stay 64-bit under ``output.float32``: the unwrapped azimuth grows
+#: without bound (float32 would resolve only 2.4e-4 rad after 10 minutes at 60 rpm).
+FLOAT64_ALWAYS = ("azimuth",)
+
+
 def select_store(
     tree: Mapping[str, Any], *, store: str, float32: bool, summary_drop: Collection[str] = ()
 ) -> dict[str, Any]:
@@ -221,8 +226,8 @@ def select_store(
     store : ``"full"`` keeps everything; ``"summary"`` drops the leaves whose slash path
         matches a pattern of ``summary_drop`` (:func:`fnmatch.fnmatchcase`, e.g. ``*/q``).
     float32 : store time histories (floating leaves whose first dimension is ``time``,
-        except the ``time`` coordinate itself) as 32-bit floats; coordinates, radii and
-        steady values stay 64-bit.
+        except the ``time`` coordinate itself and :data:`FLOAT64_ALWAYS`) as 32-bit floats;
+        coordinates, radii, steady values and the azimuth stay 64-bit.
     """
     if store not in ("full", "summary"):
         raise ValueError(f"output.store: {store!r} is neither 'full' nor 'summary'")
@@ -240,6 +245,7 @@ def select_store(
                 continue
             arr, units, dims, attrs = _leaf(item)
             if (float32 and dims and dims[0] == "time" and dims != (name,)
+                    and path not in FLOAT64_ALWAYS
                     and arr.dtype.kind == "f" and arr.dtype.itemsize > 4):
                 item = (arr.astype(np.float32), units, dims, attrs)
             out[name] = item

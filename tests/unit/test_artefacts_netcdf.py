@@ -103,6 +103,8 @@ def test_select_store_drops_and_narrows():
     assert "x" not in small["case"] and "deeper" not in small["case"]
     assert small["case"]["hinge_angles"][0].dtype == np.float32  # a time history
     assert small["time"][0].dtype == np.float64  # the coordinate stays exact
+    tree["azimuth"] = (np.zeros((5, 2)), "rad", ("time", "blade"))
+    assert artefacts.select_store(tree, store="full", float32=True)["azimuth"][0].dtype == np.float64
     assert small["case"]["steady"][0].dtype == np.float64  # not a time history
     with pytest.raises(ValueError, match="output.store"):
         artefacts.select_store(tree, store="tiny", float32=False)
