@@ -3,20 +3,29 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 import yaml
-from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 from rotorid import __version__
 from rotorid.artefacts import ArtefactError
-from rotorid.config import Config, ConfigError, load_config, to_problem
+from rotorid.config import (
+    Config,
+    ConfigError,
+    load_config,
+    packaged_configs,
+    resolve_config,
+    to_problem,
+)
 from rotorid.measurements import MeasurementError
-from rotorid.progress import console
+from rotorid.progress import console, markup, results
 from rotorid.stages.base import StageContext
 
 app = typer.Typer(
@@ -24,7 +33,7 @@ app = typer.Typer(
     help="Kalman-based identification of states and distributed aerodynamic loads on a "
     "rotating helicopter blade (reproducing Cumbo et al.).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
 )
 config_app = typer.Typer(help="Show, validate and describe configuration files.", no_args_is_help=True)
@@ -33,17 +42,28 @@ measurements_app = typer.Typer(help="Measurement files (CSV) for `rotorid estima
                                no_args_is_help=True)
 app.add_typer(measurements_app, name="measurements")
 
-DEFAULT_CONFIG = Path("configs/paper.yaml")
+#: A bare name (no folder, no suffix) is a config shipped with rotorid: ``paper``,
+#: ``smoke``, ``paper_corotating`` (:func:`rotorid.config.resolve_config`).
+DEFAULT_CONFIG = Path("paper")
 
 ConfigOpt = Annotated[
-    Path, typer.Option("--config", "-c", help="YAML config file.", show_default=True)
+    Path,
+    typer.Option("--config", "-c", show_default=True,
+                 help="YAML config file, or the name of a shipped config "
+                      f"({', '.join(packaged_configs())})."),
 ]
 WorkdirOpt = Annotated[
     Path | None,
     typer.Option("--workdir", "-w", help="Work directory (default data/runs/<config stem>/)."),
 ]
-ForceOpt = Annotated[bool, typer.Option("--force", "-f", help="Rerun even if up to date.")]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or status lines.")]
+# metavar "": an on/off flag takes no value, so the help shows none.
+ForceOpt = Annotated[
+    bool, typer.Option("--force", "-f", metavar="", help="Rerun even if up to date.")
+]
+QuietOpt = Annotated[
+    bool, typer.Option("--quiet", "-q", metavar="",
+                       help="Only results (stdout) and errors: no progress bars or status.")
+]
 
 
 def _version(value: bool) -> None:
@@ -56,7 +76,8 @@ def _version(value: bool) -> None:
 def main(
     version: Annotated[
         bool,
-        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+        typer.Option("--version", callback=_version, is_eager=True, metavar="",
+                     help="Print the version."),
     ] = False,
 ) -> None:
     """rotorid: simulate, estimate, reconstruct, report."""
@@ -65,45 +86,74 @@ def main(
 # ----------------------------------------------------------------------------- errors
 
 
-def render_config_error(err: ConfigError) -> None:
-    """Print a short table of offending fields."""
-    table = Table(title=f"invalid config: {err.path}", title_justify="left", show_lines=False)
-    table.add_column("field", style="bold red")
-    table.add_column("given")
+def _problem_table(title: str, first: str, problems: list[tuple[str, str, str]]) -> Table:
+    """A ``first / given / reason`` table; every cell is plain text (never rich markup:
+    a config key or a path may contain ``[...]``)."""
+    table = Table(title=Text(title), title_justify="left", show_lines=False)
+    table.add_column(first, style="bold red", overflow="fold")
+    table.add_column("given", overflow="fold")
     table.add_column("reason")
-    for loc, value, reason in err.problems:
-        table.add_row(loc, value, reason)
-    console.print(table)
+    for loc, value, reason in problems:
+        table.add_row(Text(str(loc)), Text(str(value)), Text(str(reason)))
+    return table
+
+
+def render_config_error(err: ConfigError) -> None:
+    """Print a short table of offending fields (stderr)."""
+    console.print(_problem_table(f"invalid config: {err.path}", "field", err.problems))
 
 
 def render_measurement_error(err: MeasurementError) -> None:
-    """Print a short table of the problems of a measurement file."""
-    table = Table(title=f"invalid measurements: {err.path}", title_justify="left")
-    table.add_column("where", style="bold red")
-    table.add_column("given")
-    table.add_column("reason")
-    for where, value, reason in err.problems:
-        table.add_row(escape(where), escape(value), escape(reason))
-    console.print(table)
+    """Print a short table of the problems of a measurement file (stderr)."""
+    console.print(_problem_table(f"invalid measurements: {err.path}", "where", err.problems))
+
+
+def _error(message: str, code: int) -> typer.Exit:
+    """Print ``error: <message>`` (plain text) on stderr; the Exit to raise."""
+    console.print(Text.assemble(("error:", "bold red"), " ", message), soft_wrap=True)
+    return typer.Exit(code)
 
 
 def _load(path: Path) -> Config:
     try:
-        return load_config(path)
+        return load_config(resolve_config(path))
     except ConfigError as err:
         render_config_error(err)
         raise typer.Exit(2) from None
 
 
-def _context(config: Path, workdir: Path | None, force: bool, quiet: bool) -> StageContext:
-    cfg = _load(config)
+#: The compiled kernels whose on-disk cache tells a first run from a later one.
+_KERNEL_MARKERS = ("estimation/_rotor_kernels.filter_steps", "multibody/aero_stepper.")
+
+
+def _kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds the filter and user-model kernels."""
+    pkg = Path(__file__).resolve().parent
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return any(Path(os.environ["NUMBA_CACHE_DIR"]).rglob("*.nbi"))
+    for marker in _KERNEL_MARKERS:
+        folder, _, stem = marker.rpartition("/")
+        if not any((pkg / folder / "__pycache__").glob(f"{stem}*.nbi")):
+            return False
+    return True
+
+
+def _context(config: Path, workdir: Path | None, force: bool, quiet: bool,
+             compiles: bool = True) -> StageContext:
+    path = resolve_config(config)
+    cfg = _load(path)
     try:
         to_problem(cfg)  # resolves referenced files (polar) before anything runs
     except ConfigError as err:
         render_config_error(err)
         raise typer.Exit(2) from None
-    wd = workdir if workdir is not None else Path("data/runs") / config.stem
-    return StageContext(config=cfg, config_path=config, workdir=wd, force=force, quiet=quiet)
+    if compiles and not quiet and not _kernels_cached():
+        console.print(
+            "[bold]first run[/]: compiling the numerical kernels (numba) once; they are "
+            "cached next to the code, so later runs start in seconds", soft_wrap=True,
+        )
+    wd = workdir if workdir is not None else Path("data/runs") / path.stem
+    return StageContext(config=cfg, config_path=path, workdir=wd, force=force, quiet=quiet)
 
 
 def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
@@ -114,11 +164,9 @@ def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
         where = (
             f" (with --config {ctx.config_path} --workdir {ctx.workdir})" if ctx is not None else ""
         )
-        console.print(f"[bold red]error:[/] {escape(str(err))}{where}", soft_wrap=True)
-        raise typer.Exit(1) from None
+        raise _error(f"{err}{where}", 1) from None
     except ImportError as err:  # the reference engine (exudyn) or another dependency
-        console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
-        raise typer.Exit(1) from None
+        raise _error(str(err), 1) from None
     except ConfigError as err:
         render_config_error(err)
         raise typer.Exit(2) from None
@@ -126,17 +174,14 @@ def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
         render_measurement_error(err)
         raise typer.Exit(2) from None
     except KeyError as err:  # unknown layout names
-        console.print(f"[bold red]error:[/] {escape(str(err.args[0]))}", soft_wrap=True)
-        raise typer.Exit(2) from None
+        raise _error(str(err.args[0]), 2) from None
     except KeyboardInterrupt:
         console.print("[bold red]interrupted[/]: no artefact was written by the interrupted stage")
         raise typer.Exit(130) from None
     except OSError as err:  # e.g. an output path in a missing directory
-        console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
-        raise typer.Exit(1) from None
+        raise _error(str(err), 1) from None
     except (RuntimeError, ValueError) as err:  # diverging filter, Newton failure, metrics
-        console.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
-        raise typer.Exit(1) from None
+        raise _error(str(err), 1) from None
 
 
 # ----------------------------------------------------------------------------- config
@@ -144,23 +189,25 @@ def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
 
 @config_app.command("show")
 def config_show(config: ConfigOpt = DEFAULT_CONFIG) -> None:
-    """Print the validated config with every default filled in."""
+    """Print the validated config with every default filled in (stdout)."""
     cfg = _load(config)
     typer.echo(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), nl=False)
 
 
 @config_app.command("validate")
 def config_validate(
-    config: Annotated[Path, typer.Argument(help="YAML config file to validate.")],
+    config: Annotated[Path, typer.Argument(
+        help="YAML config file (or a shipped config's name) to validate.")],
 ) -> None:
     """Validate a config file (exit status 2 and a list of problems if invalid)."""
-    cfg = _load(config)
+    path = resolve_config(config)
+    cfg = _load(path)
     try:
         to_problem(cfg)
     except ConfigError as err:
         render_config_error(err)
         raise typer.Exit(2) from None
-    console.print(f"[green]✓[/] {config} is valid")
+    results.print(markup("[green]✓[/] {} is valid", path))
 
 
 @config_app.command("schema")
@@ -239,7 +286,41 @@ def estimate_cmd(
     from rotorid.stages.estimate import estimate_stage
 
     ctx = _context(config, workdir, force, quiet)
+    if measurements is not None:
+        _check_input_file(measurements)
     _guard(lambda: estimate_stage(ctx, layout, measurements), ctx)
+
+
+def _check_input_file(path: Path) -> None:
+    """Refuse (exit 2) a ``--measurements`` path that is not a readable regular file."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        reason = "no such file"
+    except OSError as exc:
+        reason = f"cannot read: {exc.strerror}"
+    else:
+        if stat.S_ISDIR(mode):
+            reason = "is a directory: give the measurement file inside it"
+        elif not stat.S_ISREG(mode):
+            reason = "not a regular file (a device, FIFO or socket): give a measurement file"
+        elif not os.access(path, os.R_OK):
+            reason = "cannot read: permission denied"
+        else:
+            return
+    render_measurement_error(MeasurementError(path, [("file", str(path), reason)]))
+    raise typer.Exit(2)
+
+
+def _check_output_file(path: Path) -> None:
+    """Refuse (exit 2) an output path whose folder is missing or that is a directory."""
+    problem = None
+    if path.is_dir():
+        problem = "is a directory: give a file name"
+    elif not path.parent.is_dir():
+        problem = f"the folder {path.parent} does not exist"
+    if problem is not None:
+        raise _error(f"{path}: {problem}", 2)
 
 
 @measurements_app.command("export")
@@ -250,6 +331,7 @@ def measurements_export(
     layout: Annotated[
         str | None, typer.Option("--layout", "-l", help="Only this layout's channels.")
     ] = None,
+    quiet: QuietOpt = False,
 ) -> None:
     """Write the reference's noisy sensor channels as a measurement CSV (reads reference.h5).
 
@@ -260,7 +342,8 @@ def measurements_export(
     from rotorid.stages.estimate import read_measurements
     from rotorid.stages.reference import OUTPUT
 
-    ctx = _context(config, workdir, False, True)
+    ctx = _context(config, workdir, False, quiet, compiles=False)
+    _check_output_file(output)
 
     def export() -> None:
         pb = ctx.problem
@@ -278,11 +361,12 @@ def measurements_export(
         values = read_measurements(src, names)
         write_measurement_csv(
             output, pb.simulation.time, names, values,
-            comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
+            comment=f"rotorid {__version__}: measured channels of {src} (config "
+                    f"{ctx.config_path}); "
                     "SI units (m, m/s), one row per time step, empty = dropped sample",
         )
-        console.print(f"[green]✓[/] wrote {output} ({len(names)} channels, "
-                      f"{values.shape[0]} samples)")
+        ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),
+                       values.shape[0]))
 
     _guard(export, ctx)
 
@@ -315,12 +399,17 @@ def report_cmd(
     """Build the report (figures 6-16, metrics.json, index.html) from the artefacts."""
     from rotorid.stages.report import report_stage
 
-    ctx = _context(config, workdir, force, quiet)
+    ctx = _context(config, workdir, force, quiet, compiles=False)
     res = _guard(lambda: report_stage(ctx), ctx)
-    if not quiet:
-        from rotorid.report.build import metrics_table
+    _print_results(res)
 
-        console.print(metrics_table(res.metrics))
+
+def _print_results(res: Any) -> None:
+    """The metrics table and the report's path: the results, on stdout even with --quiet."""
+    from rotorid.report.build import metrics_table
+
+    results.print(metrics_table(res.metrics))
+    results.print(Text.assemble("report: ", (str(res.index), "bold")))
 
 
 @app.command("run")
@@ -336,7 +425,6 @@ def run_cmd(
 
 
 def _run_all(ctx: StageContext) -> None:
-    from rotorid.report.build import metrics_table
     from rotorid.stages.estimate import estimate_stage
     from rotorid.stages.lift import reconstruct_lift_stage
     from rotorid.stages.reference import simulate_reference_stage
@@ -350,8 +438,7 @@ def _run_all(ctx: StageContext) -> None:
         estimate_stage(ctx, name)
         reconstruct_lift_stage(ctx, name)
     res = report_stage(ctx, layouts)
-    console.print(metrics_table(res.metrics))
-    console.print(f"report: [bold]{res.index}[/]")
+    _print_results(res)
 
 
 if __name__ == "__main__":  # pragma: no cover

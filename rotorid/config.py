@@ -15,12 +15,24 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import re
+import stat
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    StringConstraints,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from rotorid import spec
 
@@ -48,8 +60,21 @@ class ConfigError(Exception):
 # ----------------------------------------------------------------------------- models
 
 
+#: Longest string a config may hold (a path, a colour name, a layout name).
+MAX_STRING = 4096
+
+#: A layout name: it names files (``estimate_<layout>.h5``) and figures, so a safe
+#: identifier, never a path.
+LayoutName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z][A-Za-z0-9_-]{0,63}$")]
+#: A user-model body name ``elemK`` (the user model has at most 64 bodies per blade).
+BodyName = Annotated[str, StringConstraints(pattern=r"^elem[1-9][0-9]{0,2}$")]
+
+
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a YAML ``true`` is not 1 kg and ``"3"`` is not 3 (an int is still accepted
+    # for a float); allow_inf_nan=False: ``.inf`` and ``.nan`` are refused in every number.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False,
+                              str_max_length=MAX_STRING)
 
 
 class HingeConfig(_Section):
@@ -202,6 +227,13 @@ class ReferenceConfig(_Section):
 class UserModelConfig(_Section):
     bodies_per_blade: int = Field(default=4, ge=2, le=64, description="Rigid bodies N_b, -.")
     bdf_order: Literal[1, 2] = Field(default=1, description="BDF order (1 as the seed), -.")
+
+    @field_validator("bdf_order", mode="before")
+    @classmethod
+    def _not_bool(cls, value: Any) -> Any:
+        if isinstance(value, bool):  # True == 1 would pass the Literal
+            raise ValueError("must be the integer 1 or 2, not a boolean")
+        return value
     structural_damping: float = Field(
         default=1e-4, ge=0, le=1, description="Stiffness-proportional damping beta (D = beta K), s."
     )
@@ -246,8 +278,8 @@ _STATION_DIRECTIONS = {
 
 
 class SensorConfig(_Section):
-    body: str | None = Field(
-        default=None, pattern=r"^elem[1-9][0-9]*$",
+    body: BodyName | None = Field(
+        default=None,
         description="Body name elem1 ... elemN_b (position and velocity sensors only).",
     )
     quantity: Literal["position", "velocity", "strain", "bending_moment", "acceleration"] = Field(
@@ -311,15 +343,27 @@ class SensorConfig(_Section):
 
 
 class SensorsConfig(_Section):
-    layouts: dict[str, list[SensorConfig]] = Field(
-        description="Named sensor layouts (replicated on every blade)."
+    layouts: dict[LayoutName, list[SensorConfig]] = Field(
+        min_length=1,
+        description="Named sensor layouts (replicated on every blade); a name is a letter "
+        "then up to 63 letters, digits, '_' or '-' (it names the layout's files).",
     )
 
     @model_validator(mode="after")
     def _non_empty(self) -> SensorsConfig:
         for name, sensors in self.layouts.items():
             if not sensors:
-                raise ValueError(f"layout {name!r} has no sensors")
+                raise _FieldError(("layouts", name), [], "this layout has no sensors")
+            seen: dict[tuple[Any, ...], int] = {}
+            for i, s in enumerate(sensors):
+                frame = s.frame or ("fixed" if s.quantity in ("position", "velocity") else "local")
+                key = (s.body, s.quantity, s.direction, frame, s.radius)
+                if key in seen:
+                    raise _FieldError(
+                        ("layouts", name, i), s.model_dump(exclude_none=True),
+                        f"the same sensor as entry {seen[key]} of this layout",
+                    )
+                seen[key] = i
         return self
 
 
@@ -339,8 +383,9 @@ class NoiseConfig(_Section):
 
 
 class FilterConfig(_Section):
-    unknown_inputs: list[str] = Field(
-        default=["elem3", "elem4"], description="Bodies whose lift force is estimated."
+    unknown_inputs: list[BodyName] = Field(
+        default=["elem3", "elem4"], min_length=1,
+        description="Bodies whose lift force is estimated (at least one).",
     )
     q_position: float = Field(
         default=1e-12, ge=0,
@@ -374,9 +419,6 @@ class FilterConfig(_Section):
 
     @model_validator(mode="after")
     def _inputs(self) -> FilterConfig:
-        for b in self.unknown_inputs:
-            if not b.startswith("elem") or not b[4:].isdigit() or int(b[4:]) < 1:
-                raise _FieldError(("unknown_inputs",), b, "not a body name elem1 ... elemN_b")
         if len(set(self.unknown_inputs)) != len(self.unknown_inputs):
             raise _FieldError(("unknown_inputs",), self.unknown_inputs, "lists a body twice")
         return self
@@ -391,6 +433,16 @@ class ReportConfig(_Section):
     reference_color: str = Field(default="black", description="Matplotlib colour of the reference.")
     estimate_color: str = Field(default="tab:red", description="Colour of estimates.")
     user_model_color: str = Field(default="tab:blue", description="Colour of the user model.")
+
+    @field_validator("reference_color", "estimate_color", "user_model_color")
+    @classmethod
+    def _colour(cls, value: str) -> str:
+        from matplotlib.colors import is_color_like
+
+        if not is_color_like(value):
+            raise ValueError("not a matplotlib colour (a name such as 'black' or 'tab:red', "
+                             "'#rrggbb', or a grey level '0.5')")
+        return value
 
 
 class Config(_Section):
@@ -408,6 +460,31 @@ class Config(_Section):
     filter: FilterConfig = Field(default_factory=FilterConfig)
     lift: LiftConfig = Field(default_factory=LiftConfig)
     report: ReportConfig = Field(default_factory=ReportConfig)
+
+    #: The file this config was read from (set by :func:`load_config`): relative
+    #: ``aero.polar_file`` paths resolve against its folder, and errors found later (the
+    #: polar file) name it.
+    _source: Path | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _budget(self) -> Config:
+        sim = self.simulation
+        steps = sim.duration / sim.dt
+        if steps > MAX_STEPS:
+            raise _FieldError(
+                ("simulation", "duration"), sim.duration,
+                f"{steps:.3g} time steps of dt = {sim.dt:g} s: at most {MAX_STEPS:.3g} per run "
+                "(shorten simulation.duration or enlarge simulation.dt)",
+            )
+        need, have = run_memory_bytes(self), physical_memory_bytes()
+        if need > have / 2:
+            raise _FieldError(
+                ("simulation", "duration"), sim.duration,
+                f"the run would hold about {need / 2**30:.3g} GiB of results in memory; this "
+                f"machine has {have / 2**30:.3g} GiB (at most half of it is used): shorten "
+                "simulation.duration or enlarge simulation.dt",
+            )
+        return self
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Config:
@@ -466,6 +543,45 @@ class Config(_Section):
         return self
 
 
+#: Time steps one run may take (10 min of record at 1 kHz is 600 000).
+MAX_STEPS = 5_000_000
+
+
+def run_memory_bytes(config: Config) -> float:
+    """Estimate of the largest result arrays a run holds at once, bytes (float64).
+
+    Counts per time step what the stages store (the report loads every artefact): the
+    reference's beam nodes (4 three-vectors per node and case) and aero stations, the
+    sensors, the user model's states, each layout's filter state, covariance diagonal,
+    channels and body kinematics, and each layout's lift; times 2 for the copies made
+    while writing and plotting. An order of magnitude, for refusing impossible runs.
+    """
+    nb = config.rotor.n_blades
+    nodes = config.reference_model.nodes_per_blade
+    stations = (nodes - 1) * config.reference_model.aero_gauss_points
+    bodies = config.user_model.bodies_per_blade
+    hinges = len(config.rotor.hinges)
+    n_x = bodies * 13 + 2 * hinges + len(config.filter.unknown_inputs)
+    channels = sum(len(s) for s in config.sensors.layouts.values()) * nb
+    per_step = 2 * nb * (12 * nodes + 2 * stations + bodies + hinges + 2)  # reference
+    per_step += 2 * channels  # measured and true
+    per_step += 2 * nb * bodies * 14  # user model, two cases
+    for sensors in config.sensors.layouts.values():
+        n_y = len(sensors) * nb
+        per_step += nb * 2 * n_x + 5 * n_y + nb * bodies * 15  # estimate
+        per_step += nb * config.lift.n_stations * 4  # lift with its band
+    steps = config.simulation.duration / config.simulation.dt + 1
+    return 2.0 * 8.0 * per_step * steps
+
+
+def physical_memory_bytes() -> float:
+    """The machine's physical memory, bytes (16 GiB where the OS does not say)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return 16.0 * 2**30
+
+
 class _FieldError(ValueError):
     """A cross-field error that knows the exact field it belongs to."""
 
@@ -508,32 +624,252 @@ def parse_config(data: Any, path: str | Path = "<config>") -> Config:
                 reason = reason.removeprefix("Value error, ")
                 if err["type"] == "extra_forbidden":
                     reason = "unknown key (typo?)"
-            dotted = ".".join(str(p) for p in loc) or "<root>"
+                elif err["type"] == "missing":
+                    value, reason = "(missing)", "a required field is missing"
+            dotted = ".".join(_short(p) if isinstance(p, str) and len(p) > 40 else str(p)
+                              for p in loc) or "<root>"
             problems.append((dotted, _short(value), reason))
         raise ConfigError(path, problems) from None
+
+
+#: What reading one config file may cost, checked before anything is built: a config is a
+#: few kB of hand-written YAML (the paper's is 3.5 kB), so these bounds only refuse files
+#: that are not configs or that are built to exhaust memory or time.
+MAX_CONFIG_BYTES = 1 << 20
+#: Nesting of mappings and lists (the schema needs 5).
+MAX_DEPTH = 32
+#: YAML aliases (``*name``) in one file.
+MAX_ALIASES = 200
+#: Nodes of the document with every alias expanded (a YAML "billion laughs" bomb of a
+#: kilobyte expands to billions).
+MAX_NODES = 200_000
+#: Digits of an integer literal (a seed or a count has at most a handful).
+MAX_INT_DIGITS = 30
+
+
+class _Refused(yaml.YAMLError):
+    """A YAML document refused by a cost bound or a strictness rule (duplicate key)."""
+
+    def __init__(self, mark: Any, where: str, reason: str):
+        self.problem_mark = mark
+        self.where = where
+        self.reason = reason
+        super().__init__(reason)
+
+
+def _at(mark: Any) -> str:
+    return f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "?"
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` with bounded nesting and aliases and no duplicate keys.
+
+    Also reads YAML 1.2 floats such as ``1e-3`` as numbers (YAML 1.1, PyYAML's default,
+    reads them as strings, which strict validation would then refuse).
+    """
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_ALIASES:
+                mark = self.peek_event().start_mark
+                raise _Refused(mark, _at(mark), f"more than {MAX_ALIASES} aliases (*name)")
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise _Refused(mark, _at(mark), f"nested deeper than {MAX_DEPTH} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, Any] = {}
+            for key_node, _value in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue  # ``<<: *base`` then overriding a key is intended
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.setdefault(key, key_node.start_mark)
+                except TypeError:
+                    raise _Refused(key_node.start_mark, _at(key_node.start_mark),
+                                   "a mapping key must be a plain value") from None
+                if first is not key_node.start_mark:
+                    raise _Refused(
+                        key_node.start_mark, _at(key_node.start_mark),
+                        f"duplicate key {_short(key)} (first at {_at(first)}): "
+                        "the later value would silently replace the earlier one",
+                    )
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node: Any) -> Any:
+        digits = sum(ch.isdigit() for ch in str(node.value))
+        if digits > MAX_INT_DIGITS:
+            raise _Refused(node.start_mark, _at(node.start_mark),
+                           f"an integer of {digits} digits (at most {MAX_INT_DIGITS})")
+        return super().construct_yaml_int(node)
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _StrictLoader.construct_yaml_int)
+_StrictLoader.add_constructor("tag:yaml.org,2002:map", _StrictLoader.construct_yaml_map)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def _expanded_nodes(root: Any) -> int:
+    """Nodes of a composed YAML graph with aliases expanded (aliases share node objects).
+
+    Raises
+    ------
+    _Refused
+        On a recursive alias or more than :data:`MAX_NODES` expanded nodes.
+    """
+    sizes: dict[int, int] = {}
+    # Iterative post-order walk; "open" marks a node whose children are being counted,
+    # so meeting it again is a cycle (an alias to an enclosing anchor).
+    stack: list[tuple[Any, bool]] = [(root, False)]
+    open_: set[int] = set()
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            open_.discard(key)
+            children = _children(node)
+            sizes[key] = 1 + sum(sizes[id(c)] for c in children)
+            if sizes[key] > MAX_NODES:
+                raise _Refused(node.start_mark, _at(node.start_mark),
+                               f"expands to more than {MAX_NODES} values (aliases repeated "
+                               "inside aliases)")
+            continue
+        if key in sizes:
+            continue
+        if key in open_:
+            raise _Refused(node.start_mark, _at(node.start_mark), "a recursive alias")
+        open_.add(key)
+        stack.append((node, True))
+        for c in _children(node):
+            if id(c) in open_:
+                raise _Refused(c.start_mark, _at(c.start_mark),
+                               "a recursive alias (refers to a value that contains it)")
+            if id(c) not in sizes:
+                stack.append((c, False))
+    return sizes[id(root)]
+
+
+def _children(node: Any) -> list[Any]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
+def _read_text(path: Path) -> str:
+    """The file's text, refusing what is not a small regular UTF-8 text file."""
+    def refuse(reason: str) -> ConfigError:
+        return ConfigError(path, [("<file>", _short(str(path)), reason)])
+
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer.
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        hint = ""
+        if isinstance(exc, FileNotFoundError) and len(path.parts) == 1:
+            hint = f" (shipped configs: {', '.join(packaged_configs())})"
+        raise refuse(f"cannot read: {exc.strerror}{hint}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise refuse("is a directory, not a config file")
+        raise refuse("not a regular file (a device, FIFO or socket), not a config file")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            data = fh.read(MAX_CONFIG_BYTES + 1)
+        except OSError as exc:
+            raise refuse(f"cannot read: {exc.strerror}") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise refuse(f"larger than {MAX_CONFIG_BYTES} bytes: not a config file")
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise refuse("UTF-16 text: save the config as UTF-8")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise refuse(
+            f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}): a binary "
+            "file, or text in another encoding such as latin-1; save it as UTF-8"
+        ) from None
+    if "\x00" in text:
+        raise refuse(f"contains a NUL byte at offset {text.index(chr(0))}: a binary file")
+    return text
+
+
+def _parse_yaml(text: str) -> Any:
+    """One YAML document, within the cost bounds; raises ``yaml.YAMLError``."""
+    loader = _StrictLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_nodes(node)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def read_yaml(path: str | Path) -> Any:
+    """A config file's YAML as plain Python data, read exactly as :func:`load_config` does.
+
+    Use this rather than ``yaml.safe_load`` to edit a config in a script: PyYAML's YAML 1.1
+    reads ``4.0e5`` as the string ``'4.0e5'``, which validation refuses as a number.
+
+    Raises
+    ------
+    ConfigError
+        If the file is unreadable, not YAML or exceeds a bound.
+    """
+    path = Path(path)
+    text = _read_text(path)
+    try:
+        return _parse_yaml(text)
+    except _Refused as exc:
+        raise ConfigError(path, [("<yaml>", exc.where, exc.reason)]) from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(path, [("<yaml>", _at(mark), f"malformed YAML: {problem}")]) from None
+    except (ValueError, RecursionError, MemoryError) as exc:  # a last line of defence
+        raise ConfigError(path, [("<yaml>", "?", f"unreadable YAML: {type(exc).__name__}")]
+                          ) from None
 
 
 def load_config(path: str | Path) -> Config:
     """Read and validate a YAML config file.
 
+    The file must be a regular UTF-8 file of at most :data:`MAX_CONFIG_BYTES`, nested at
+    most :data:`MAX_DEPTH` deep, with at most :data:`MAX_ALIASES` aliases expanding to at
+    most :data:`MAX_NODES` values and no duplicate key.
+
     Raises
     ------
     ConfigError
-        If the file is missing, is not valid YAML or fails validation.
+        If the file is missing or unreadable, is not valid YAML, exceeds a bound or fails
+        validation.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(path, [("<file>", str(path), f"cannot read: {exc.strerror}")]) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(path, [("<yaml>", where, f"malformed YAML: {problem}")]) from None
-    return parse_config(data, path)
+    data = read_yaml(path)
+    config = parse_config(data, path)
+    config._source = path
+    return config
 
 
 # ----------------------------------------------------------------------------- hashing
@@ -583,12 +919,11 @@ def section_hash(config: Config, stage: str, **fmt: str) -> str:
     """
     dump = config.model_dump(mode="json")
     picked = {p.format(**fmt): _select(dump, p.format(**fmt)) for p in STAGE_READS[stage]}
-    polar = config.aero.polar_file
-    if "aero" in STAGE_READS[stage] and polar:
-        path = Path(polar) if Path(polar).is_absolute() else repo_root() / polar
+    if "aero" in STAGE_READS[stage] and config.aero.polar_file:
         try:
-            picked["aero.polar_file.sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
-        except OSError:
+            picked["aero.polar_file.sha256"] = hashlib.sha256(
+                _read_polar_bytes(config)).hexdigest()
+        except ConfigError:
             picked["aero.polar_file.sha256"] = "unreadable"
     blob = json.dumps(picked, sort_keys=True, separators=(",", ":")).encode()
     return hashlib.sha256(blob).hexdigest()
@@ -597,9 +932,106 @@ def section_hash(config: Config, stage: str, **fmt: str) -> str:
 # ----------------------------------------------------------------------------- conversion
 
 
+def packaged_config_dir() -> Path:
+    """The folder of the configs shipped with rotorid (``rotorid/configs/``, package data;
+    in a source checkout it is the repository's ``configs/``)."""
+    return Path(__file__).resolve().parent / "configs"
+
+
+def packaged_configs() -> list[str]:
+    """Names of the shipped configs (``paper``, ``smoke``, ...), sorted."""
+    return sorted(p.stem for p in packaged_config_dir().glob("*.yaml"))
+
+
+def resolve_config(config: str | Path) -> Path:
+    """The config file ``--config`` names.
+
+    An existing file is used as given. A bare name (no folder, no ``.yaml``), e.g.
+    ``paper``, names a shipped config, so the default config is found from any directory;
+    ``paper.yaml`` with no such file here also finds the shipped one. Anything else is
+    returned as given (loading it then says "cannot read").
+    """
+    path = Path(config)
+    if path.is_file():
+        return path
+    if len(path.parts) == 1 and path.suffix in ("", ".yaml"):
+        shipped = packaged_config_dir() / f"{path.stem}.yaml"
+        if shipped.is_file():
+            return shipped
+    return path
+
+
 def repo_root() -> Path:
     """The repository root (where ``data/`` and ``configs/`` live)."""
     return Path(__file__).resolve().parent.parent
+
+
+#: Largest polar file read (a polar is a few hundred lines).
+MAX_POLAR_BYTES = 1 << 20
+
+
+def polar_path(config: Config) -> Path | None:
+    """The resolved ``aero.polar_file``, or None.
+
+    An absolute path is used as given; a relative one resolves against the folder of the
+    config file (so a config and its polar travel together, packaged configs included),
+    then, where no such file exists there, against the repository root.
+    """
+    name = config.aero.polar_file
+    if not name:
+        return None
+    p = Path(name)
+    if p.is_absolute():
+        return p
+    src = config._source
+    if src is not None and (src.parent / p).exists():
+        return src.parent / p
+    return repo_root() / p
+
+
+def _polar_error(config: Config, reason: str) -> ConfigError:
+    where = config._source if config._source is not None else "<config>"
+    return ConfigError(where, [("aero.polar_file", _short(config.aero.polar_file), reason)])
+
+
+def _read_polar_bytes(config: Config) -> bytes:
+    """The polar file's bytes, refusing what is not a small regular file."""
+    path = polar_path(config)
+    assert path is not None
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise _polar_error(config, f"cannot read {_short(str(path))}: {exc.strerror}") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        if stat.S_ISDIR(mode):
+            raise _polar_error(config, f"{_short(str(path))} is a directory, not a polar CSV")
+        raise _polar_error(config, f"{_short(str(path))} is not a regular file (a device, "
+                                   "FIFO or socket), not a polar CSV")
+    with os.fdopen(fd, "rb") as fh:
+        data = fh.read(MAX_POLAR_BYTES + 1)
+    if len(data) > MAX_POLAR_BYTES:
+        raise _polar_error(config, f"larger than {MAX_POLAR_BYTES} bytes: not a polar CSV")
+    return data
+
+
+def _read_polar(config: Config) -> spec.PolarSpec:
+    from rotorid.aero.polar import read_polar_csv
+
+    path = polar_path(config)
+    data = _read_polar_bytes(config)
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _polar_error(config, f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                                   f"{exc.start}): not a polar CSV") from None
+    try:
+        return read_polar_csv(path)
+    except (OSError, ValueError) as exc:
+        # The reader quotes the offending line: keep the message short and on one line.
+        reason = " ".join(str(exc).split())
+        raise _polar_error(config, reason if len(reason) <= 200 else reason[:197] + "...") from None
 
 
 def _blade_spec(b: BladeConfig) -> spec.BladeSpec:
@@ -658,17 +1090,7 @@ def _sensor_spec(s: SensorConfig, blade: BladeConfig) -> spec.SensorSpec:
 def to_problem(config: Config) -> spec.Problem:
     """Convert a validated config into the frozen :class:`rotorid.spec.Problem`."""
     c = config
-    polar = None
-    if c.aero.polar_file:
-        from rotorid.aero.polar import read_polar_csv
-
-        p = Path(c.aero.polar_file)
-        try:
-            polar = read_polar_csv(p if p.is_absolute() else repo_root() / p)
-        except (OSError, ValueError) as exc:
-            raise ConfigError(
-                "<config>", [("aero.polar_file", repr(c.aero.polar_file), str(exc))]
-            ) from None
+    polar = _read_polar(c) if c.aero.polar_file else None
     blade = _blade_spec(c.blade)
     rotor = spec.RotorSpec(
         n_blades=c.rotor.n_blades,

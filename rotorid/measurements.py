@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -178,9 +180,14 @@ def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[st
     trip is exact. UTF-8; nothing is left behind if writing fails.
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
+    # A fresh, unpredictable temporary name in the target folder, created exclusively
+    # (O_CREAT | O_EXCL, mode 0600): a planted symlink or file at a guessable name is never
+    # followed or overwritten. The rename then replaces ``path`` itself (a symlink at
+    # ``path`` is replaced, not followed).
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = Path(tmp_name)
     try:
-        with tmp.open("w", newline="", encoding="utf-8") as fh:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
             for line in comment.splitlines():
                 fh.write(f"# {line}\n")
             w = csv.writer(fh, lineterminator="\n")
@@ -188,7 +195,10 @@ def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[st
             for t, row in zip(time, values, strict=True):
                 w.writerow([repr(float(t))]
                            + ["" if math.isnan(v) else repr(float(v)) for v in row])
-        tmp.replace(path)
+        umask = os.umask(0)
+        os.umask(umask)
+        tmp.chmod(0o666 & ~umask)  # as an ordinary file written by the user
+        os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

@@ -1,4 +1,14 @@
-"""Rich progress bars for long loops (off with ``--quiet`` and when not on a terminal)."""
+"""The terminal: results on stdout, progress, status and errors on stderr.
+
+:data:`results` (stdout) carries what a command answers: the metrics table, the report
+path, a validation verdict; a script can capture it while the status lines and progress
+bars on :data:`console` (stderr) go to the terminal. ``--quiet`` silences status and
+progress, never results or errors.
+
+Any text that comes from the user (a path, a layout name, a config value) is printed
+through :func:`markup` or as a :class:`rich.text.Text`, never spliced into rich markup
+as is: a work directory called ``runs[/b]`` must print as it is, not crash the line.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +17,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -16,7 +27,18 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+#: Status lines, progress bars and errors.
 console = Console(stderr=True)
+#: Results (a command's answer): stdout.
+results = Console(soft_wrap=True)
+
+
+def markup(template: str, *args: object) -> str:
+    """``template.format(*args)`` with every argument escaped for rich markup.
+
+    ``markup("[green]✓[/] wrote {}", "runs[/b]/x.csv")`` prints the path as it is.
+    """
+    return template.format(*(escape(str(a)) for a in args))
 
 
 def _enabled(quiet: bool) -> bool:
@@ -43,7 +65,7 @@ def progress_bar(description: str, total: int, quiet: bool = False) -> Iterator[
         console=console,
         transient=False,
     ) as bar:
-        task = bar.add_task(description, total=total)
+        task = bar.add_task(escape(description), total=total)
         stride = max(1, total // 200)
 
         def advance_to(k: int) -> None:

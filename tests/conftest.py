@@ -7,13 +7,15 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rotorid.config import read_yaml
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
 def paper_dict() -> dict:
     """The paper config as a plain dict (mutate freely)."""
-    return yaml.safe_load((ROOT / "configs" / "paper.yaml").read_text())
+    return read_yaml(ROOT / "configs" / "paper.yaml")
 
 
 @pytest.fixture

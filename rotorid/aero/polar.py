@@ -29,6 +29,11 @@ __all__ = ["read_polar_csv", "mirror_symmetric"]
 _HEADER = ("alpha_deg", "cl", "cd")
 
 
+def _quote(line: str) -> str:
+    """A line for an error message, cut short (a wrong file's line can be anything)."""
+    return repr(line) if len(line) <= 40 else repr(line[:37] + "...")
+
+
 def mirror_symmetric(
     alpha: np.ndarray, cl: np.ndarray, cd: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -98,7 +103,7 @@ def read_polar_csv(path: str | Path) -> PolarSpec:
             if not header_seen:
                 if tuple(f.lower() for f in fields) != _HEADER:
                     raise ValueError(
-                        f"{path}:{lineno}: expected header {','.join(_HEADER)!r}, got {line!r}"
+                        f"{path}:{lineno}: expected header {','.join(_HEADER)!r}, got {_quote(line)}"
                     )
                 header_seen = True
                 continue
@@ -107,9 +112,9 @@ def read_polar_csv(path: str | Path) -> PolarSpec:
             try:
                 values = tuple(float(f) for f in fields)
             except ValueError:
-                raise ValueError(f"{path}:{lineno}: non-numeric value in {line!r}") from None
+                raise ValueError(f"{path}:{lineno}: non-numeric value in {_quote(line)}") from None
             if not all(np.isfinite(values)):
-                raise ValueError(f"{path}:{lineno}: non-finite value in {line!r}")
+                raise ValueError(f"{path}:{lineno}: non-finite value in {_quote(line)}")
             if values[2] < 0.0:
                 raise ValueError(f"{path}:{lineno}: negative drag coefficient {values[2]}")
             if rows and values[0] <= rows[-1][0]:

@@ -20,7 +20,7 @@ import yaml
 from typer.testing import CliRunner
 
 from rotorid.cli import app
-from rotorid.config import load_problem
+from rotorid.config import load_problem, read_yaml
 from rotorid.lift import last_revolution_mean, reconstruct_lift
 from rotorid.reference.sensors import body_centre_span, interpolate_along_span
 from rotorid.report.metrics import METRIC_KEYS
@@ -129,7 +129,7 @@ def test_rerun_is_up_to_date_and_report_section_does_not_rerun_solvers(workdir, 
     res = _run("run", "--config", str(SMOKE), "--workdir", str(workdir))
     assert res.exit_code == 0, res.output
     assert res.output.count("up to date") == 6  # 2 simulations + 2 x (estimate, lift)
-    data = yaml.safe_load(SMOKE.read_text())
+    data = read_yaml(SMOKE)
     data["report"]["dpi"] = 60
     cfg = tmp_path / "smoke.yaml"
     cfg.write_text(yaml.safe_dump(data))
@@ -141,7 +141,7 @@ def test_rerun_is_up_to_date_and_report_section_does_not_rerun_solvers(workdir, 
 def test_changed_section_reruns_only_its_readers(workdir, tmp_path):
     wd = tmp_path / "wd"
     shutil.copytree(workdir, wd)
-    data = yaml.safe_load(SMOKE.read_text())
+    data = read_yaml(SMOKE)
     data["lift"]["n_stations"] = 20  # read by reconstruct-lift only
     cfg = tmp_path / "smoke.yaml"
     cfg.write_text(yaml.safe_dump(data))
@@ -236,7 +236,7 @@ def test_invalid_config_on_a_stage_writes_nothing(tmp_path, paper_dict, write_co
 
 def test_four_blades_run_every_stage(tmp_path):
     """Issue 3: a 4-blade rotor must work, through every stage (a very short run)."""
-    data = yaml.safe_load(SMOKE.read_text())
+    data = read_yaml(SMOKE)
     data["rotor"]["n_blades"] = 4
     data["simulation"].update({"duration": 0.3, "gravity_ramp": 0.1, "aero_ramp": 0.1})
     cfg = tmp_path / "four.yaml"
@@ -255,7 +255,7 @@ def test_four_blades_run_every_stage(tmp_path):
 
 
 def test_bdf2_estimate_is_refused_clearly(tmp_path, workdir):
-    data = yaml.safe_load(SMOKE.read_text())
+    data = read_yaml(SMOKE)
     data["user_model"]["bdf_order"] = 2
     cfg = tmp_path / "bdf2.yaml"
     cfg.write_text(yaml.safe_dump(data))
