@@ -595,6 +595,13 @@ class _FieldError(ValueError):
 # ----------------------------------------------------------------------------- loading
 
 
+_PATTERN_REASONS = {
+    r"^[A-Za-z][A-Za-z0-9_-]{0,63}$": "not a layout name: a letter, then up to 63 letters, "
+    "digits, '_' or '-' (the name becomes part of file names)",
+    r"^elem[1-9][0-9]{0,2}$": "not a body name elem1 ... elemN_b",
+}
+
+
 def _short(value: Any) -> str:
     text = json.dumps(value, default=str) if not isinstance(value, str) else repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -624,6 +631,8 @@ def parse_config(data: Any, path: str | Path = "<config>") -> Config:
                 reason = reason.removeprefix("Value error, ")
                 if err["type"] == "extra_forbidden":
                     reason = "unknown key (typo?)"
+                elif err["type"] == "string_pattern_mismatch":
+                    reason = _PATTERN_REASONS.get((err.get("ctx") or {}).get("pattern"), reason)
                 elif err["type"] == "missing":
                     value, reason = "(missing)", "a required field is missing"
             dotted = ".".join(_short(p) if isinstance(p, str) and len(p) > 40 else str(p)
