@@ -632,7 +632,8 @@ def parse_config(data: Any, path: str | Path = "<config>") -> Config:
                 if err["type"] == "extra_forbidden":
                     reason = "unknown key (typo?)"
                 elif err["type"] == "string_pattern_mismatch":
-                    reason = _PATTERN_REASONS.get((err.get("ctx") or {}).get("pattern"), reason)
+                    pattern = str((err.get("ctx") or {}).get("pattern"))
+                    reason = _PATTERN_REASONS.get(pattern, reason)
                 elif err["type"] == "missing":
                     value, reason = "(missing)", "a required field is missing"
             dotted = ".".join(_short(p) if isinstance(p, str) and len(p) > 40 else str(p)
@@ -726,7 +727,6 @@ class _StrictLoader(yaml.SafeLoader):
 
 
 _StrictLoader.add_constructor("tag:yaml.org,2002:int", _StrictLoader.construct_yaml_int)
-_StrictLoader.add_constructor("tag:yaml.org,2002:map", _StrictLoader.construct_yaml_map)
 _StrictLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
@@ -1029,6 +1029,7 @@ def _read_polar(config: Config) -> spec.PolarSpec:
     from rotorid.aero.polar import read_polar_csv
 
     path = polar_path(config)
+    assert path is not None
     data = _read_polar_bytes(config)
     try:
         data.decode("utf-8")

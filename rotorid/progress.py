@@ -34,11 +34,11 @@ results = Console(soft_wrap=True)
 
 
 def markup(template: str, *args: object) -> str:
-    """``template.format(*args)`` with every argument escaped for rich markup.
+    """``template.format(*args)`` with every argument but numbers escaped for rich markup.
 
     ``markup("[green]✓[/] wrote {}", "runs[/b]/x.csv")`` prints the path as it is.
     """
-    return template.format(*(escape(str(a)) for a in args))
+    return template.format(*(a if isinstance(a, (int, float)) else escape(str(a)) for a in args))
 
 
 def _enabled(quiet: bool) -> bool:

@@ -105,6 +105,12 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                 f"{src}: {ys.shape[0]} samples but the config's time grid has {n_steps + 1}; "
                 "rerun `rotorid simulate-reference --force`"
             )
+        # Compile every kernel of the filter (or load it from numba's on-disk cache) on a
+        # two-step run first, so that the timed loop measures filtering alone and the
+        # real-time factor means the same on a first run and on a later one.
+        t0 = time.perf_counter()
+        run_rotor_filter(pb, lay, ys[: min(3, ys.shape[0])])
+        compile_seconds = time.perf_counter() - t0
         t0 = time.perf_counter()
         with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
             est = run_rotor_filter(pb, lay, ys, progress=adv)
@@ -143,6 +149,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         attrs = {
             "layout": layout,
             "wall_seconds_filter": wall,
+            "wall_seconds_compile": compile_seconds,
             "steps_per_second": n_steps / wall,
             "realtime_factor": sim_seconds / wall,
             "nis_mean": float(np.nanmean(est.nis[1:])),

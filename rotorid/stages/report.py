@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from rotorid.progress import markup
 from rotorid.report.build import ReportResult, build_report
 from rotorid.report.figures import ReportStyle
 from rotorid.stages.base import StageContext
@@ -28,8 +29,6 @@ def report_stage(ctx: StageContext, layouts: list[str] | None = None) -> ReportR
         omega=ctx.problem.rotor.omega,
         layouts=layouts,
     )
-    ctx.say(
-        f"[green]✓[/] report: {res.index} ({len(res.figures)} figures) "
-        f"in {time.perf_counter() - t0:.1f} s"
-    )
+    ctx.say(markup("[green]✓[/] report: {} ({} figures) in {:.1f} s", res.index,
+                   len(res.figures), time.perf_counter() - t0))
     return res

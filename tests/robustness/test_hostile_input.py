@@ -33,10 +33,10 @@ SMOKE = ROOT / "configs" / "smoke.yaml"
 @pytest.fixture(autouse=True)
 def _wide_console():
     """A wide stderr console, so no table cell is wrapped across lines in the output."""
-    old = progress.console.width
-    progress.console.width = 400
+    old = progress.console.width, progress.results.width
+    progress.console.width = progress.results.width = 400
     yield
-    progress.console.width = old
+    progress.console.width, progress.results.width = old
 
 
 def _smoke() -> dict:
@@ -487,3 +487,26 @@ def test_export_to_a_bad_path_exits_2(tmp_path, kind):
     res = _cli("measurements", "export", out, "--config", SMOKE, "--workdir", wd)
     assert res.exit_code == 2, res.output
     assert str(out) in res.stderr
+
+
+# ------------------------------------------- item 7: markup in a work directory's path
+
+
+def test_complete_run_in_a_bracketed_workdir_prints_every_line(tmp_path):
+    """A work directory and a config path with ``[...]`` in them: a whole run, every status
+    line (stderr) and the results (stdout) print the paths as they are, exit 0."""
+    data = _smoke()
+    data["simulation"].update(duration=1.2, gravity_ramp=0.5, aero_ramp=0.5)
+    cfg_dir = tmp_path / "cfg[red]"
+    cfg_dir.mkdir()
+    cfg = _write(cfg_dir, data, "tiny[/].yaml")
+    wd = tmp_path / "runs[/bold]" / "x[link=y]"
+    res = _cli("run", "--config", cfg, "--workdir", wd)
+    assert res.exit_code == 0, res.output
+    assert f"wrote {wd / 'reference.h5'}" in res.stderr
+    assert f"report: {wd / 'report' / 'index.html'}" in res.stdout
+    assert "filter_realtime_factor" in res.stdout  # the metrics table is a result
+    again = _cli("run", "--config", cfg, "--workdir", wd, "--quiet")
+    assert again.exit_code == 0, again.output
+    assert again.stderr == ""  # quiet: nothing but results
+    assert f"report: {wd / 'report' / 'index.html'}" in again.stdout
