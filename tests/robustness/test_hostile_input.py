@@ -496,17 +496,22 @@ def test_complete_run_in_a_bracketed_workdir_prints_every_line(tmp_path):
     """A work directory and a config path with ``[...]`` in them: a whole run, every status
     line (stderr) and the results (stdout) print the paths as they are, exit 0."""
     data = _smoke()
-    data["simulation"].update(duration=1.2, gravity_ramp=0.5, aero_ramp=0.5)
+    # A tiny case (1 s at 2 ms, one layout, 3 beam nodes): about 6 s of CPU.
+    data["simulation"].update(duration=1.0, gravity_ramp=0.4, aero_ramp=0.4, dt=2e-3)
+    data["reference_model"]["nodes_per_blade"] = 3
+    del data["sensors"]["layouts"]["table2"]
     cfg_dir = tmp_path / "cfg[red]"
     cfg_dir.mkdir()
-    cfg = _write(cfg_dir, data, "tiny[/].yaml")
+    cfg = _write(cfg_dir, data, "tiny[b].yaml")
     wd = tmp_path / "runs[/bold]" / "x[link=y]"
     res = _cli("run", "--config", cfg, "--workdir", wd)
     assert res.exit_code == 0, res.output
     assert f"wrote {wd / 'reference.h5'}" in res.stderr
     assert f"report: {wd / 'report' / 'index.html'}" in res.stdout
     assert "filter_realtime_factor" in res.stdout  # the metrics table is a result
-    again = _cli("run", "--config", cfg, "--workdir", wd, "--quiet")
-    assert again.exit_code == 0, again.output
-    assert again.stderr == ""  # quiet: nothing but results
-    assert f"report: {wd / 'report' / 'index.html'}" in again.stdout
+    assert f"estimate [table3]: wrote {wd / 'estimate_table3.h5'}" in res.stderr
+    again = _cli("estimate", "--layout", "table3", "--config", cfg, "--workdir", wd)
+    assert f"up to date ({wd / 'estimate_table3.h5'})" in again.stderr
+    quiet = _cli("estimate", "--layout", "table3", "--config", cfg, "--workdir", wd, "--quiet")
+    assert quiet.exit_code == 0, quiet.output
+    assert quiet.stderr == quiet.stdout == ""  # quiet, and an estimate has no results
