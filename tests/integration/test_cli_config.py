@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 import yaml
@@ -85,3 +87,81 @@ def test_missing_exudyn_is_one_clear_line(tmp_path, monkeypatch):
     assert "pip install exudyn" in res.output
     assert "Traceback" not in res.output
     assert not (tmp_path / "wd" / "reference.h5").exists()
+
+
+# ----------------------------------------------------------- the command line (issue 18)
+
+
+def test_shipped_config_is_found_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, ["config", "show"])  # the default: the shipped paper config
+    assert res.exit_code == 0, res.output
+    assert yaml.safe_load(res.stdout)["simulation"]["duration"] == 12.0
+    res = runner.invoke(app, ["config", "validate", "smoke"])
+    assert res.exit_code == 0, res.output
+    assert "smoke.yaml is valid" in res.stdout
+
+
+def test_shipped_configs_are_the_repository_configs():
+    """One copy: the package's configs are configs/ (a link), and they are package data."""
+    from rotorid.config import packaged_config_dir, packaged_configs
+
+    assert packaged_config_dir().resolve() == (ROOT / "configs").resolve()
+    assert set(packaged_configs()) >= {"paper", "smoke", "paper_corotating"}
+    toml = (ROOT / "pyproject.toml").read_text()
+    assert 'rotorid = ["configs/*.yaml"]' in toml
+
+
+def test_unknown_bare_name_lists_the_shipped_configs(tmp_path, monkeypatch):
+    from rotorid import progress
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(progress.console, "width", 300)  # one table row per line
+    res = runner.invoke(app, ["config", "validate", "papr"])
+    assert res.exit_code == 2
+    assert "shipped configs: paper, paper_corotating, smoke" in res.stderr
+
+
+def test_results_on_stdout_errors_on_stderr(tmp_path):
+    ok = runner.invoke(app, ["config", "validate", str(ROOT / "configs" / "smoke.yaml")])
+    assert ok.exit_code == 0
+    assert "is valid" in ok.stdout and ok.stderr == ""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("rotor: 1\n")
+    res = runner.invoke(app, ["config", "validate", str(bad)])
+    assert res.exit_code == 2
+    assert res.stdout == "" and "invalid config" in res.stderr
+
+
+def test_flags_are_shown_as_flags_and_completion_is_offered():
+    res = runner.invoke(app, ["run", "--help"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0
+    for line in res.stdout.splitlines():
+        if "--force" in line or "--quiet" in line:
+            assert "<bool>" not in line, line
+    top = runner.invoke(app, ["--help"], env={"COLUMNS": "200"})
+    assert "--install-completion" in top.stdout
+
+
+def test_python_dash_m_rotorid():
+    res = subprocess.run([sys.executable, "-m", "rotorid", "--version"], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == f"rotorid {__version__}"
+
+
+def test_first_run_notice_once_on_stderr_unless_quiet(tmp_path, monkeypatch):
+    import rotorid.cli as cli
+
+    args = ["reconstruct-lift", "--layout", "table2", "--config",
+            str(ROOT / "configs" / "smoke.yaml"), "--workdir", str(tmp_path / "wd")]
+    monkeypatch.setattr(cli, "_kernels_cached", lambda: False)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 1  # no estimate artefact: a clear error after the notice
+    assert res.stderr.count("compiling the numerical kernels") == 1
+    assert "compiling" not in res.stdout
+    quiet = runner.invoke(app, [*args, "--quiet"])
+    assert "compiling" not in quiet.stderr
+    monkeypatch.setattr(cli, "_kernels_cached", lambda: True)
+    warm = runner.invoke(app, args)
+    assert "compiling" not in warm.stderr
