@@ -127,13 +127,22 @@ _KERNEL_MARKERS = ("estimation/_rotor_kernels.filter_steps", "multibody/aero_ste
 
 
 def _kernels_cached() -> bool:
-    """Whether numba's on-disk cache holds the filter and user-model kernels."""
+    """Whether numba's on-disk cache holds the filter and user-model kernels.
+
+    numba caches next to the source (``__pycache__``), or, where that folder is not
+    writable (a system-wide install), in ``NUMBA_CACHE_DIR`` or the user's cache folder.
+    """
     pkg = Path(__file__).resolve().parent
+    elsewhere: list[Path] = []
     if os.environ.get("NUMBA_CACHE_DIR"):
-        return any(Path(os.environ["NUMBA_CACHE_DIR"]).rglob("*.nbi"))
+        elsewhere.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+    elif not os.access(pkg, os.W_OK):
+        elsewhere.append(Path.home() / ".cache" / "numba")
     for marker in _KERNEL_MARKERS:
         folder, _, stem = marker.rpartition("/")
-        if not any((pkg / folder / "__pycache__").glob(f"{stem}*.nbi")):
+        if any((pkg / folder / "__pycache__").glob(f"{stem}*.nbi")):
+            continue
+        if not any(any(d.rglob(f"{stem}*.nbi")) for d in elsewhere if d.is_dir()):
             return False
     return True
 
@@ -361,8 +370,7 @@ def measurements_export(
         values = read_measurements(src, names)
         write_measurement_csv(
             output, pb.simulation.time, names, values,
-            comment=f"rotorid {__version__}: measured channels of {src} (config "
-                    f"{ctx.config_path}); "
+            comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
                     "SI units (m, m/s), one row per time step, empty = dropped sample",
         )
         ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),

@@ -756,8 +756,8 @@ def _expanded_nodes(root: Any) -> int:
             sizes[key] = 1 + sum(sizes[id(c)] for c in children)
             if sizes[key] > MAX_NODES:
                 raise _Refused(node.start_mark, _at(node.start_mark),
-                               f"expands to more than {MAX_NODES} values (aliases repeated "
-                               "inside aliases)")
+                               f"expands to more than {MAX_NODES} values (counting every "
+                               "alias as a copy): not a config")
             continue
         if key in sizes:
             continue
