@@ -227,13 +227,6 @@ class ReferenceConfig(_Section):
 class UserModelConfig(_Section):
     bodies_per_blade: int = Field(default=4, ge=2, le=64, description="Rigid bodies N_b, -.")
     bdf_order: Literal[1, 2] = Field(default=1, description="BDF order (1 as the seed), -.")
-
-    @field_validator("bdf_order", mode="before")
-    @classmethod
-    def _not_bool(cls, value: Any) -> Any:
-        if isinstance(value, bool):  # True == 1 would pass the Literal
-            raise ValueError("must be the integer 1 or 2, not a boolean")
-        return value
     structural_damping: float = Field(
         default=1e-4, ge=0, le=1, description="Stiffness-proportional damping beta (D = beta K), s."
     )
@@ -248,6 +241,13 @@ class UserModelConfig(_Section):
         description="BDF on hub-rotating components (exact for rigid rotation); false = "
         "the seed's plain fixed-frame BDF, which damps the rotation numerically.",
     )
+
+    @field_validator("bdf_order", mode="before")
+    @classmethod
+    def _not_bool(cls, value: Any) -> Any:
+        if isinstance(value, bool):  # True == 1 would pass the Literal
+            raise ValueError("must be the integer 1 or 2, not a boolean")
+        return value
 
 
 class SimulationConfig(_Section):
