@@ -250,10 +250,10 @@ NUMBER_FIELDS = list(_number_leaves(_with_distribution()))
 def test_non_finite_number_is_refused_in_every_field(tmp_path, path, value):
     data = _with_distribution()
     _set(data, path, value)
-    res = _cli("config", "validate", _write(tmp_path, data))
-    assert res.exit_code == 2, res.output
     dotted = ".".join(map(str, path))
-    assert dotted in res.stderr or dotted.rsplit(".", 1)[0] in res.stderr, res.stderr
+    # a list entry is named with its index; a dict value under its key
+    err = _refused(_write(tmp_path, data), dotted, tmp_path)
+    assert "finite" in err or "valid integer" in err, err
 
 
 def test_every_number_field_is_covered():
