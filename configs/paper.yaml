@@ -1,23 +1,24 @@
 # rotorid: the seed paper's case (Cumbo et al.), Table 1 and Section 5.
 # Values the seed leaves open (time step, duration, ramps, noise, Q, R, initial
 # covariance, lift slope, damping) are chosen here; docs/model.md justifies each.
+# Exponents carry a sign (5.69e+8), so YAML 1.1 readers (yaml.safe_load) read numbers too.
 
 rotor:
   n_blades: 2
   radius: 7.420            # m, hub centre to tip (Table 1)
   hinges:                  # from the hub outwards (Table 1)
-    - {kind: lag,   offset: 0.269, damping: 7.5e3}   # m, N m s/rad
-    - {kind: flap,  offset: 0.289, damping: 7.5e3}
+    - {kind: lag,   offset: 0.269, damping: 7.5e+3}   # m, N m s/rad
+    - {kind: flap,  offset: 0.289, damping: 7.5e+3}
     - {kind: pitch, offset: 0.432}
 
 blade:
   mass: 82.76              # kg (Table 1)
   chord: 0.537             # m
   length: 6.988            # m, pitch bearing to tip
-  EA: 5.69e8               # N
-  EIyy: 4.0e5              # N m^2
-  EIzz: 4.0e5              # N m^2
-  GJ: 8.4e5                # N m^2/rad
+  EA: 5.69e+8              # N
+  EIyy: 4.0e+5             # N m^2
+  EIzz: 4.0e+5             # N m^2
+  GJ: 8.4e+5               # N m^2/rad
 
 flight:
   rotor_speed_rpm: 60.0    # Section 5
@@ -84,7 +85,7 @@ filter:
   r_scale: 1.0
   p0_position: 1.0e-6
   p0_velocity: 1.0e-4
-  p0_input: 1.0e4
+  p0_input: 1.0e+4
   initial_input: 0.0
   initial_hinge_angles_deg: {}   # by hinge kind, deg, e.g. {flap: -1.7, lag: -1.8}
   dummy_measurements: false
