@@ -12,12 +12,13 @@ as is: a work directory called ``runs[/b]`` must print as it is, not crash the l
 
 from __future__ import annotations
 
+import re
+import string
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from rich.console import Console
-from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -26,6 +27,7 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.text import Text
 
 #: Status lines, progress bars and errors.
 console = Console(stderr=True)
@@ -33,12 +35,40 @@ console = Console(stderr=True)
 results = Console(soft_wrap=True)
 
 
-def markup(template: str, *args: object) -> str:
-    """``template.format(*args)`` with every argument but numbers escaped for rich markup.
+def markup(template: str, *args: object) -> Text:
+    """``template.format(*args)`` as rich text: the template's markup applies, the
+    arguments print exactly as they are.
 
-    ``markup("[green]✓[/] wrote {}", "runs[/b]/x.csv")`` prints the path as it is.
+    ``markup("[green]✓[/] wrote {}", "runs[/b]/x.csv")`` prints the path as it is. The
+    arguments never pass through the markup parser (escaping them is not enough: rich
+    reads a backslash before ``[`` as an escape wherever it stands).
     """
-    return template.format(*(a if isinstance(a, (int, float)) else escape(str(a)) for a in args))
+    skeleton: list[str] = []
+    values: list[str] = []
+    auto = iter(args)
+    for literal, field, spec, conv in string.Formatter().parse(template):
+        skeleton.append(literal)
+        if field is None:
+            continue
+        value = next(auto) if field == "" else args[int(field)]
+        if conv == "r":
+            value = repr(value)
+        elif conv:
+            value = str(value)
+        values.append(format(value, spec or ""))
+        skeleton.append(f"\x00{len(values) - 1}\x00")
+    rendered = Text.from_markup("".join(skeleton))
+    out = Text()
+    pos = 0
+    for m in re.finditer("\x00([0-9]+)\x00", rendered.plain):
+        out.append_text(rendered[pos : m.start()])
+        value = Text(values[int(m[1])])
+        for span in rendered[m.start() : m.end()].spans:  # the styles around the field
+            value.stylize(span.style, 0, len(value))
+        out.append_text(value)
+        pos = m.end()
+    out.append_text(rendered[pos:])
+    return out
 
 
 def _enabled(quiet: bool) -> bool:
@@ -55,7 +85,7 @@ def progress_bar(description: str, total: int, quiet: bool = False) -> Iterator[
         yield lambda k: None
         return
     with Progress(
-        TextColumn("[bold]{task.description}"),
+        TextColumn("{task.description}", style="bold", markup=False),  # may hold user text
         BarColumn(),
         MofNCompleteColumn(),
         TextColumn("elapsed"),
@@ -65,7 +95,7 @@ def progress_bar(description: str, total: int, quiet: bool = False) -> Iterator[
         console=console,
         transient=False,
     ) as bar:
-        task = bar.add_task(escape(description), total=total)
+        task = bar.add_task(description, total=total)
         stride = max(1, total // 200)
 
         def advance_to(k: int) -> None:

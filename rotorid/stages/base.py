@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rich.markup import escape
+from rich.text import Text
 
 from rotorid import artefacts
 from rotorid.config import Config, section_hash, to_problem
-from rotorid.progress import console
+from rotorid.progress import console, markup
 from rotorid.spec import Problem
 
 
@@ -42,8 +42,8 @@ class StageContext:
         """Path of an artefact in the work directory."""
         return self.workdir / name
 
-    def say(self, message: str) -> None:
-        """Print a status line unless quiet."""
+    def say(self, message: str | Text) -> None:
+        """Print a status line unless quiet (rich markup, or :func:`rotorid.progress.markup`)."""
         if not self.quiet:
             console.print(message)
 
@@ -78,7 +78,7 @@ def run_cached(
     label = f"{stage}" + (f" [{layout}]" if layout else "")
     if not ctx.force and artefacts.is_up_to_date(output, stage, schema_version, chash, inputs):
         prov = artefacts.read_provenance(output, stage, schema_version)
-        ctx.say(f"[green]✓[/] {escape(label)}: up to date ({escape(str(output))})")
+        ctx.say(markup("[green]✓[/] {}: up to date ({})", label, output))
         return StageOutcome(stage, output, False, prov.wall_seconds)
     t0 = time.perf_counter()
     datasets, attrs = compute()
@@ -93,5 +93,5 @@ def run_cached(
         attrs=attrs,
         wall_seconds=wall,
     )
-    ctx.say(f"[green]✓[/] {escape(label)}: wrote {escape(str(output))} in {wall:.1f} s")
+    ctx.say(markup("[green]✓[/] {}: wrote {} in {:.1f} s", label, output, wall))
     return StageOutcome(stage, output, True, wall)

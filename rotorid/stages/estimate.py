@@ -13,10 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.markup import escape
 
 from rotorid import artefacts
-from rotorid.progress import progress_bar
+from rotorid.progress import markup, progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
@@ -116,7 +115,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             est = run_rotor_filter(pb, lay, ys, progress=adv)
         wall = time.perf_counter() - t0
         for w in est.warnings:
-            ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
+            ctx.say(markup("[yellow]warning[/] [{}]: {}", layout, w))
         sim_seconds = n_steps * pb.simulation.dt
         datasets: dict[str, Any] = {
             "time": (pb.simulation.time, "s"),

@@ -503,7 +503,7 @@ def test_complete_run_in_a_bracketed_workdir_prints_every_line(tmp_path):
     cfg_dir = tmp_path / "cfg[red]"
     cfg_dir.mkdir()
     cfg = _write(cfg_dir, data, "tiny[b].yaml")
-    wd = tmp_path / "runs[/bold]" / "x[link=y]"
+    wd = tmp_path / "runs[/bold]" / "x[link=y]\\[1]"  # and a backslash before a bracket
     res = _cli("run", "--config", cfg, "--workdir", wd)
     assert res.exit_code == 0, res.output
     assert f"wrote {wd / 'reference.h5'}" in res.stderr
@@ -515,3 +515,16 @@ def test_complete_run_in_a_bracketed_workdir_prints_every_line(tmp_path):
     quiet = _cli("estimate", "--layout", "table3", "--config", cfg, "--workdir", wd, "--quiet")
     assert quiet.exit_code == 0, quiet.output
     assert quiet.stderr == quiet.stdout == ""  # quiet, and an estimate has no results
+
+
+@settings(max_examples=200, deadline=None)
+@given(text=st.text(alphabet=st.sampled_from("[]/\\=#@ab:x "), max_size=40))
+def test_markup_helper_prints_any_user_text_verbatim(text):
+    """``progress.markup`` (used for every status line with a path or a name in it)."""
+    import io
+
+    from rich.console import Console
+
+    out = Console(file=io.StringIO(), width=500, color_system=None)
+    out.print(progress.markup("[green]ok[/] {} {:.1f}", text, 2.25), end="")
+    assert out.file.getvalue() == f"ok {text} 2.2"
