@@ -36,6 +36,27 @@ app = typer.Typer(
     add_completion=True,
     pretty_exceptions_enable=False,
 )
+def _flags_shown_as_flags() -> None:
+    """Help output: an on/off flag takes no value, so show no ``<bool>`` after it.
+
+    typer (0.2x) prints the value type after every option, flags included (``--help
+    <bool>``); this keeps the type column for options that take a value.
+    """
+    option = getattr(typer.core, "TyperOption", None)
+    shown = getattr(option, "display_type_rich", None)
+    if option is None or shown is None:  # another typer: leave its help as it is
+        return
+
+    def display_type_rich(self: Any, ctx: Any) -> Any:
+        if getattr(self, "is_bool_flag", False):
+            return None
+        return shown(self, ctx)
+
+    option.display_type_rich = display_type_rich
+
+
+_flags_shown_as_flags()
+
 config_app = typer.Typer(help="Show, validate and describe configuration files.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
 measurements_app = typer.Typer(help="Measurement files (CSV) for `rotorid estimate --measurements`.",
@@ -56,12 +77,11 @@ WorkdirOpt = Annotated[
     Path | None,
     typer.Option("--workdir", "-w", help="Work directory (default data/runs/<config stem>/)."),
 ]
-# metavar "": an on/off flag takes no value, so the help shows none.
 ForceOpt = Annotated[
-    bool, typer.Option("--force", "-f", metavar="", help="Rerun even if up to date.")
+    bool, typer.Option("--force", "-f", help="Rerun even if up to date.")
 ]
 QuietOpt = Annotated[
-    bool, typer.Option("--quiet", "-q", metavar="",
+    bool, typer.Option("--quiet", "-q",
                        help="Only results (stdout) and errors: no progress bars or status.")
 ]
 
@@ -76,8 +96,7 @@ def _version(value: bool) -> None:
 def main(
     version: Annotated[
         bool,
-        typer.Option("--version", callback=_version, is_eager=True, metavar="",
-                     help="Print the version."),
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = False,
 ) -> None:
     """rotorid: simulate, estimate, reconstruct, report."""

@@ -136,11 +136,12 @@ def test_results_on_stdout_errors_on_stderr(tmp_path):
 def test_flags_are_shown_as_flags_and_completion_is_offered():
     res = runner.invoke(app, ["run", "--help"], env={"COLUMNS": "200"})
     assert res.exit_code == 0
-    for line in res.stdout.splitlines():
-        if "--force" in line or "--quiet" in line:
-            assert "<bool>" not in line, line
+    assert "--force" in res.stdout and "--quiet" in res.stdout
+    assert "<path>" in res.stdout  # options with a value keep their type
+    assert "<bool>" not in res.stdout
     top = runner.invoke(app, ["--help"], env={"COLUMNS": "200"})
     assert "--install-completion" in top.stdout
+    assert "<bool>" not in top.stdout
 
 
 def test_python_dash_m_rotorid():
