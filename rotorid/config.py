@@ -1,9 +1,11 @@
 """YAML configuration: pydantic v2 models at the boundary, frozen specs inside.
 
-A config file is read with ``yaml.safe_load``, validated by :class:`Config`
-(``extra="forbid"`` everywhere so a typo is an error, physical ranges enforced, SI units
-named in every field description) and converted by :func:`to_problem` into the plain
-frozen dataclasses of :mod:`rotorid.spec` that the numerical core receives.
+A config file is read by :func:`read_yaml` (PyYAML's safe loader, bounded in size, depth,
+aliases and integer length, refusing duplicate keys, YAML 1.2 floats such as ``1e-3``),
+validated by :class:`Config` (``extra="forbid"`` everywhere so a typo is an error, strict
+types, finite numbers, physical ranges, the run's budget; SI units named in every field
+description) and converted by :func:`to_problem` into the plain frozen dataclasses of
+:mod:`rotorid.spec` that the numerical core receives.
 
 Errors are collected into :class:`ConfigError`, which carries one
 ``(dotted path, given value, reason)`` triple per offending field; the CLI renders them and
