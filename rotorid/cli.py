@@ -22,6 +22,7 @@ from rotorid.config import (
     load_config,
     packaged_configs,
     resolve_config,
+    run_memory_bytes,
     to_problem,
 )
 from rotorid.measurements import MeasurementError
@@ -235,7 +236,9 @@ def config_validate(
     except ConfigError as err:
         render_config_error(err)
         raise typer.Exit(2) from None
-    results.print(markup("[green]✓[/] {} is valid", path))
+    steps = round(cfg.simulation.duration / cfg.simulation.dt)
+    results.print(markup("[green]✓[/] {} is valid ({} time steps, about {:.2g} GiB of results "
+                         "in memory)", path, steps, run_memory_bytes(cfg) / 2**30))
 
 
 @config_app.command("schema")
