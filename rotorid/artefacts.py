@@ -1,24 +1,43 @@
-"""HDF5 artefacts: provenance, atomic writes, cache keys and checked reads.
+"""HDF5 artefacts: provenance, atomic writes, content checksums, cache keys, checked reads.
 
 Every stage writes exactly one HDF5 file. Its root attributes record the stage name, the
 rotorid version, the stage's schema version (bumped by hand when the layout or the maths
-changes), the SHA-256 of the config subsections the stage reads, the SHA-256 of each input
-artefact, the creation time and the stage's wall time. Every dataset carries a ``units``
-attribute.
+changes), the SHA-256 of the config subsections the stage reads and those subsections
+themselves (``config_sections``: the provenance chain between stages compares them), the
+SHA-256 of each input artefact, the creation time and the stage's wall time. Every dataset
+carries a ``units`` attribute.
 
-Writes go to a temporary file in the same folder, which is renamed over the target only
-after it is complete and closed, so a failing or interrupted stage leaves the previous
-artefact untouched and never a valid-looking partial file.
+Content integrity: every artefact is sealed. Its first 512 bytes are an HDF5 user block
+(HDF5 skips it) holding the SHA-256 of every byte after it, written once the file is
+complete. :func:`read_provenance`, :func:`read_datasets` and :func:`is_up_to_date`
+verify the whole file against it *before* HDF5 parses a byte: a damaged artefact is a
+:class:`DamagedArtefact` naming the file and the command that rebuilds it, is never
+judged up to date, and never reaches the HDF5 library (which can crash on a damaged file).
+Every chunkable dataset also carries HDF5's Fletcher-32 filter, so other HDF5 readers
+(h5py, h5dump, netCDF) refuse a damaged chunk too.
+
+Writes go to a temporary file ``.<name>.<pid>.<random>.tmp.h5`` in the same folder, which
+is renamed over the target only after it is complete and closed, so a failing or
+interrupted stage leaves the previous artefact untouched and never a valid-looking partial
+file; SIGINT is deferred during the write (:mod:`rotorid.interrupt`) and aborts it. A
+temporary whose writer was killed (``kill -9``) is removed by the next command on the work
+directory (:func:`clean_stale_temporaries`), under the work-directory lock
+(:func:`workdir_lock`).
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import hashlib
 import json
 import os
+import re
+import socket
+import sys
 import tempfile
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +47,7 @@ import h5py
 import numpy as np
 
 from rotorid import __version__
+from rotorid.interrupt import deferred_interrupt, interrupt_requested
 
 #: The command that produces each artefact, for error messages.
 PRODUCER = {
@@ -42,7 +62,19 @@ _COMPLETE = "rotorid_complete"
 
 
 class ArtefactError(Exception):
-    """A missing, truncated, foreign or outdated artefact (one-line message)."""
+    """A missing, truncated, foreign, damaged or outdated artefact (one-line message)."""
+
+
+class DamagedArtefact(ArtefactError):
+    """An artefact whose bytes changed after it was written (checksum mismatch, unreadable)."""
+
+
+class ProvenanceError(ArtefactError):
+    """Artefacts made from other config sections or other inputs than the ones at hand."""
+
+
+class WorkdirBusy(ArtefactError):
+    """Another rotorid process holds the work directory's lock."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +89,7 @@ class Provenance:
     created: str
     wall_seconds: float
     extra: dict[str, Any]
+    sections: dict[str, Any]
 
 
 def file_sha256(path: str | Path) -> str:
@@ -72,6 +105,14 @@ def _producer(stage: str, layout: str | None) -> str:
     return PRODUCER.get(stage, f"rotorid {stage}").format(layout=layout or "NAME")
 
 
+def _dataset_options(arr: np.ndarray) -> dict[str, Any]:
+    """Storage options: gzip above 4096 values, Fletcher-32 on every chunkable dataset."""
+    if arr.ndim == 0 or arr.size == 0 or arr.dtype.kind in "OUS":
+        return {}
+    return {"compression": "gzip" if arr.size > 4096 else None, "fletcher32": True,
+            "chunks": True}
+
+
 def _write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
     """Write ``{name: (array, units) | {subtree}}`` into an h5py group."""
     for name, item in tree.items():
@@ -84,26 +125,126 @@ def _write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
             arr = arr.astype(h5py.string_dtype())
             ds = group.create_dataset(name, data=arr)
         else:
-            ds = group.create_dataset(name, data=arr, compression="gzip" if arr.size > 4096 else None)
+            ds = group.create_dataset(name, data=arr, **_dataset_options(arr))
         ds.attrs["units"] = units
+
+
+# ----------------------------------------------------------------------------- checksums
+
+#: Bytes reserved before the HDF5 data (an HDF5 user block, which HDF5 itself ignores).
+USERBLOCK = 512
+#: The user block starts with this, then the SHA-256 (hex) of every byte after the block.
+_SEAL_MAGIC = b"rotorid artefact; sha256 of bytes 512..end: "
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _sha256_from(fd: int, start: int) -> str:
+    h = hashlib.sha256()
+    offset = start
+    while True:
+        block = os.pread(fd, 1 << 20, offset)
+        if not block:
+            return h.hexdigest()
+        h.update(block)
+        offset += len(block)
+
+
+def _seal(path: str | Path) -> None:
+    """Write the SHA-256 of the file's HDF5 bytes into its user block (file closed by HDF5)."""
+    fd = os.open(path, os.O_RDWR)
+    try:
+        digest = _sha256_from(fd, USERBLOCK)
+        header = _SEAL_MAGIC + digest.encode() + b"\n"
+        os.pwrite(fd, header.ljust(USERBLOCK, b"\0"), 0)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _damaged(path: Path, what: str, make: str) -> DamagedArtefact:
+    return DamagedArtefact(f"{path}: damaged ({what}); it is rebuilt by `{make}` (or `rotorid run`)")
+
+
+def _verify_seal(path: Path, make: str) -> os.stat_result:
+    """Check the file's bytes against the SHA-256 in its user block, before HDF5 parses them.
+
+    Returns the ``fstat`` of the file verified, to check that HDF5 then opens the same file.
+    A damaged HDF5 file can crash the HDF5 library itself (a segmentation fault on a single
+    flipped byte, measured), so no damaged byte ever reaches it.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError as exc:
+        raise ArtefactError(f"{path}: cannot be read ({exc.strerror}); rerun `{make}`") from None
+    try:
+        st = os.fstat(fd)
+        head = os.pread(fd, USERBLOCK, 0)
+        if not head.startswith(_SEAL_MAGIC):
+            if head.startswith(_HDF5_SIGNATURE):
+                raise ArtefactError(
+                    f"{path}: not a rotorid artefact of this version (no content checksum: "
+                    f"foreign, or written by an older rotorid); rerun `{make}`"
+                )
+            raise _damaged(path, "not a rotorid artefact, or its checksum header is damaged",
+                           make)
+        expected = head[len(_SEAL_MAGIC):len(_SEAL_MAGIC) + 64].decode("ascii", "replace")
+        rest = head[len(_SEAL_MAGIC) + 64:]
+        if rest[:1] != b"\n" or rest[1:].strip(b"\0"):
+            raise _damaged(path, "its checksum header is damaged", make)
+        if _sha256_from(fd, USERBLOCK) != expected:
+            raise _damaged(path, "its bytes do not match the SHA-256 written with it", make)
+        return st
+    finally:
+        os.close(fd)
+
+
+# ----------------------------------------------------------------------------- writing
+
+#: ``.<name>.<pid>.<8 random>.tmp.h5``: an artefact being written by process ``pid``.
+_TMP_H5 = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[A-Za-z0-9_]{8}\.tmp\.h5$")
+#: ``.<dir>.(tmp|old).<pid>.<8 random>``: a report folder being built or replaced.
+_TMP_DIR = re.compile(r"^\.(?P<name>.+)\.(?:tmp|old)\.(?P<pid>\d+)\.[A-Za-z0-9_]{8}$")
+
+
+def temporary_prefix(name: str, kind: str = "") -> str:
+    """Prefix of a temporary next to ``name``, carrying this process's id.
+
+    ``kind`` ``""`` for artefacts (suffix ``.tmp.h5``), ``"tmp"`` or ``"old"`` for folders;
+    :func:`clean_stale_temporaries` recognises both by name and removes them only once the
+    process that made them is gone.
+    """
+    middle = f".{kind}" if kind else ""
+    return f".{name}{middle}.{os.getpid()}."
 
 
 @contextmanager
 def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
     """Open a temporary HDF5 file next to ``path``; rename it over ``path`` on success.
 
-    On any exception (including KeyboardInterrupt) the temporary file is removed and
-    ``path`` is left exactly as it was.
+    The file gets a 512-byte HDF5 user block; once HDF5 has closed the complete file, the
+    SHA-256 of every byte after it is written there (the seal), then the file is renamed
+    over ``path``. On any
+    exception (including KeyboardInterrupt) the temporary file is removed and ``path`` is
+    left exactly as it was. SIGINT is deferred until the write ends and then aborts it
+    (the interrupt is raised, nothing is renamed): h5py would otherwise swallow a
+    KeyboardInterrupt raised inside its clean-up code.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.h5", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=temporary_prefix(path.name), suffix=".tmp.h5",
+                               dir=path.parent)
     os.close(fd)
     try:
-        with h5py.File(tmp, "w") as fh:
-            yield fh
-            fh.attrs[_COMPLETE] = True
-        os.replace(tmp, path)
+        with deferred_interrupt():
+            with h5py.File(tmp, "w", userblock_size=USERBLOCK) as fh:
+                yield fh
+                if interrupt_requested():
+                    raise KeyboardInterrupt
+                fh.attrs[_COMPLETE] = True
+            _seal(tmp)
+            if interrupt_requested():
+                raise KeyboardInterrupt
+            os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -119,8 +260,9 @@ def write_artefact(
     datasets: Mapping[str, Any],
     attrs: Mapping[str, Any] | None = None,
     wall_seconds: float = float("nan"),
+    config_sections: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write one stage's artefact atomically.
+    """Write one stage's artefact atomically, with its content checksums.
 
     Parameters
     ----------
@@ -132,6 +274,8 @@ def write_artefact(
     datasets : nested ``{name: (array, units) | {sub: ...}}``.
     attrs : extra JSON-serialisable root attributes (stored under ``extra``).
     wall_seconds : the stage's wall time, s.
+    config_sections : :func:`rotorid.config.section_values` of the stage: the config
+        subsections it read, compared by the stages that read this artefact.
     """
     input_hashes = {role: file_sha256(p) for role, p in inputs.items()}
     with atomic_h5(path) as fh:
@@ -139,6 +283,7 @@ def write_artefact(
         fh.attrs["rotorid_version"] = __version__
         fh.attrs["schema_version"] = int(schema_version)
         fh.attrs["config_sha256"] = config_hash
+        fh.attrs["config_sections"] = json.dumps(dict(config_sections or {}), sort_keys=True)
         fh.attrs["input_sha256"] = json.dumps(input_hashes, sort_keys=True)
         fh.attrs["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         fh.attrs["wall_seconds"] = float(wall_seconds)
@@ -155,27 +300,11 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj)}")
 
 
-def read_provenance(
-    path: str | Path, stage: str, schema_version: int | None = None, layout: str | None = None
-) -> Provenance:
-    """Open an artefact and check it is complete, of ``stage`` and of the schema version.
+# ----------------------------------------------------------------------------- reading
 
-    Raises
-    ------
-    ArtefactError
-        One line naming the file and the command that produces it.
-    """
-    path = Path(path)
-    make = _producer(stage, layout)
-    if not path.exists():
-        raise ArtefactError(f"{path}: missing; it is produced by `{make}`")
-    try:
-        with h5py.File(path, "r") as fh:
-            a = dict(fh.attrs)
-    except (OSError, ValueError) as exc:
-        raise ArtefactError(
-            f"{path}: not a readable HDF5 file ({type(exc).__name__}); rerun `{make}`"
-        ) from None
+def _provenance(path: Path, stage: str, schema_version: int | None, make: str,
+                fh: h5py.File) -> Provenance:
+    a = dict(fh.attrs)
     if not a.get(_COMPLETE, False) or "stage" not in a:
         raise ArtefactError(f"{path}: incomplete or not a rotorid artefact; rerun `{make}`")
     if a["stage"] != stage:
@@ -185,7 +314,7 @@ def read_provenance(
     if schema_version is not None and int(a["schema_version"]) != schema_version:
         raise ArtefactError(
             f"{path}: schema version {int(a['schema_version'])}, this rotorid reads "
-            f"{schema_version}; rerun `{make} --force`"
+            f"{schema_version}; rerun `{make}`"
         )
     return Provenance(
         stage=str(a["stage"]),
@@ -196,7 +325,46 @@ def read_provenance(
         created=str(a["created"]),
         wall_seconds=float(a["wall_seconds"]),
         extra=json.loads(a["extra"]),
+        sections=json.loads(a.get("config_sections", "{}")),
     )
+
+
+@contextmanager
+def _reading(path: Path, make: str) -> Iterator[h5py.File]:
+    """Verify ``path``'s seal, then open it read-only (the very file that was verified)."""
+    if not path.exists():
+        raise ArtefactError(f"{path}: missing; it is produced by `{make}`")
+    st = _verify_seal(path, make)
+    try:
+        fh = h5py.File(path, "r")
+    except (OSError, ValueError) as exc:
+        raise ArtefactError(
+            f"{path}: not a readable HDF5 file ({type(exc).__name__}); rerun `{make}`"
+        ) from None
+    with fh:
+        now = os.fstat(fh.id.get_vfd_handle())
+        if (now.st_dev, now.st_ino, now.st_mtime_ns) != (st.st_dev, st.st_ino, st.st_mtime_ns):
+            raise ArtefactError(f"{path}: replaced while being read; rerun the command")
+        yield fh
+
+
+def read_provenance(
+    path: str | Path, stage: str, schema_version: int | None = None, layout: str | None = None
+) -> Provenance:
+    """Open an artefact and check it is complete, undamaged, of ``stage`` and of the schema.
+
+    The whole file is verified against its seal (:func:`atomic_h5`) before HDF5 reads it.
+
+    Raises
+    ------
+    ArtefactError
+        One line naming the file and the command that produces it
+        (:class:`DamagedArtefact` if its bytes changed since it was written).
+    """
+    path = Path(path)
+    make = _producer(stage, layout)
+    with _reading(path, make) as fh:
+        return _provenance(path, stage, schema_version, make, fh)
 
 
 def read_datasets(
@@ -206,12 +374,13 @@ def read_datasets(
     names: list[str] | None = None,
     layout: str | None = None,
 ) -> dict[str, np.ndarray]:
-    """Read datasets (all, or the dotted/slashed ``names``) from a checked artefact."""
-    read_provenance(path, stage, schema_version, layout)
-    out: dict[str, np.ndarray] = {}
+    """Read datasets (all, or the slashed ``names``) from a checked, verified artefact."""
+    path = Path(path)
     make = _producer(stage, layout)
-    try:
-        with h5py.File(path, "r") as fh:
+    out: dict[str, np.ndarray] = {}
+    with _reading(path, make) as fh:
+        _provenance(path, stage, schema_version, make, fh)
+        try:
             if names is None:
                 fh.visititems(
                     lambda n, obj: out.__setitem__(n, obj[()])
@@ -223,14 +392,67 @@ def read_datasets(
                     if n not in fh:
                         raise ArtefactError(f"{path}: dataset {n!r} missing; rerun `{make} --force`")
                     out[n] = fh[n][()]
-    except (OSError, KeyError) as exc:
-        raise ArtefactError(f"{path}: unreadable ({exc}); rerun `{make} --force`") from None
+        except (OSError, KeyError) as exc:
+            raise ArtefactError(f"{path}: unreadable ({exc}); rerun `{make} --force`") from None
     for k, v in list(out.items()):
         if isinstance(v, np.ndarray) and v.dtype.kind == "O":
             out[k] = v.astype(str)
         elif isinstance(v, bytes):
             out[k] = np.asarray(v.decode())
     return out
+
+
+def verify_artefact(path: str | Path, stage: str, schema_version: int | None = None,
+                    layout: str | None = None) -> Provenance:
+    """Verify an artefact's seal and provenance (an alias of :func:`read_provenance`)."""
+    return read_provenance(path, stage, schema_version, layout)
+
+
+@dataclass(frozen=True)
+class Freshness:
+    """Whether an artefact can be reused, and why not.
+
+    Attributes
+    ----------
+    up_to_date : bool
+    reason : str
+        Empty if up to date; else why it is rebuilt.
+    damaged : bool
+        The artefact exists but is unreadable or fails its checksums (worth a warning).
+    """
+
+    up_to_date: bool
+    reason: str = ""
+    damaged: bool = False
+
+
+def freshness(
+    path: str | Path,
+    stage: str,
+    schema_version: int,
+    config_hash: str,
+    inputs: Mapping[str, str | Path],
+    layout: str | None = None,
+) -> Freshness:
+    """Is ``path`` a complete, undamaged artefact of ``stage`` with the same cache key?
+
+    Verifies every checksum of the file (a damaged artefact is never reused).
+    """
+    path = Path(path)
+    if not path.exists():
+        return Freshness(False, f"{path}: missing")
+    try:
+        prov = verify_artefact(path, stage, None, layout)
+    except ArtefactError as err:
+        return Freshness(False, str(err), damaged=isinstance(err, DamagedArtefact))
+    if prov.schema_version != schema_version:
+        return Freshness(False, f"{path}: schema version {prov.schema_version}")
+    if prov.config_hash != config_hash or prov.version != __version__:
+        return Freshness(False, f"{path}: made with another config or rotorid version")
+    current = {role: file_sha256(p) for role, p in inputs.items() if Path(p).exists()}
+    if current != prov.input_hashes:
+        return Freshness(False, f"{path}: its inputs changed")
+    return Freshness(True)
 
 
 def is_up_to_date(
@@ -240,12 +462,144 @@ def is_up_to_date(
     config_hash: str,
     inputs: Mapping[str, str | Path],
 ) -> bool:
-    """True if ``path`` is a complete artefact of ``stage`` with the same cache key."""
+    """True if ``path`` is a complete, undamaged artefact of ``stage`` with the same cache key."""
+    return freshness(path, stage, schema_version, config_hash, inputs).up_to_date
+
+
+# ----------------------------------------------------------------------------- work directory
+
+#: The work directory's lock file (holds the holder's PID, host, command and start time).
+LOCK_NAME = ".rotorid.lock"
+
+
+def _pid_alive(pid: int) -> bool:
     try:
-        prov = read_provenance(path, stage, schema_version)
-    except ArtefactError:
+        os.kill(pid, 0)
+    except ProcessLookupError:
         return False
-    if prov.config_hash != config_hash or prov.version != __version__:
-        return False
-    current = {role: file_sha256(p) for role, p in inputs.items() if Path(p).exists()}
-    return current == prov.input_hashes
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def clean_stale_temporaries(workdir: str | Path) -> list[Path]:
+    """Remove temporaries left in ``workdir`` by a rotorid process that no longer runs.
+
+    Only names rotorid makes (:func:`temporary_prefix`), only files and folders owned by
+    this user, and only when the process id in the name is gone (a live writer's temporary
+    is never touched). Call it while holding :func:`workdir_lock`.
+
+    Returns
+    -------
+    list of Path
+        What was removed.
+    """
+    import shutil
+
+    removed: list[Path] = []
+    try:
+        entries = list(Path(workdir).iterdir())
+    except OSError:
+        return removed
+    for p in entries:
+        m = _TMP_H5.match(p.name) or _TMP_DIR.match(p.name)
+        if m is None:
+            continue
+        try:
+            st = p.lstat()
+        except OSError:
+            continue
+        pid = int(m["pid"])
+        if st.st_uid != os.getuid() or pid == os.getpid() or _pid_alive(pid):
+            continue
+        if p.is_symlink() or p.is_file():
+            if _TMP_H5.match(p.name):
+                p.unlink(missing_ok=True)
+                removed.append(p)
+        elif p.is_dir() and _TMP_DIR.match(p.name):
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+def _lock_holder(fd: int) -> str:
+    try:
+        info = json.loads(os.pread(fd, 4096, 0).decode() or "{}")
+    except (OSError, ValueError):
+        info = {}
+    pid = info.get("pid", "?")
+    what = info.get("command", "rotorid")
+    since = info.get("started", "?")
+    host = info.get("host", "")
+    return f"PID {pid}{'@' + host if host and host != socket.gethostname() else ''} " \
+           f"(`{what}`, since {since})"
+
+
+@contextmanager
+def workdir_lock(
+    workdir: str | Path,
+    *,
+    wait_seconds: float = 10.0,
+    on_wait: Callable[[str], None] | None = None,
+    on_cleaned: Callable[[Path], None] | None = None,
+) -> Iterator[None]:
+    """Hold the work directory's lock for the block (one rotorid writer at a time).
+
+    An ``flock`` on ``<workdir>/.rotorid.lock``: the kernel releases it when the holder
+    exits in any way (``kill -9`` included), so a lock left by a dead process is taken
+    over. While another process holds it this waits up to ``wait_seconds`` (calling
+    ``on_wait(holder)`` once), then raises :class:`WorkdirBusy` naming the holder's PID.
+    Once held, stale temporaries are removed (:func:`clean_stale_temporaries`,
+    ``on_cleaned(path)`` for each). The lock file is removed on release, and the work
+    directory too if this call created it and it is still empty.
+    """
+    workdir = Path(workdir)
+    created = not workdir.exists()
+    workdir.mkdir(parents=True, exist_ok=True)
+    lock = workdir / LOCK_NAME
+    deadline = time.monotonic() + wait_seconds
+    waited = False
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                os.close(fd)
+                raise
+            holder = _lock_holder(fd)
+            os.close(fd)
+            if time.monotonic() >= deadline:
+                raise WorkdirBusy(
+                    f"{workdir}: in use by another rotorid, {holder}; wait for it to "
+                    "finish or use another --workdir"
+                ) from None
+            if not waited and on_wait is not None:
+                on_wait(holder)
+            waited = True
+            time.sleep(0.2)
+            continue
+        try:  # the holder before us may have unlinked the file it locked: lock the new one
+            if os.path.samestat(os.fstat(fd), os.stat(lock, follow_symlinks=False)):
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        info = {"pid": os.getpid(), "host": socket.gethostname(),
+                "command": " ".join(["rotorid", *sys.argv[1:2]]),
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(info).encode(), 0)
+        for p in clean_stale_temporaries(workdir):
+            if on_cleaned is not None:
+                on_cleaned(p)
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
+        if created:
+            try:
+                workdir.rmdir()
+            except OSError:
+                pass

@@ -106,9 +106,37 @@ def _context(config: Path, workdir: Path | None, force: bool, quiet: bool) -> St
     return StageContext(config=cfg, config_path=config, workdir=wd, force=force, quiet=quiet)
 
 
-def _guard(fn: Callable[[], Any], ctx: StageContext | None = None) -> Any:
-    """Run a stage, turning expected failures into one clear line and a non-zero exit."""
+#: How long a command waits for another rotorid holding the work directory, s.
+LOCK_WAIT_SECONDS = 10.0
+
+
+def _locked(fn: Callable[[], Any], ctx: StageContext) -> Any:
+    """Run ``fn`` holding the work directory's lock (see :func:`rotorid.artefacts.workdir_lock`)."""
+    from rotorid.artefacts import workdir_lock
+
+    wd = escape(str(ctx.workdir))
+    with workdir_lock(
+        ctx.workdir,
+        wait_seconds=LOCK_WAIT_SECONDS,
+        on_wait=lambda holder: console.print(
+            f"[yellow]waiting[/]: {wd} is in use by {escape(holder)} "
+            f"(up to {LOCK_WAIT_SECONDS:.0f} s)", soft_wrap=True),
+        on_cleaned=lambda p: console.print(
+            f"[yellow]removed[/] stale temporary {escape(str(p))} (its writer is gone)",
+            soft_wrap=True),
+    ):
+        return fn()
+
+
+def _guard(fn: Callable[[], Any], ctx: StageContext | None = None, *, lock: bool = True) -> Any:
+    """Run a stage, turning expected failures into one clear line and a non-zero exit.
+
+    With ``ctx`` (and ``lock``) the stage runs holding the work directory's lock: a second
+    rotorid on the same work directory waits briefly, then exits 1 naming the holder's PID.
+    """
     try:
+        if ctx is not None and lock:
+            return _locked(fn, ctx)
         return fn()
     except ArtefactError as err:
         where = (
@@ -284,7 +312,7 @@ def measurements_export(
         console.print(f"[green]✓[/] wrote {output} ({len(names)} channels, "
                       f"{values.shape[0]} samples)")
 
-    _guard(export, ctx)
+    _guard(export, ctx, lock=False)  # writes outside the work directory only
 
 
 @app.command("reconstruct-lift")

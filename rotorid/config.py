@@ -575,23 +575,118 @@ def _select(dump: dict[str, Any], dotted: str) -> Any:
     return node
 
 
+def _polar_sha256(config: Config) -> str:
+    polar = config.aero.polar_file
+    path = Path(polar) if Path(polar).is_absolute() else repo_root() / polar
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return "unreadable"
+
+
+#: Key of the polar file's SHA-256 among a stage's section values (stages reading ``aero``).
+POLAR_KEY = "aero.polar_file.sha256"
+
+
+def section_values(config: Config, stage: str, **fmt: str) -> dict[str, Any]:
+    """The config subsections ``stage`` reads, ``{dotted path: JSON value}``.
+
+    A stage reading ``aero`` with a polar file also gets the file's SHA-256 under
+    :data:`POLAR_KEY`. Stored in every artefact (``config_sections``), so that the stages
+    reading it can tell whether it was made from the same sections
+    (:func:`section_differences`).
+    """
+    dump = config.model_dump(mode="json")
+    picked = {p.format(**fmt): _select(dump, p.format(**fmt)) for p in STAGE_READS[stage]}
+    if "aero" in STAGE_READS[stage] and config.aero.polar_file:
+        picked[POLAR_KEY] = _polar_sha256(config)
+    return picked
+
+
 def section_hash(config: Config, stage: str, **fmt: str) -> str:
     """SHA-256 of exactly the config subsections ``stage`` reads (canonical JSON).
 
     A stage reading ``aero`` with a polar file also hashes the file's bytes, so editing the
     polar reruns it.
     """
-    dump = config.model_dump(mode="json")
-    picked = {p.format(**fmt): _select(dump, p.format(**fmt)) for p in STAGE_READS[stage]}
-    polar = config.aero.polar_file
-    if "aero" in STAGE_READS[stage] and polar:
-        path = Path(polar) if Path(polar).is_absolute() else repo_root() / polar
-        try:
-            picked["aero.polar_file.sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
-        except OSError:
-            picked["aero.polar_file.sha256"] = "unreadable"
+    picked = section_values(config, stage, **fmt)
     blob = json.dumps(picked, sort_keys=True, separators=(",", ":")).encode()
     return hashlib.sha256(blob).hexdigest()
+
+
+#: Marks a value absent on one side in :func:`section_differences`.
+ABSENT = "<absent>"
+
+
+def _descend(node: Any, dotted: str) -> Any:
+    for part in dotted.split(".") if dotted else ():
+        if not isinstance(node, dict) or part not in node:
+            return ABSENT
+        node = node[part]
+    return node
+
+
+def _leaf_differences(where: str, a: Any, b: Any, out: list[tuple[str, Any, Any]]) -> None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            _leaf_differences(f"{where}.{k}", a.get(k, ABSENT), b.get(k, ABSENT), out)
+    elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b) and any(
+        isinstance(x, dict | list) for x in a + b
+    ):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _leaf_differences(f"{where}[{i}]", x, y, out)
+    elif a != b:
+        out.append((where, a, b))
+
+
+def section_differences(
+    recorded: dict[str, Any], config: Config, stage: str, **fmt: str
+) -> list[tuple[str, Any, Any]]:
+    """Where ``config`` differs from the sections an input artefact was made with.
+
+    Only the sections ``stage`` shares with the input count: a key the input recorded
+    that ``stage`` also reads, in whole or in part (``user_model.bodies_per_blade`` of
+    the reference against ``user_model`` of the estimate; ``sensors.layouts.table2`` of
+    the estimate within the reference's ``sensors``).
+
+    Parameters
+    ----------
+    recorded : dict
+        The input artefact's ``config_sections`` (:func:`section_values` when it was made).
+    config : Config
+        The config at hand.
+    stage : str
+        The stage reading the input (``**fmt`` fills its ``{layout}``).
+
+    Returns
+    -------
+    list of (dotted field, value in the input, value in ``config``)
+        Leaf fields that differ; :data:`ABSENT` where a side lacks the field. Empty if the
+        input was made from the same shared sections.
+    """
+    current = section_values(config, stage, **fmt)
+    dump = config.model_dump(mode="json")
+
+    def now(key: str) -> Any:
+        if key == POLAR_KEY:
+            return _polar_sha256(config) if config.aero.polar_file else ABSENT
+        return _descend(dump, key)
+
+    pairs: dict[str, tuple[Any, Any]] = {}
+    for r in current:
+        if r in recorded:
+            pairs[r] = (recorded[r], current[r])
+            continue
+        coarser = [k for k in recorded if r.startswith(k + ".")]
+        if coarser:
+            pairs[r] = (_descend(recorded[coarser[0]], r[len(coarser[0]) + 1 :]), current[r])
+        for k in recorded:
+            if k.startswith(r + "."):
+                pairs[k] = (recorded[k], now(k))
+    out: list[tuple[str, Any, Any]] = []
+    for key in sorted(pairs):
+        _leaf_differences(key, *pairs[key], out)
+    return out
 
 
 # ----------------------------------------------------------------------------- conversion

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from rotorid.interrupt import deferred_interrupt, interrupt_requested
 from rotorid.spec import RotorSpec, SimulationSpec, c1_ramp
 
 #: ``aero_forces(k, q, v) -> forces (n_blades, n_loads_per_blade, 3)`` at step ``k``.
@@ -59,6 +60,8 @@ def solve_with_step_loads(
     q_hist, v_hist = np.zeros((n + 1, n_q)), np.zeros((n + 1, n_q))
 
     def pre_step(mbs_, t: float) -> bool:
+        if interrupt_requested():  # Ctrl-C: stop Exudyn cleanly (False ends the solve)
+            return False
         # Exudyn passes the END time t_{k+1} of the step; the state is the one at t_k.
         k = int(round(t / sim.dt)) - 1
         q = np.asarray(mbs_.systemData.GetODE2Coordinates())
@@ -83,7 +86,10 @@ def solve_with_step_loads(
         aero_forces(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
                     np.asarray(mbs.systemData.GetODE2Coordinates_t()))
     t0 = _time.perf_counter()
-    ok = mbs.SolveDynamic(settings)
+    # SIGINT only sets a flag while Exudyn runs (a KeyboardInterrupt raised inside the
+    # user function would be printed by Exudyn as a failure); it is raised on leaving.
+    with deferred_interrupt():
+        ok = mbs.SolveDynamic(settings)
     wall = _time.perf_counter() - t0
     if ok is False:
         raise RuntimeError(f"Exudyn's generalized-alpha solver failed on the {what}")

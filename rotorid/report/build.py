@@ -19,6 +19,7 @@ import yaml
 from rich.markup import escape
 from rich.table import Table
 
+from rotorid.artefacts import temporary_prefix
 from rotorid.report.figures import FIGURES, ReportStyle
 from rotorid.report.html import format_value, render_index
 from rotorid.report.inputs import SCHEMA_VERSIONS, discover_layouts, load_inputs
@@ -79,7 +80,8 @@ def _replace_dir(tmp: Path, out_dir: Path) -> None:
     """Rename ``tmp`` over ``out_dir`` (moving the old one aside first, then deleting it)."""
     backup = None
     if out_dir.exists():
-        backup = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
+        backup = Path(tempfile.mkdtemp(prefix=temporary_prefix(out_dir.name, "old"),
+                                       dir=out_dir.parent))
         backup.rmdir()
         os.replace(out_dir, backup)
     try:
@@ -143,7 +145,7 @@ def build_report(
         metrics = compute_metrics(inputs, w)
         provenance = inputs.provenance
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp.", dir=out_dir.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=temporary_prefix(out_dir.name, "tmp"), dir=out_dir.parent))
     try:
         tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
         (tmp / METRICS).write_text(json.dumps(metrics, indent=2) + "\n")

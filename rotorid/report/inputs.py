@@ -22,10 +22,10 @@ from rotorid.artefacts import ArtefactError, Provenance, file_sha256, read_datas
 
 #: Schema version of each stage's artefact that this report reads.
 SCHEMA_VERSIONS: dict[str, int] = {
-    "simulate-reference": 1,
-    "simulate-user-model": 1,
-    "estimate": 1,
-    "reconstruct-lift": 1,
+    "simulate-reference": 2,
+    "simulate-user-model": 2,
+    "estimate": 2,
+    "reconstruct-lift": 2,
 }
 
 REFERENCE_FILE = "reference.h5"

@@ -1,7 +1,12 @@
-"""Shared stage machinery: the run context, cache check and artefact paths.
+"""Shared stage machinery: the run context, cache check, provenance chain and artefact paths.
 
 A stage function takes a :class:`StageContext`, reads its input artefacts, calls the
 numerical core and writes exactly one artefact. Nothing else touches files.
+
+The provenance chain: every artefact stores the config sections its stage read
+(:func:`rotorid.config.section_values`); a stage refuses an input made from other values
+of the sections they share (:func:`check_sections`), naming the fields, so that e.g. an
+estimate at 66 rpm is never run on a reference simulated at 60 rpm.
 """
 
 from __future__ import annotations
@@ -15,7 +20,14 @@ from typing import Any
 from rich.markup import escape
 
 from rotorid import artefacts
-from rotorid.config import Config, section_hash, to_problem
+from rotorid.config import (
+    ABSENT,
+    Config,
+    section_differences,
+    section_hash,
+    section_values,
+    to_problem,
+)
 from rotorid.progress import console
 from rotorid.spec import Problem
 
@@ -58,6 +70,58 @@ class StageOutcome:
     wall_seconds: float
 
 
+def _short(value: Any) -> str:
+    text = "absent" if value == ABSENT else repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def describe_differences(diffs: list[tuple[str, Any, Any]], there: str, here: str) -> str:
+    """``flight.rotor_speed_rpm: 60.0 in reference.h5, 66.0 in x.yaml (and 2 more: a, b)``."""
+    shown = "; ".join(f"{k}: {_short(a)} in {there}, {_short(b)} in {here}"
+                      for k, a, b in diffs[:2])
+    more = diffs[2:]
+    if more:
+        names = ", ".join(k for k, _, _ in more[:4]) + (", ..." if len(more) > 4 else "")
+        shown += f" (and {len(more)} more: {names})"
+    return shown
+
+
+def check_sections(
+    ctx: StageContext,
+    stage: str,
+    path: Path,
+    prov: artefacts.Provenance,
+    remedy: str,
+    layout: str | None = None,
+) -> None:
+    """Refuse an input artefact made from other values of the sections ``stage`` shares.
+
+    Parameters
+    ----------
+    stage : the stage about to use the artefact (its config reads decide what is shared).
+    path, prov : the input artefact and its provenance.
+    remedy : what to run instead, for the message.
+
+    Raises
+    ------
+    ProvenanceError
+        One line naming the artefact, the differing fields with both values, and ``remedy``.
+    """
+    fmt = {"layout": layout} if layout else {}
+    if not prov.sections:
+        raise artefacts.ProvenanceError(
+            f"{path.name} records no config sections, so it cannot be checked against "
+            f"{ctx.config_path}; {remedy}"
+        )
+    diffs = section_differences(prov.sections, ctx.config, stage, **fmt)
+    if diffs:
+        raise artefacts.ProvenanceError(
+            f"{path.name} was made with other config values than {ctx.config_path} for "
+            f"what {stage} shares with it: "
+            f"{describe_differences(diffs, path.name, str(ctx.config_path))}; {remedy}"
+        )
+
+
 def run_cached(
     ctx: StageContext,
     *,
@@ -71,15 +135,23 @@ def run_cached(
     """Run ``compute`` unless ``output`` is up to date, then write it atomically.
 
     ``compute`` returns ``(datasets, attrs)`` for :func:`rotorid.artefacts.write_artefact`.
-    Input artefacts are checked (one clear line if missing or foreign) by the caller before.
+    Input artefacts are checked (one clear line if missing, foreign or made from other
+    shared config sections, :func:`check_sections`) by the caller before. An output that
+    fails its checksums is reported (even with ``--quiet``) and rebuilt.
     """
     fmt = {"layout": layout} if layout else {}
     chash = section_hash(ctx.config, stage, **fmt)
     label = f"{stage}" + (f" [{layout}]" if layout else "")
-    if not ctx.force and artefacts.is_up_to_date(output, stage, schema_version, chash, inputs):
+    fresh = artefacts.Freshness(False)
+    if not ctx.force:
+        fresh = artefacts.freshness(output, stage, schema_version, chash, inputs, layout)
+    if fresh.up_to_date:
         prov = artefacts.read_provenance(output, stage, schema_version)
         ctx.say(f"[green]✓[/] {escape(label)}: up to date ({escape(str(output))})")
         return StageOutcome(stage, output, False, prov.wall_seconds)
+    if fresh.damaged:
+        console.print(f"[bold yellow]warning[/]: {escape(fresh.reason)}; rebuilding it now",
+                      soft_wrap=True)
     t0 = time.perf_counter()
     datasets, attrs = compute()
     wall = time.perf_counter() - t0
@@ -92,6 +164,7 @@ def run_cached(
         datasets=datasets,
         attrs=attrs,
         wall_seconds=wall,
+        config_sections=section_values(ctx.config, stage, **fmt),
     )
     ctx.say(f"[green]✓[/] {escape(label)}: wrote {escape(str(output))} in {wall:.1f} s")
     return StageOutcome(stage, output, True, wall)

@@ -17,11 +17,11 @@ from rich.markup import escape
 
 from rotorid import artefacts
 from rotorid.progress import progress_bar
-from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.base import StageContext, StageOutcome, check_sections, run_cached
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: content checksums and config_sections (provenance chain)
 
 
 def state_unit(name: str) -> str:
@@ -86,7 +86,12 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
     own: np.ndarray | None = None
     if measurements is None:
         src = ctx.path(REFERENCE_OUTPUT)
-        artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        prov = artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        check_sections(
+            ctx, "estimate", src, prov, layout=layout,
+            remedy="rerun `rotorid simulate-reference` (or `rotorid run`) with this config, "
+                   f"or estimate with the config {src.name} was made with",
+        )
         role = "reference"
     else:
         from rotorid.measurements import read_measurement_csv

@@ -7,11 +7,11 @@ import numpy as np
 from rotorid import artefacts
 from rotorid.lift import last_revolution_mean, reconstruct_lift
 from rotorid.progress import progress_bar
-from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.stages.base import StageContext, StageOutcome, check_sections, run_cached
 from rotorid.stages.estimate import SCHEMA_VERSION as ESTIMATE_SCHEMA
 from rotorid.stages.estimate import estimate_output
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: content checksums and config_sections (provenance chain)
 
 
 def lift_output(ctx: StageContext, layout: str):
@@ -23,7 +23,12 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
     """Read ``estimate_<layout>.h5``, reconstruct dL(r, t) with its band, write."""
     ctx.problem.layout(layout)  # unknown layout: KeyError naming the known ones
     src = estimate_output(ctx, layout)
-    artefacts.read_provenance(src, "estimate", ESTIMATE_SCHEMA, layout=layout)
+    prov = artefacts.read_provenance(src, "estimate", ESTIMATE_SCHEMA, layout=layout)
+    check_sections(
+        ctx, "reconstruct-lift", src, prov, layout=layout,
+        remedy=f"rerun `rotorid estimate --layout {layout}` (or `rotorid run`) with this "
+               f"config, or reconstruct with the config {src.name} was made with",
+    )
 
     def compute():
         pb = ctx.problem

@@ -1,7 +1,10 @@
 """Stage ``report``: figures 6-16, ``metrics.json`` and ``index.html`` from the artefacts.
 
 The report is the one place where estimates meet the reference truth. It is cheap and
-always rebuilt; it never reruns a solver.
+always rebuilt; it never reruns a solver. Before anything is read it checks the
+provenance chain of the work directory (:func:`check_report_provenance`): every artefact
+was made from this config's values of the sections its stage reads, each lift from the
+estimate present and each estimate from the reference present.
 """
 
 from __future__ import annotations
@@ -9,16 +12,77 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from rotorid import artefacts
 from rotorid.report.build import ReportResult, build_report
 from rotorid.report.figures import ReportStyle
-from rotorid.stages.base import StageContext
+from rotorid.stages import estimate, lift, reference, user_model
+from rotorid.stages.base import StageContext, check_sections
 
 REPORT_DIR = "report"
 
 
+def check_report_provenance(ctx: StageContext, layouts: list[str] | None = None) -> None:
+    """Refuse to report artefacts of another config, or a lift older than its estimate.
+
+    Checks every artefact the report would read that is present (a missing one is the
+    report's own error): its config sections against ``ctx.config`` for what its stage
+    reads; ``lift_<layout>.h5`` made from the ``estimate_<layout>.h5`` present;
+    ``estimate_<layout>.h5`` made from the ``reference.h5`` present (when it was made
+    from one).
+
+    Raises
+    ------
+    ProvenanceError
+        One line naming the artefact, the differing fields or the stale link, and the
+        command that brings it up to date.
+    """
+    from rotorid.report.inputs import discover_layouts
+
+    wd = ctx.workdir
+    lays = list(layouts) if layouts else list(discover_layouts(wd))
+    fix = f"`rotorid run --config {ctx.config_path}` brings every stage up to date"
+    files = [(wd / reference.OUTPUT, "simulate-reference", reference.SCHEMA_VERSION, None),
+             (wd / user_model.OUTPUT, "simulate-user-model", user_model.SCHEMA_VERSION, None)]
+    for lay in lays:
+        files += [(estimate.estimate_output(ctx, lay), "estimate", estimate.SCHEMA_VERSION, lay),
+                  (lift.lift_output(ctx, lay), "reconstruct-lift", lift.SCHEMA_VERSION, lay)]
+    provs: dict[Path, artefacts.Provenance] = {}
+    for path, stage, schema, lay in files:
+        if not path.exists():
+            continue
+        prov = provs[path] = artefacts.read_provenance(path, stage, schema, layout=lay)
+        check_sections(ctx, stage, path, prov, layout=lay,
+                       remedy=f"{fix}, or report with the config {path.name} was made with")
+    from_csv = [("measurements" in provs[p].input_hashes) for p in provs
+                if provs[p].stage == "estimate"]
+    if any(from_csv) and not all(from_csv):
+        return  # mixed sources: the report itself refuses them, with the reason
+    ref = wd / reference.OUTPUT
+    for lay in lays:
+        ep, lp = estimate.estimate_output(ctx, lay), lift.lift_output(ctx, lay)
+        if lp in provs and ep.exists():
+            if provs[lp].input_hashes.get("estimate") != artefacts.file_sha256(ep):
+                raise artefacts.ProvenanceError(
+                    f"{lp.name} was reconstructed from another {ep.name} than the one "
+                    f"present (the estimate was rerun since); rerun `rotorid reconstruct-lift "
+                    f"--layout {lay}` or {fix}"
+                )
+        made_from = provs[ep].input_hashes.get("reference") if ep in provs else None
+        if made_from is not None and ref.exists() and made_from != artefacts.file_sha256(ref):
+            raise artefacts.ProvenanceError(
+                f"{ep.name} was estimated from another {ref.name} than the one present "
+                f"(the reference was rerun since); rerun `rotorid estimate --layout {lay}` "
+                f"or {fix}"
+            )
+
+
 def report_stage(ctx: StageContext, layouts: list[str] | None = None) -> ReportResult:
-    """Build ``<workdir>/report/`` (atomically replacing the previous one)."""
+    """Build ``<workdir>/report/`` (atomically replacing the previous one).
+
+    The provenance chain is checked first (:func:`check_report_provenance`).
+    """
     t0 = time.perf_counter()
+    check_report_provenance(ctx, layouts)
     config_yaml = Path(ctx.config_path).read_text(encoding="utf-8")
     res = build_report(
         ctx.workdir,
