@@ -89,7 +89,7 @@ def test_flip_in_compressed_chunk_is_detected_by_rotorid_and_by_hdf5_itself(smal
     _flip(small, _chunk_offset(small, "big") + 100)
     _assert_refused(small)
     # Fletcher-32: a plain h5py reader (no rotorid) refuses the damaged chunk too
-    with h5py.File(small) as fh, pytest.raises(OSError):
+    with h5py.File(small) as fh, pytest.raises(OSError, match="filter returned failure"):
         fh["big"][()]
 
 
