@@ -419,11 +419,14 @@ class Freshness:
         Empty if up to date; else why it is rebuilt.
     damaged : bool
         The artefact exists but is unreadable or fails its checksums (worth a warning).
+    provenance : Provenance or None
+        The artefact's provenance when it could be read.
     """
 
     up_to_date: bool
     reason: str = ""
     damaged: bool = False
+    provenance: Provenance | None = None
 
 
 def freshness(
@@ -446,13 +449,14 @@ def freshness(
     except ArtefactError as err:
         return Freshness(False, str(err), damaged=isinstance(err, DamagedArtefact))
     if prov.schema_version != schema_version:
-        return Freshness(False, f"{path}: schema version {prov.schema_version}")
+        return Freshness(False, f"{path}: schema version {prov.schema_version}", provenance=prov)
     if prov.config_hash != config_hash or prov.version != __version__:
-        return Freshness(False, f"{path}: made with another config or rotorid version")
+        return Freshness(False, f"{path}: made with another config or rotorid version",
+                         provenance=prov)
     current = {role: file_sha256(p) for role, p in inputs.items() if Path(p).exists()}
     if current != prov.input_hashes:
-        return Freshness(False, f"{path}: its inputs changed")
-    return Freshness(True)
+        return Freshness(False, f"{path}: its inputs changed", provenance=prov)
+    return Freshness(True, provenance=prov)
 
 
 def is_up_to_date(

@@ -145,10 +145,9 @@ def run_cached(
     fresh = artefacts.Freshness(False)
     if not ctx.force:
         fresh = artefacts.freshness(output, stage, schema_version, chash, inputs, layout)
-    if fresh.up_to_date:
-        prov = artefacts.read_provenance(output, stage, schema_version)
+    if fresh.up_to_date and fresh.provenance is not None:
         ctx.say(f"[green]✓[/] {escape(label)}: up to date ({escape(str(output))})")
-        return StageOutcome(stage, output, False, prov.wall_seconds)
+        return StageOutcome(stage, output, False, fresh.provenance.wall_seconds)
     if fresh.damaged:
         console.print(f"[bold yellow]warning[/]: {escape(fresh.reason)}; rebuilding it now",
                       soft_wrap=True)
