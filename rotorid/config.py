@@ -576,7 +576,7 @@ def _select(dump: dict[str, Any], dotted: str) -> Any:
 
 
 def _polar_sha256(config: Config) -> str:
-    polar = config.aero.polar_file
+    polar = config.aero.polar_file or ""
     path = Path(polar) if Path(polar).is_absolute() else repo_root() / polar
     try:
         return hashlib.sha256(path.read_bytes()).hexdigest()

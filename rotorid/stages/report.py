@@ -41,17 +41,18 @@ def check_report_provenance(ctx: StageContext, layouts: list[str] | None = None)
     wd = ctx.workdir
     lays = list(layouts) if layouts else list(discover_layouts(wd))
     fix = f"`rotorid run --config {ctx.config_path}` brings every stage up to date"
-    files = [(wd / reference.OUTPUT, "simulate-reference", reference.SCHEMA_VERSION, None),
-             (wd / user_model.OUTPUT, "simulate-user-model", user_model.SCHEMA_VERSION, None)]
+    files: list[tuple[Path, str, int, str | None]] = [
+        (wd / reference.OUTPUT, "simulate-reference", reference.SCHEMA_VERSION, None),
+        (wd / user_model.OUTPUT, "simulate-user-model", user_model.SCHEMA_VERSION, None)]
     for lay in lays:
         files += [(estimate.estimate_output(ctx, lay), "estimate", estimate.SCHEMA_VERSION, lay),
                   (lift.lift_output(ctx, lay), "reconstruct-lift", lift.SCHEMA_VERSION, lay)]
     provs: dict[Path, artefacts.Provenance] = {}
-    for path, stage, schema, lay in files:
+    for path, stage, schema, of_layout in files:
         if not path.exists():
             continue
-        prov = provs[path] = artefacts.read_provenance(path, stage, schema, layout=lay)
-        check_sections(ctx, stage, path, prov, layout=lay,
+        prov = provs[path] = artefacts.read_provenance(path, stage, schema, layout=of_layout)
+        check_sections(ctx, stage, path, prov, layout=of_layout,
                        remedy=f"{fix}, or report with the config {path.name} was made with")
     from_csv = [("measurements" in provs[p].input_hashes) for p in provs
                 if provs[p].stage == "estimate"]
