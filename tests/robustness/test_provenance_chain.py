@@ -219,3 +219,16 @@ def test_two_runs_with_different_configs_never_interleave(workdir, tiny_config, 
     res = cli("report", "--config", tiny_config if b.returncode == 0 else rpm66,
               "--workdir", workdir, "--quiet")
     assert res.exit_code == 0, res.output
+
+
+def test_an_artefact_without_recorded_sections_is_refused(tmp_path, tiny_config):
+    from rotorid.config import load_config
+    from rotorid.stages.base import StageContext, check_sections
+
+    p = artefacts.write_artefact(tmp_path / "reference.h5", stage="simulate-reference",
+                                 schema_version=2, config_hash="k", inputs={}, datasets={})
+    ctx = StageContext(config=load_config(tiny_config), config_path=tiny_config,
+                       workdir=tmp_path)
+    with pytest.raises(artefacts.ProvenanceError, match="records no config sections"):
+        check_sections(ctx, "estimate", p, artefacts.read_provenance(p, "simulate-reference"),
+                       remedy="rerun", layout="table2")
