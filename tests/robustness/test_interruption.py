@@ -254,3 +254,19 @@ def test_kill_9_at_a_random_moment_of_a_run_then_rerun_completes(tmp_path, tiny_
                         "simulate-user-model"), ("estimate_table2.h5", "estimate"),
                         ("lift_table3.h5", "reconstruct-lift")]:
         artefacts.read_datasets(wd / name, stage, 2)
+
+
+def test_deferred_interrupt_raises_once_when_the_outermost_section_ends():
+    from rotorid.interrupt import deferred_interrupt, interrupt_requested
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt), deferred_interrupt():
+        with deferred_interrupt():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.01)  # the handler runs here: only a flag
+            assert interrupt_requested()
+            reached.append("inner end")
+        reached.append("outer end")  # the inner section did not raise
+    assert reached == ["inner end", "outer end"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert not interrupt_requested()
