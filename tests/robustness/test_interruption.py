@@ -99,19 +99,23 @@ for i in range(int(sys.argv[2])):
         artefacts.write_artefact(out, stage="estimate", schema_version=2, config_hash="k",
                                  inputs={}, datasets=tree)
         state = "written"
-        sys.stdin.readline()  # the parent has sent SIGINT by now
+        acked = sys.stdin.readline().strip() == str(i)  # sent after SIGINT: it has landed
     except KeyboardInterrupt:
         print("interrupted", i, state, out.exists(), flush=True)
-        continue
-    print("LOST", i, flush=True)
+        acked = False
+    else:
+        print("LOST", i, state, out.exists(), flush=True)
+    while not acked:  # the parent's acknowledgement of this step
+        acked = sys.stdin.readline().strip() == str(i)
 """
 
 
 def test_ctrl_c_inside_an_hdf5_write_is_never_swallowed(tmp_path):
     """SIGINT at random moments of real HDF5 writes: each one interrupts its write (no
-    artefact, no temporary) or, landing just after it, the code that follows; none is lost.
-    Without the deferral about a quarter were swallowed by h5py (measured)."""
-    n = 12
+    artefact, no temporary) or, landing after it, the code that follows; none is lost.
+    Without the deferral about a quarter were swallowed by h5py and this test failed in
+    4 runs of 4 (measured)."""
+    n = 16
     proc = subprocess.Popen(
         [sys.executable, "-c", _WRITER, str(tmp_path), str(n)], cwd=ROOT, text=True,
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -120,12 +124,12 @@ def test_ctrl_c_inside_an_hdf5_write_is_never_swallowed(tmp_path):
         duration = float(proc.stdout.readline().split()[1])
         rng = random.Random(19)
         lines = []
-        for _ in range(n):
-            assert proc.stdout.readline().startswith("write")
+        for i in range(n):
+            assert proc.stdout.readline().split() == ["write", str(i)]
             time.sleep(rng.uniform(0.0, duration))
             proc.send_signal(signal.SIGINT)
-            time.sleep(0.05)
-            proc.stdin.write("\n")
+            time.sleep(0.02)
+            proc.stdin.write(f"{i}\n")
             proc.stdin.flush()
             lines.append(proc.stdout.readline().split())
         proc.stdin.close()
@@ -137,10 +141,13 @@ def test_ctrl_c_inside_an_hdf5_write_is_never_swallowed(tmp_path):
             proc.wait()
     assert not [ln for ln in lines if ln[0] == "LOST"], (lines, err)
     assert "Exception ignored" not in err, err
-    for word, _i, state, exists in lines:
-        assert word == "interrupted"
-        assert exists == ("True" if state == "written" else "False"), lines
-    assert any(ln[2] == "writing" for ln in lines)  # some really landed inside a write
+    for _word, i, state, exists in lines:
+        if exists == "True":  # landed after the write, or at its very end (after the
+            # rename): then the artefact is the complete one
+            artefacts.read_datasets(tmp_path / f"a{i}.h5", "estimate", 2)
+        else:
+            assert state == "writing", lines
+    assert sum(ln[2:] == ["writing", "False"] for ln in lines) >= n // 3, lines  # inside
     assert not _temporaries(tmp_path)
 
 
