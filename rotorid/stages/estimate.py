@@ -21,7 +21,7 @@ from rotorid.stages.base import StageContext, StageOutcome, check_sections, run_
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
-SCHEMA_VERSION = 2  # 2: content checksums and config_sections (provenance chain)
+SCHEMA_VERSION = 2  # 2: sealed (SHA-256 user block), Fletcher-32, config_sections
 
 
 def state_unit(name: str) -> str:

@@ -11,7 +11,7 @@ from rotorid.stages.base import StageContext, StageOutcome, check_sections, run_
 from rotorid.stages.estimate import SCHEMA_VERSION as ESTIMATE_SCHEMA
 from rotorid.stages.estimate import estimate_output
 
-SCHEMA_VERSION = 2  # 2: content checksums and config_sections (provenance chain)
+SCHEMA_VERSION = 2  # 2: sealed (SHA-256 user block), Fletcher-32, config_sections
 
 
 def lift_output(ctx: StageContext, layout: str):

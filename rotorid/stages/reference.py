@@ -9,7 +9,7 @@ import numpy as np
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 
-SCHEMA_VERSION = 2  # 2: content checksums and config_sections (provenance chain)
+SCHEMA_VERSION = 2  # 2: sealed (SHA-256 user block), Fletcher-32, config_sections
 OUTPUT = "reference.h5"
 
 
