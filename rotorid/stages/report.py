@@ -40,6 +40,15 @@ def check_report_provenance(ctx: StageContext, layouts: list[str] | None = None)
 
     wd = ctx.workdir
     lays = list(layouts) if layouts else list(discover_layouts(wd))
+    known = set(ctx.config.sensors.layouts)
+    for lay in lays:
+        if lay not in known:
+            raise artefacts.ProvenanceError(
+                f"{estimate.estimate_output(ctx, lay).name}: layout {lay!r} is not in "
+                f"{ctx.config_path} (it has {', '.join(sorted(known))}); remove "
+                f"estimate_{lay}.h5 and lift_{lay}.h5 from {wd}, or report with the config "
+                "that defines it"
+            )
     fix = f"`rotorid run --config {ctx.config_path}` brings every stage up to date"
     files: list[tuple[Path, str, int, str | None]] = [
         (wd / reference.OUTPUT, "simulate-reference", reference.SCHEMA_VERSION, None),

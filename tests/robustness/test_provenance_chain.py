@@ -232,3 +232,13 @@ def test_an_artefact_without_recorded_sections_is_refused(tmp_path, tiny_config)
     with pytest.raises(artefacts.ProvenanceError, match="records no config sections"):
         check_sections(ctx, "estimate", p, artefacts.read_provenance(p, "simulate-reference"),
                        remedy="rerun", layout="table2")
+
+
+def test_report_names_an_estimate_of_a_layout_the_config_lacks(workdir, tmp_path):
+    data = tiny_dict()
+    del data["sensors"]["layouts"]["table3"]
+    cfg = write_yaml(tmp_path / "only2.yaml", data)
+    res = cli("report", "--config", cfg, "--workdir", workdir)
+    assert res.exit_code == 1
+    line = _one_error_line(res.output)
+    assert "estimate_table3.h5: layout 'table3' is not in" in line and "remove" in line
