@@ -560,6 +560,7 @@ def workdir_lock(
     wait_seconds: float = 10.0,
     on_wait: Callable[[str], None] | None = None,
     on_cleaned: Callable[[Path], None] | None = None,
+    on_no_lock: Callable[[str], None] | None = None,
 ) -> Iterator[None]:
     """Hold the work directory's lock for the block (one rotorid writer at a time).
 
@@ -569,7 +570,8 @@ def workdir_lock(
     ``on_wait(holder)`` once), then raises :class:`WorkdirBusy` naming the holder's PID.
     Once held, stale temporaries are removed (:func:`clean_stale_temporaries`,
     ``on_cleaned(path)`` for each). The lock file is removed on release, and the work
-    directory too if this call created it and it is still empty.
+    directory too if this call created it and it is still empty. On a file system without
+    ``flock`` (some network mounts) the block runs unlocked after ``on_no_lock(reason)``.
     """
     workdir = Path(workdir)
     created = not workdir.exists()
@@ -582,6 +584,17 @@ def workdir_lock(
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
+            if exc.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EINVAL):
+                os.close(fd)
+                lock.unlink(missing_ok=True)
+                if on_no_lock is not None:
+                    on_no_lock(f"{workdir}: cannot be locked ({exc.strerror}); running unlocked")
+                try:
+                    yield
+                finally:
+                    if created:
+                        _remove_if_empty(workdir)
+                return
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
                 os.close(fd)
                 raise
@@ -617,7 +630,11 @@ def workdir_lock(
         lock.unlink(missing_ok=True)
         os.close(fd)
         if created:
-            try:
-                workdir.rmdir()
-            except OSError:
-                pass
+            _remove_if_empty(workdir)
+
+
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:  # not empty: a stage wrote there
+        pass

@@ -124,6 +124,8 @@ def _locked(fn: Callable[[], Any], ctx: StageContext) -> Any:
         on_cleaned=lambda p: console.print(
             f"[yellow]removed[/] stale temporary {escape(str(p))} (its writer is gone)",
             soft_wrap=True),
+        on_no_lock=lambda why: console.print(f"[bold yellow]warning[/]: {escape(why)}",
+                                             soft_wrap=True),
     ):
         return fn()
 

@@ -242,3 +242,19 @@ def test_report_names_an_estimate_of_a_layout_the_config_lacks(workdir, tmp_path
     assert res.exit_code == 1
     line = _one_error_line(res.output)
     assert "estimate_table3.h5: layout 'table3' is not in" in line and "remove" in line
+
+
+def test_a_file_system_without_flock_runs_unlocked_with_a_warning(tmp_path, monkeypatch):
+    import errno
+    import fcntl
+
+    def no_locks(fd, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_locks)
+    said = []
+    with artefacts.workdir_lock(tmp_path, on_no_lock=said.append):
+        (tmp_path / "x").write_text("ran")
+    assert said and "cannot be locked" in said[0]
+    assert (tmp_path / "x").read_text() == "ran"
+    assert not (tmp_path / artefacts.LOCK_NAME).exists()
