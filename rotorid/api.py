@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from rotorid.artefacts import ArtefactError, read_datasets, read_provenance
-from rotorid.config import Config, load_config, parse_config, to_problem
+from rotorid.artefacts import ArtefactError, read_datasets, read_provenance, workdir_lock
+from rotorid.config import Config, load_config, parse_config, resolve_config, to_problem
 
 if TYPE_CHECKING:
     from rotorid.stages.base import StageContext
@@ -48,8 +48,8 @@ def run(
 
     Parameters
     ----------
-    config : path of a YAML config, a validated :class:`rotorid.config.Config`, or a plain
-        mapping (validated here). A config object is also written to
+    config : path of a YAML config (or a shipped config's name, ``"paper"``), a validated
+        :class:`rotorid.config.Config`, or a plain mapping (validated here). A config object is also written to
         ``<workdir>/rotorid_config.yaml`` (the report embeds the config file's text).
     workdir : work directory of the artefacts (created if missing).
     stages : any of :data:`STAGES`, run in pipeline order; default: all of them (what
@@ -73,7 +73,9 @@ def run(
         For an unknown stage name.
     rotorid.config.ConfigError, rotorid.artefacts.ArtefactError, KeyError
         As the command line (an invalid config, a missing or outdated input artefact, an
-        unknown layout), before the failing stage writes anything.
+        unknown layout), before the failing stage writes anything;
+        :class:`rotorid.artefacts.WorkdirBusy` if another rotorid holds the work
+        directory for more than 10 s.
     """
     from rotorid.stages.base import StageContext
 
@@ -83,7 +85,8 @@ def run(
         raise ValueError(f"unknown stage {unknown[0]!r}; stages are {', '.join(STAGES)}")
     workdir = Path(workdir)
     if isinstance(config, (str, Path)):
-        cfg, cfg_path = load_config(config), Path(config)
+        cfg_path = resolve_config(config)  # a file, or a shipped config's name ("paper")
+        cfg = load_config(cfg_path)
     else:
         cfg = config if isinstance(config, Config) else parse_config(dict(config), "<mapping>")
         workdir.mkdir(parents=True, exist_ok=True)
@@ -93,7 +96,8 @@ def run(
     to_problem(cfg)  # resolves referenced files (polar) before anything runs
     ctx = StageContext(config=cfg, config_path=cfg_path, workdir=workdir, force=force,
                        quiet=quiet)
-    return run_stages(ctx, wanted, layouts, measurements)
+    with workdir_lock(workdir):  # one writer per work directory, as the command line
+        return run_stages(ctx, wanted, layouts, measurements)
 
 
 def run_stages(

@@ -13,11 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.markup import escape
 
 from rotorid import artefacts
-from rotorid.progress import progress_bar
-from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.progress import markup, progress_bar
+from rotorid.stages.base import StageContext, StageOutcome, check_sections, run_cached
 from rotorid.stages.coords import (
     ComponentUnits,
     channel_coords,
@@ -32,7 +31,9 @@ from rotorid.stages.coords import (
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
-SCHEMA_VERSION = 2
+#: 2: sealed (SHA-256 user block), Fletcher-32, config_sections; 3: netCDF-4 layout
+#: (dimension scales, coordinates, per-component units, azimuth, config_yaml).
+SCHEMA_VERSION = 3
 
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
@@ -164,7 +165,12 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
     own: np.ndarray | None = None
     if measurements is None:
         src = ctx.path(REFERENCE_OUTPUT)
-        artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        prov = artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        check_sections(
+            ctx, "estimate", src, prov, layout=layout,
+            remedy="rerun `rotorid simulate-reference` (or `rotorid run`) with this config, "
+                   f"or estimate with the config {src.name} was made with",
+        )
         role = "reference"
     else:
         from rotorid.measurements import read_measurement_csv
@@ -183,17 +189,24 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                 f"{src}: {ys.shape[0]} samples but the config's time grid has {n_steps + 1}; "
                 "rerun `rotorid simulate-reference --force`"
             )
+        # Compile every kernel of the filter (or load it from numba's on-disk cache) on a
+        # two-step run first, so that the timed loop measures filtering alone and the
+        # real-time factor means the same on a first run and on a later one.
+        t0 = time.perf_counter()
+        run_rotor_filter(pb, lay, ys[: min(3, ys.shape[0])])
+        compile_seconds = time.perf_counter() - t0
         t0 = time.perf_counter()
         with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
             est = run_rotor_filter(pb, lay, ys, progress=adv)
         wall = time.perf_counter() - t0
         for w in est.warnings:
-            ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
+            ctx.say(markup("[yellow]warning[/] [{}]: {}", layout, w))
         sim_seconds = n_steps * pb.simulation.dt
         datasets = _estimate_datasets(pb, est, names, ys)
         attrs = {
             "layout": layout,
             "wall_seconds_filter": wall,
+            "wall_seconds_compile": compile_seconds,
             "steps_per_second": n_steps / wall,
             "realtime_factor": sim_seconds / wall,
             "nis_mean": float(np.nanmean(est.nis[1:])),

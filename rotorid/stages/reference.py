@@ -17,7 +17,9 @@ from rotorid.stages.coords import (
     rotor_coords,
 )
 
-SCHEMA_VERSION = 2
+#: 2: sealed (SHA-256 user block), Fletcher-32, config_sections; 3: netCDF-4 layout
+#: (dimension scales, coordinates, per-component units, azimuth, config_yaml).
+SCHEMA_VERSION = 3
 OUTPUT = "reference.h5"
 
 

@@ -86,18 +86,18 @@ def test_every_group_opens_with_named_dims_and_coordinates(full, name, engine):
 
 def test_names_sit_on_their_own_axes(full):
     xr = pytest.importorskip("xarray")
-    with xr.open_dataset(full / "reference.h5", group="aero") as ds:
+    with xr.open_dataset(full / "reference.h5", group="aero", engine="h5netcdf") as ds:
         assert ds["hinge_names"].dims == ("hinge",)
         assert ds["hinge_angles"].dims == ("time", "blade", "hinge")
         assert ds["lift"].dims == ("time", "blade", "station")
         np.testing.assert_allclose(ds["station"].values, ds["lift"]["station"].values)
-    with xr.open_dataset(full / "estimate_table3.h5") as ds:
+    with xr.open_dataset(full / "estimate_table3.h5", engine="h5netcdf") as ds:
         assert ds["input_bodies"].dims == ("input",)
         assert list(ds["input"].values) == ["elem3", "elem4"]
         assert ds["P_input"].dims == ("time", "blade", "input", "input2")
         assert ds["innovations"].dims == ("time", "channel")
         assert ds["innovations"].sizes["channel"] == 10
-    with xr.open_dataset(full / "lift_table3.h5", group="direct") as ds:
+    with xr.open_dataset(full / "lift_table3.h5", group="direct", engine="h5netcdf") as ds:
         assert ds["p"].dims == ("time", "blade", "input")
 
 
@@ -152,7 +152,7 @@ def test_config_text_and_no_machine_paths(full):
         for p in machine:
             assert p not in raw, f"{name} names {p!r}"
         with h5py.File(full / name) as fh:
-            assert parse_config(yaml.safe_load(fh.attrs["config_yaml"])) == cfg
+            assert parse_config(yaml.safe_load(fh.attrs["config_yaml"])).model_dump() == cfg.model_dump()
 
 
 def test_summary_store_is_smaller_and_feeds_lift_and_report(full, summary):

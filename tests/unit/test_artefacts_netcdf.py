@@ -123,7 +123,7 @@ def test_artefact_mode_honours_umask(tmp_path, mask, mode):
 def test_config_yaml_is_the_validated_config_without_machine_paths(tmp_path):
     cfg = load_config(ROOT / "configs" / "smoke.yaml")
     text = config_yaml(cfg)
-    assert parse_config(yaml.safe_load(text)) == cfg
+    assert parse_config(yaml.safe_load(text)).model_dump() == cfg.model_dump()
     polar = tmp_path / "deep" / "polar.csv"
     polar.parent.mkdir()
     polar.write_text("alpha_deg,cl,cd\n-10,-1,0.01\n0,0,0.008\n10,1,0.01\n")

@@ -217,7 +217,8 @@ def test_missing_and_outdated_artefacts_are_clear_errors(tmp_path):
         load_inputs(tmp_path)
     sv = SCHEMA_VERSIONS["estimate"]
     with pytest.raises(ArtefactError, match=f"schema version {sv}"):
-        load_inputs(tmp_path, layouts=["table2"], schema_versions={**SCHEMA_VERSIONS, "estimate": sv + 1})
+        load_inputs(tmp_path, layouts=["table2"],
+                    schema_versions={**SCHEMA_VERSIONS, "estimate": sv + 1})
     (tmp_path / "user_model.h5").unlink()
     with pytest.raises(ArtefactError, match="rotorid simulate-user-model"):
         load_inputs(tmp_path, layouts=["table2"])
