@@ -563,7 +563,7 @@ STAGE_READS: dict[str, tuple[str, ...]] = {
         "noise",
         "filter",
     ),
-    "reconstruct-lift": ("rotor", "blade", "flight", "aero", "lift"),
+    "reconstruct-lift": ("rotor", "blade", "flight", "aero", "lift", "simulation.aero_ramp"),
     "report": ("report",),
 }
 

@@ -15,13 +15,20 @@ Beyond the seed, the filter covariance of the body velocities is propagated thro
 fit and the lift formula (first-order linearisation, including the inflow's dependence on
 the velocities through eq. 18) into a standard deviation of dL(r).
 
+The loads may follow a known schedule ``s(t)`` in [0, 1] (``load_scale``): the config's C1
+aerodynamic ramp :func:`rotorid.spec.c1_ramp` with ``simulation.aero_ramp``, the user's own
+load schedule that the simulators apply (and the reference's inflow balances the ramped
+thrust). Then ``dL = s(t) f(v, lambda)`` with lambda solving eq. 18 for the ramped thrust,
+as the reference does; without it the reconstruction would show the full-load thrust
+(416 N on the smoke case) at t = 0, where the loaded rotor starts from zero.
+
 Nothing here reads the reference model: the inputs are the estimator's output only.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -98,6 +105,7 @@ def reconstruct_lift(
     v_cov: np.ndarray | None = None,
     n_stations: int = 50,
     progress: Callable[[int], None] | None = None,
+    load_scale: np.ndarray | None = None,
 ) -> LiftReconstruction:
     """Reconstruct dL(r, t) from estimated body velocities (seed Section 5.3).
 
@@ -115,6 +123,9 @@ def reconstruct_lift(
         Stations evenly spaced from the root cut-out (blade root) to the tip.
     progress : callable, optional
         Called with the step index.
+    load_scale : ndarray, shape (n_t,), optional, -
+        Known load schedule ``s(t)`` in [0, 1] multiplying every station load (e.g.
+        ``c1_ramp(t, aero_ramp)``); default 1 (loads full from the first step).
 
     Returns
     -------
@@ -135,6 +146,10 @@ def reconstruct_lift(
     lift_std = np.full((n_t, n_bl, n_stations), np.nan)
     lam_t = np.empty(n_t)
     thrust_t = np.empty(n_t)
+    s_t = np.ones(n_t) if load_scale is None else np.asarray(load_scale, dtype=float)
+    if s_t.shape != (n_t,) or not np.all(np.isfinite(s_t)) or np.any(s_t < 0):
+        raise ValueError(f"load_scale must be finite, >= 0, shape ({n_t},); got shape "
+                         f"{s_t.shape}")
     lam_prev: float | None = None
     for k0 in range(0, n_t, _CHUNK):
         ks = slice(k0, min(n_t, k0 + _CHUNK))
@@ -143,10 +158,12 @@ def reconstruct_lift(
         r_all = np.broadcast_to(r, shape).ravel()
         c_all = np.broadcast_to(chord, shape).ravel()
         vin, vout = v_in[ks].ravel(), v_out[ks].ravel()
+        s_all = np.repeat(s_t[ks], n_bl * n_stations)
 
-        def loads(vin_, vout_, lam_):
+        def loads(vin_, vout_, lam_, s_all=s_all, r_all=r_all, c_all=c_all):
             lam_e = np.repeat(lam_, n_bl * n_stations)
-            return station_loads(r_all, vin_, vout_, theta, lam_e, om, R, c_all, rho, aero)
+            return _scaled(station_loads(r_all, vin_, vout_, theta, lam_e, om, R, c_all, rho,
+                                         aero), s_all)
 
         def thrust_fn(lam_, vin=vin, vout=vout, loads=loads, shape=shape):
             s_ = loads(vin, vout, lam_)
@@ -154,22 +171,28 @@ def reconstruct_lift(
             d = np.einsum("tbs,s->t", s_.dthrust_dlambda_per_length.reshape(shape), w_r)
             return t, d
 
-        if lam_prev is None:
-            # Hover first guess (seed, after eq. 18) for the first step only.
-            def scalar_thrust(x: float, thrust_fn=thrust_fn) -> tuple[float, float]:
+        if lam_prev is None and np.any(s_t[ks] > 0.0):
+            # Hover first guess (seed, after eq. 18) for the first loaded chunk only
+            # (at the most loaded step: Newton on the convex eq. 18 then comes down to
+            # every lighter step of the chunk monotonically)
+            i0 = int(np.argmax(s_t[ks]))
+
+            def scalar_thrust(x: float, thrust_fn=thrust_fn, i0=i0) -> tuple[float, float]:
                 t, d = thrust_fn(np.full(m, x))
-                return float(t[0]), float(d[0])
+                return float(t[i0]), float(d[i0])
 
             lam_prev = solve_uniform_inflow(
                 scalar_thrust,
                 rho, rotor.disk_area, om, R, rotor.advance_ratio,
                 aero.inflow_tolerance, aero.inflow_max_iterations,
             ).lambda_i
+        # No load, no inflow: lambda = 0 solves eq. 18 exactly (g = 0 there).
+        guess = np.where(s_t[ks] > 0.0, 0.0 if lam_prev is None else lam_prev, 0.0)
         lam, thr = solve_uniform_inflow_batch(
             thrust_fn, rho, rotor.disk_area, om, R, rotor.advance_ratio,
-            aero.inflow_tolerance, aero.inflow_max_iterations, np.full(m, lam_prev),
+            aero.inflow_tolerance, aero.inflow_max_iterations, guess,
         )
-        lam_prev = float(lam[-1])
+        lam_prev = float(lam[-1]) if s_t[ks.stop - 1] > 0.0 else lam_prev
         lam_t[ks], thrust_t[ks] = lam, thr
         base = loads(vin, vout, lam)
         lift[ks] = base.lift_per_length.reshape(shape)
@@ -185,6 +208,21 @@ def reconstruct_lift(
 
 #: Time steps reconstructed together (bounds the memory of the vectorised evaluation).
 _CHUNK = 1000
+
+
+def _scaled(loads, s: np.ndarray):
+    """The station loads times the schedule ``s`` (same shape): every force per length and
+    its lambda derivative scale; angles do not."""
+    if np.all(s == 1.0):
+        return loads
+    return replace(
+        loads,
+        lift_per_length=s * loads.lift_per_length,
+        drag_per_length=s * loads.drag_per_length,
+        thrust_per_length=s * loads.thrust_per_length,
+        inplane_force_per_length=s * loads.inplane_force_per_length,
+        dthrust_dlambda_per_length=s * loads.dthrust_dlambda_per_length,
+    )
 
 
 def _lift_std(loads, vin, vout, lam, base, w_r, A, cov, scale, mu, shape) -> np.ndarray:
@@ -217,7 +255,9 @@ def _lift_std(loads, vin, vout, lam, base, w_r, A, cov, scale, mu, shape) -> np.
     safe = np.where(s > 0, s, 1.0)
     dg_dlam = 2.0 * s + np.where(s > 0, 2.0 * lam * lam / safe, 0.0) - dT_dlam / scale
     # Sensitivity of lambda to each blade's body velocities: (m, n_bl, 2 n_b).
-    dlam = np.concatenate([dT_din @ A, dT_dout @ A], axis=2) / (scale * dg_dlam[:, None, None])
+    # dg/dlambda = 0 only without load (lambda = 0, s(t) = 0): no lift, no sensitivity.
+    dg_safe = np.where(dg_dlam != 0.0, dg_dlam, np.inf)
+    dlam = np.concatenate([dT_din @ A, dT_dout @ A], axis=2) / (scale * dg_safe[:, None, None])
     # Own-blade Jacobian of dL (m, n_bl, n_s, 2 n_b) and the lambda path to every blade.
     J_own = np.concatenate([dL_din[..., None] * A, dL_dout[..., None] * A], axis=3)
     # var_b = J_bb C_b J_bb^T + sum_b' (c_b dlam_b') C_b' (c_b dlam_b')^T, J_bb = J_own + c dlam_b

@@ -19,7 +19,7 @@ import yaml
 from rich.markup import escape
 from rich.table import Table
 
-from rotorid.report.figures import FIGURES, ReportStyle
+from rotorid.report.figures import ReportStyle, report_figures
 from rotorid.report.html import format_value, render_index
 from rotorid.report.inputs import SCHEMA_VERSIONS, discover_layouts, load_inputs
 from rotorid.report.measured import (
@@ -29,6 +29,7 @@ from rotorid.report.measured import (
     measured_metrics,
 )
 from rotorid.report.metrics import compute_metrics
+from rotorid.report.planform import Planform
 
 FIGURES_DIR = "figures"
 _MEASURED_INTRO = """Estimates from your own measurements (<code>rotorid estimate
@@ -49,7 +50,7 @@ class ReportResult:
     metrics : dict
         The content of ``metrics.json``.
     figures : list of Path
-        ``out_dir/figures/fig06_*.png`` ... ``fig16_*.png``.
+        Every PNG of ``out_dir/figures/``, in page order (docs/metrics.md lists them).
     index : Path
         ``out_dir/index.html``.
     """
@@ -71,8 +72,23 @@ def omega_from_config(config_yaml: str) -> float:
     return rpm * 2.0 * math.pi / 60.0
 
 
-def _caption(fn) -> str:
-    return " ".join((fn.__doc__ or fn.__name__).split("\n\n")[0].split())
+def filter_checks(metrics: Mapping[str, Mapping[str, float]],
+                  warnings: Mapping[str, Sequence[str] | None]) -> dict[str, dict]:
+    """The page's "Filter checks" per layout: a NIS line from ``metrics`` and the warnings."""
+    out: dict[str, dict] = {}
+    for lay, warns in warnings.items():
+        line = ""
+        nis = metrics.get("nis_mean", {}).get(lay)
+        n_y = metrics.get("n_measurements", {}).get(lay)
+        inside = metrics.get("nis_fraction_in_95pct_bounds", {}).get(lay)
+        if nis is not None:
+            line = f"NIS mean {nis:.4g}" + (f" (expected {n_y:.0f})" if n_y is not None else "")
+            if inside is not None:
+                line += (f"; {100 * inside:.1f} % of the steps inside the 95 % chi-square "
+                         "bounds (95 % when the filter is consistent)")
+            line += "."
+        out[lay] = {"nis_line": line, "warnings": None if warns is None else list(warns)}
+    return out
 
 
 def _replace_dir(tmp: Path, out_dir: Path) -> None:
@@ -101,6 +117,7 @@ def build_report(
     omega: float | None = None,
     layouts: Sequence[str] | None = None,
     schema_versions: Mapping[str, int] = SCHEMA_VERSIONS,
+    planform: Planform | None = None,
 ) -> ReportResult:
     """Read the artefacts of ``workdir`` and write the report into ``out_dir``.
 
@@ -123,6 +140,9 @@ def build_report(
     layouts : sequence of str, optional
         Default: every ``estimate_<layout>.h5`` present.
     schema_versions : mapping of stage name to int
+    planform : Planform, optional
+        Blade geometry of the layout drawings (the stage passes the validated config's);
+        default: from the artefacts and ``config_yaml``.
 
     Raises
     ------
@@ -148,16 +168,17 @@ def build_report(
         tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
         (tmp / METRICS).write_text(json.dumps(metrics, indent=2) + "\n")
         if measured:
-            made = measured_figures(runs, w, style, tmp / FIGURES_DIR)
-            paths = [p for p, _ in made]
-            rel = [(f"{FIGURES_DIR}/{p.name}", cap) for p, cap in made]
-            html = render_index(metrics, rel, config_yaml, provenance,
-                                title="rotorid report: your measurements", intro=_MEASURED_INTRO)
+            made = measured_figures(runs, w, style, tmp / FIGURES_DIR, planform, config_yaml)
+            warnings = {lay: run.warnings for lay, run in runs.items()}
+            title, intro = "rotorid report: your measurements", _MEASURED_INTRO
         else:
-            paths = [f(inputs, w, style, tmp / FIGURES_DIR) for f in FIGURES]
-            rel = [(f"{FIGURES_DIR}/{p.name}", _caption(f))
-                   for p, f in zip(paths, FIGURES, strict=True)]
-            html = render_index(metrics, rel, config_yaml, provenance)
+            made = report_figures(inputs, w, style, tmp / FIGURES_DIR, planform, config_yaml)
+            warnings = {lay: est.warnings for lay, est in inputs.estimates.items()}
+            title, intro = "rotorid report", None
+        paths = [f.path for f in made]
+        rel = [(f"{FIGURES_DIR}/{f.path.name}", f.caption, f.section) for f in made]
+        html = render_index(metrics, rel, config_yaml, provenance, title=title, intro=intro,
+                            checks=filter_checks(metrics, warnings))
         (tmp / INDEX).write_text(html, encoding="utf-8")
         _replace_dir(tmp, out_dir)
     except BaseException:

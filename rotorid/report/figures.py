@@ -1,99 +1,111 @@
-"""The seed's Figures 6-16, reproduced with matplotlib (Agg backend, no display).
+"""Every figure of the reference report, with matplotlib (Agg backend, no display).
 
-One function per figure; each takes the loaded inputs, the rotor speed and a
-:class:`ReportStyle`, writes one PNG into a folder and returns its path. The spanwise axis
-is the radius from the hub centre, m. Displacement errors are plotted as
+The report is layout-agnostic: every layout of the work directory gets the same set of
+figures, named after it (file names use a file-safe slug of the layout name). The seed's
+Figs. 6-16 keep their numbers for the *paper roles*: the first layout (in the order the
+report is given, the config's order under ``rotorid run``) plays the seed's Table 2
+(Figs. 11, 12, 14, 15), the second the seed's Table 3 (Figs. 13, 16); their files start
+``figNN_``. Nothing depends on what the layouts are called.
+
+Per layout: a drawing of the layout on the planform, measured vs estimated signals (every
+channel), fixed-frame y-velocities, the direct input estimates with their ±2σ band, the
+reconstructed steady lift and its error along the span with the ±2σ band, the lift at
+three stations against time, the flap and lag hinge angles, the NIS with its chi-square
+bounds and the innovations. For the whole run: Figs. 6-10 and the rotor thrust and inflow
+against time. Blades are told apart by colour and marker (:mod:`rotorid.report.style`).
+
+The spanwise axis is the radius from the hub centre, m. Displacement errors are plotted as
 ``100 (model - reference) / max |reference|`` at the body centres, so the largest absolute
 value on a plot equals the corresponding distribution error of ``metrics.json``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from rotorid.report.inputs import ReportInputs  # noqa: E402
-from rotorid.report.metrics import (  # noqa: E402
-    body_index,
+from rotorid.report.channels import parse_channels
+from rotorid.report.diagnostics import (
+    hinge_angle_figure,
+    innovations_figure,
+    nis_figure,
+    pick_stations,
+    sensor_figure,
+)
+from rotorid.report.inputs import ReportInputs
+from rotorid.report.metrics import (
     estimate_steady_displacement_z,
     interp_along,
     last_revolutions,
+    parse_body,
     pointwise_error_pct,
+    reference_lift_at,
     reference_velocity_y_at_bodies,
     velocity_bodies,
 )
+from rotorid.report.planform import (
+    Planform,
+    draw_sensor_layout,
+    planform_from_artefacts,
+)
+from rotorid.report.style import (
+    ReportStyle,
+    blade_style,
+    file_slugs,
+    layout_color,
+    layout_marker,
+    plt,
+    save,
+)
 
-_LINESTYLES = ("-", "--", ":", "-.")
-_LAYOUT_MARKERS = ("o", "s", "^", "D", "v")
+__all__ = ["BAND_NOTE", "ReportFigure", "ReportStyle", "report_figures", "seed_roles"]
+
+#: What the ±2σ bands of the lift hold (said in every caption that shows one).
+BAND_NOTE = ("the band is ±2σ of the estimation noise only: the filter covariance of the body "
+             "velocities propagated through the lift formula (model error is not included)")
+INPUT_BAND_NOTE = ("the band is ±2σ of the filter's input covariance P_input (estimation "
+                   "noise only, model error not included)")
 
 
 @dataclass(frozen=True)
-class ReportStyle:
-    """Figure appearance (from the config's ``report`` section).
+class ReportFigure:
+    """One figure of the page.
 
     Attributes
     ----------
-    dpi : int
-        Resolution, dots per inch.
-    reference_color, estimate_color, user_model_color : str
-        Matplotlib colours of the reference, the estimates and the open-loop user model.
+    path : Path
+        The PNG written.
+    caption : str
+        Plain text (escaped when rendered).
+    section : str
+        Heading it sits under: ``"Model and reference"``, ``"Layout <name>"`` or ``"Rotor"``.
+    seed : int or None
+        The seed's figure number it reproduces, if any.
     """
 
-    dpi: int = 120
-    reference_color: str = "black"
-    estimate_color: str = "tab:red"
-    user_model_color: str = "tab:blue"
+    path: Path
+    caption: str
+    section: str
+    seed: int | None = None
 
 
-def _save(fig: Figure, out_dir: Path, name: str, style: ReportStyle) -> Path:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / name
-    fig.tight_layout()
-    fig.savefig(path, dpi=style.dpi)
-    plt.close(fig)
-    return path
+def seed_roles(layouts: Sequence[str]) -> dict[str, dict[str, int]]:
+    """Seed figure number of each per-layout figure kind, by layout (see module docstring)."""
+    roles: dict[str, dict[str, int]] = {lay: {} for lay in layouts}
+    if layouts:
+        roles[layouts[0]] = {"sensors": 11, "velocity_y": 12, "lift_direct": 14,
+                             "lift_distribution": 15}
+    if len(layouts) > 1:
+        roles[layouts[1]] = {"velocity_y": 13, "lift_distribution": 16}
+    return roles
 
 
-def _layout_color(style: ReportStyle, i: int) -> str:
-    """The estimate colour for the first layout, then the default cycle (skipping it)."""
-    if i == 0:
-        return style.estimate_color
-    cycle = [c for c in ("tab:green", "tab:purple", "tab:orange", "tab:brown")
-             if c != style.estimate_color]
-    return cycle[(i - 1) % len(cycle)]
-
-
-def pick_layout(inputs: ReportInputs, wanted: str, avoid: tuple[str, ...] = ()) -> tuple[str, str]:
-    """The layout called ``wanted`` if present, else the first available one not in ``avoid``
-    (else the first available one).
-
-    Returns
-    -------
-    (layout, note) : the layout name and a title note, ``""`` or ``" (table2 absent: layout X)"``.
-    """
-    if wanted in inputs.estimates:
-        return wanted, ""
-    lays = list(inputs.layouts)
-    lay = ([x for x in lays if x not in avoid] or lays)[0]
-    return lay, f" ({wanted} absent: layout {lay})"
-
-
-def first_layout(inputs: ReportInputs) -> tuple[str, str]:
-    """The layout of Figs. 11, 12, 14 and 15: ``table2``, else the first other than ``table3``."""
-    return pick_layout(inputs, "table2", avoid=("table3",))
-
-
-def second_layout(inputs: ReportInputs) -> tuple[str, str]:
-    """The layout of Figs. 13 and 16: ``table3``, else the first other than the first layout's."""
-    return pick_layout(inputs, "table3", avoid=(first_layout(inputs)[0],))
+def _seed_suffix(n: int | None) -> str:
+    return f" (seed Fig. {n})" if n else ""
 
 
 # ----------------------------------------------------------------------------- 6-10
@@ -103,11 +115,11 @@ def _displacement_figure(inputs: ReportInputs, case: str, style: ReportStyle) ->
     rc, uc = inputs.reference.case(case), inputs.user_model.case(case)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for b in range(rc.steady_displacement_z.shape[0]):
-        ls = _LINESTYLES[b % len(_LINESTYLES)]
-        ax.plot(rc.node_radius, 1e3 * rc.steady_displacement_z[b], ls, marker="o",
-                color=style.reference_color, label=f"reference (nodes), blade {b}")
-        ax.plot(uc.body_radius, 1e3 * uc.steady_displacement_z[b], ls, marker="s",
-                color=style.user_model_color, label=f"user model (body centres), blade {b}")
+        ax.plot(rc.node_radius, 1e3 * rc.steady_displacement_z[b],
+                **blade_style(style.reference_color, b), label=f"reference (nodes), blade {b}")
+        ax.plot(uc.body_radius, 1e3 * uc.steady_displacement_z[b],
+                **blade_style(style.user_model_color, b),
+                label=f"user model (body centres), blade {b}")
     ax.set_xlabel("radius r [m]")
     ax.set_ylabel("steady vertical displacement z [mm]")
     ax.grid(True, alpha=0.3)
@@ -134,206 +146,398 @@ def _error_figure(inputs: ReportInputs, case: str, style: ReportStyle):
     r, err = _user_model_error(inputs, case)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for b in range(err.shape[0]):
-        ax.plot(r, err[b], _LINESTYLES[b % len(_LINESTYLES)], marker="s",
-                color=style.user_model_color, label=f"user model vs reference, blade {b}")
+        ax.plot(r, err[b], **blade_style(style.user_model_color, b),
+                label=f"user model vs reference, blade {b}")
     return fig, ax
 
 
-def fig06(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 6: steady vertical displacement along the span, rotation + gravity."""
+def fig06(inputs: ReportInputs, omega: float, style: ReportStyle) -> Figure:
     fig = _displacement_figure(inputs, "gravity", style)
-    fig.axes[0].set_title("Fig. 6 - rotating blades under gravity: steady vertical "
-                          "displacement", fontsize=10)
-    return _save(fig, out_dir, "fig06_displacement_gravity.png", style)
+    fig.axes[0].set_title("Rotating blades under gravity: steady vertical displacement"
+                          + _seed_suffix(6), fontsize=10)
+    return fig
 
 
-def fig07(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 7: relative error of the user model's displacement (Fig. 6), percent."""
+def fig07(inputs: ReportInputs, omega: float, style: ReportStyle) -> Figure:
     fig, ax = _error_figure(inputs, "gravity", style)
-    _error_axes(ax, "Fig. 7 - gravity: relative error of the user-model displacement")
-    return _save(fig, out_dir, "fig07_displacement_error_gravity.png", style)
+    _error_axes(ax, "Gravity: relative error of the user-model displacement" + _seed_suffix(7))
+    return fig
 
 
-def fig08(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 8: as Fig. 6 with aerodynamics."""
+def fig08(inputs: ReportInputs, omega: float, style: ReportStyle) -> Figure:
     fig = _displacement_figure(inputs, "aero", style)
-    fig.axes[0].set_title("Fig. 8 - rotating blades, gravity + aerodynamics: steady vertical "
-                          "displacement", fontsize=10)
-    return _save(fig, out_dir, "fig08_displacement_aero.png", style)
+    fig.axes[0].set_title("Rotating blades, gravity + aerodynamics: steady vertical "
+                          "displacement" + _seed_suffix(8), fontsize=10)
+    return fig
 
 
-def fig09(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 9: as Fig. 7 with aerodynamics."""
+def fig09(inputs: ReportInputs, omega: float, style: ReportStyle) -> Figure:
     fig, ax = _error_figure(inputs, "aero", style)
-    _error_axes(ax, "Fig. 9 - gravity + aerodynamics: relative error of the user-model "
-                    "displacement")
-    return _save(fig, out_dir, "fig09_displacement_error_aero.png", style)
+    _error_axes(ax, "Gravity + aerodynamics: relative error of the user-model displacement"
+                + _seed_suffix(9))
+    return fig
 
 
-def fig10(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 10: relative error of the estimated displacement field, every layout,
-    against the open-loop user model's (Fig. 9) for reference."""
+def fig10(inputs: ReportInputs, omega: float, style: ReportStyle) -> Figure:
     r, err = _user_model_error(inputs, "aero")
     rc = inputs.reference.aero
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    ax.plot(r, err[0], "--", marker="s", color=style.user_model_color,
+    ax.plot(r, err[0], "--", marker="x", color=style.user_model_color,
             label="open-loop user model, blade 0")
     for i, (lay, est) in enumerate(inputs.estimates.items()):
         z = estimate_steady_displacement_z(est, omega)
         ref_at = interp_along(est.body_radius, rc.node_radius, rc.steady_displacement_z)
         e = pointwise_error_pct(ref_at, z)
-        ax.plot(est.body_radius, e[0], "-", marker=_LAYOUT_MARKERS[i % len(_LAYOUT_MARKERS)],
-                color=_layout_color(style, i), label=f"estimate, layout {lay}, blade 0")
-    _error_axes(ax, "Fig. 10 - gravity + aerodynamics: relative error of the estimated "
-                    "displacement")
-    return _save(fig, out_dir, "fig10_displacement_error_estimate.png", style)
-
-
-# ----------------------------------------------------------------------------- 11-14
-
-
-def _channel_label(name: str) -> tuple[str, str]:
-    """Readable label and unit of a channel ``blade<b>/<body>/<quantity>/<dir>/<frame>``."""
-    parts = name.split("/")
-    unit = "m/s" if "velocity" in parts else "m"
-    return name.replace("/", " "), unit
-
-
-def fig11(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path,
-          max_channels: int = 4, n_rev: float = 2.0) -> Path:
-    """Seed Fig. 11: measured vs estimated sensor signals (layout table2), last revolutions."""
-    lay, note = first_layout(inputs)
-    est = inputs.estimates[lay]
-    fig = sensor_figure(est.time, est.measured, est.estimated, est.channel_names, omega,
-                        style, max_channels, n_rev)
-    fig.suptitle(f"Fig. 11 - sensor signals, layout {lay}{note}", fontsize=10)
-    return _save(fig, out_dir, "fig11_sensors_table2.png", style)
-
-
-def sensor_figure(time: np.ndarray, measured: np.ndarray, estimated: np.ndarray,
-                  names, omega: float, style: ReportStyle, max_channels: int = 4,
-                  n_rev: float = 2.0) -> Figure:
-    """Measured vs estimated channels of blade 0 (at most ``max_channels``), last revolutions.
-
-    ``measured``, ``estimated`` : (n_t, n_y), m or m/s; ``names`` the channel names.
-    """
-    names = list(names)
-    chosen = [j for j, n in enumerate(names) if n.startswith("blade0/")][:max_channels]
-    chosen = chosen or list(range(min(max_channels, len(names))))
-    sel = last_revolutions(time, omega, n_rev)
-    t = time[sel]
-    fig, axes = plt.subplots(len(chosen), 1, figsize=(7, 1.9 * len(chosen) + 0.8),
-                             sharex=True, squeeze=False)
-    for ax, j in zip(axes[:, 0], chosen, strict=True):
-        label, unit = _channel_label(names[j])
-        ax.plot(t, measured[sel, j], ".", ms=2.5, color=style.reference_color,
-                label="measured")
-        ax.plot(t, estimated[sel, j], "-", lw=1.3, color=style.estimate_color,
-                label="estimated (a posteriori)")
-        ax.set_ylabel(f"[{unit}]")
-        ax.set_title(label, fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("time t [s]")
+        ax.plot(est.body_radius, e[0], "-", marker=layout_marker(i),
+                color=layout_color(style, i), label=f"estimate, layout {lay}, blade 0")
+    _error_axes(ax, "Gravity + aerodynamics: relative error of the estimated displacement"
+                + _seed_suffix(10))
     return fig
 
 
-def _velocity_figure(inputs: ReportInputs, omega: float, style: ReportStyle, lay: str,
-                     title: str, n_rev: float = 2.0) -> Figure:
+# ----------------------------------------------------------------------------- per layout
+
+
+def _velocity_figure(inputs: ReportInputs, lay: str, omega: float, style: ReportStyle,
+                     n_rev: float = 2.0) -> Figure:
     est = inputs.estimates[lay]
     idx = velocity_bodies(est.body_radius.size)
     sel = last_revolutions(est.time, omega, n_rev)
     v_ref = reference_velocity_y_at_bodies(inputs, est.body_radius[idx])
+    ref_sel = last_revolutions(inputs.reference.time, omega, n_rev)
     fig, axes = plt.subplots(len(idx), 1, figsize=(7, 2.3 * len(idx) + 0.8), sharex=True,
                              squeeze=False)
+    n_bl = est.velocity_fixed.shape[1]
     for k, (ax, b) in enumerate(zip(axes[:, 0], idx, strict=True)):
-        ax.plot(est.time[sel], v_ref[sel, 0, k], "-", color=style.reference_color,
-                label="reference")
-        ax.plot(est.time[sel], est.velocity_fixed[sel, 0, b, 1], "--",
-                color=style.estimate_color, label=f"estimated, layout {lay}")
+        for bl in range(n_bl):
+            kw = blade_style(style.reference_color, bl, int(ref_sel.sum()))
+            kw["ls"] = "-"
+            ax.plot(inputs.reference.time[ref_sel], v_ref[ref_sel, bl, k], lw=1.0,
+                    label=f"reference, blade {bl}", **kw)
+            kw = blade_style(style.estimate_color, bl, int(sel.sum()))
+            kw["ls"] = "--"
+            ax.plot(est.time[sel], est.velocity_fixed[sel, bl, b, 1], lw=1.2,
+                    label=f"estimated, blade {bl}", **kw)
         ax.set_ylabel("v_y (fixed) [m/s]")
-        ax.set_title(f"elem{b + 1} (r = {est.body_radius[b]:.2f} m), blade 0", fontsize=9)
+        ax.set_title(f"elem{b + 1} (r = {est.body_radius[b]:.2f} m)", fontsize=9)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="upper right", ncol=2)
     axes[-1, 0].set_xlabel("time t [s]")
-    fig.suptitle(title, fontsize=10)
     return fig
 
 
-def fig12(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 12: fixed-frame y-velocities of elem3 and elem4, layout table2."""
-    lay, note = first_layout(inputs)
-    fig = _velocity_figure(inputs, omega, style, lay,
-                           f"Fig. 12 - in-plane (y) velocity, layout {lay}{note}")
-    return _save(fig, out_dir, "fig12_velocity_y_table2.png", style)
-
-
-def fig13(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 13: as Fig. 12, layout table3."""
-    lay, note = second_layout(inputs)
-    fig = _velocity_figure(inputs, omega, style, lay,
-                           f"Fig. 13 - in-plane (y) velocity, layout {lay}{note}")
-    return _save(fig, out_dir, "fig13_velocity_y_table3.png", style)
-
-
-def fig14(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 14: direct lift estimates on the input bodies vs the reference body lift."""
-    lay, note = first_layout(inputs)
+def _direct_lift_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
     est, ref = inputs.estimates[lay], inputs.reference
     n_p = len(est.input_bodies)
-    fig, axes = plt.subplots(max(n_p, 1), 1, figsize=(7, 2.3 * max(n_p, 1) + 0.8),
+    fig, axes = plt.subplots(max(n_p, 1), 1, figsize=(7, 2.5 * max(n_p, 1) + 0.8),
                              sharex=True, squeeze=False)
+    n_bl = est.p.shape[1]
     for j, (ax, name) in enumerate(zip(axes[:, 0], est.input_bodies, strict=False)):
-        b = body_index(name)
-        ax.plot(ref.time, ref.body_lift[:, 0, b], "-", color=style.reference_color,
-                label="reference body lift")
-        ax.plot(est.time, est.p[:, 0, j], "--", color=style.estimate_color,
-                label=f"estimated input, layout {lay}")
+        b_idx = parse_body(name)
+        lo_hi = []
+        for bl in range(n_bl):
+            if b_idx is not None and 0 <= b_idx < ref.body_lift.shape[2]:
+                kw = blade_style(style.reference_color, bl, ref.time.size)
+                kw["ls"] = "-"
+                ax.plot(ref.time, ref.body_lift[:, bl, b_idx], lw=1.0,
+                        label=f"reference body lift, blade {bl}", **kw)
+                lo_hi.append(ref.body_lift[:, bl, b_idx])
+            kw = blade_style(style.estimate_color, bl, est.time.size)
+            sd = np.sqrt(np.maximum(est.p_cov[:, bl, j, j], 0.0))
+            ax.fill_between(est.time, est.p[:, bl, j] - 2 * sd, est.p[:, bl, j] + 2 * sd,
+                            color=kw["color"], alpha=0.18, lw=0,
+                            label=f"±2σ (P_input), blade {bl}")
+            kw["ls"] = "--"
+            ax.plot(est.time, est.p[:, bl, j], lw=1.2, label=f"estimated input, blade {bl}", **kw)
+            lo_hi.append(est.p[:, bl, j])
+        _limit_to_data(ax, lo_hi)
         ax.set_ylabel("lift [N]")
-        ax.set_title(f"{name}, blade 0", fontsize=9)
+        ax.set_title(f"input on {name}" + ("" if b_idx is not None else
+                                           " (not a body name: no reference)"), fontsize=9)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=6, loc="lower right", ncol=2)
     axes[-1, 0].set_xlabel("time t [s]")
-    fig.suptitle(f"Fig. 14 - direct lift estimation, layout {lay}{note}", fontsize=10)
-    return _save(fig, out_dir, "fig14_lift_direct.png", style)
+    return fig
 
 
-# ----------------------------------------------------------------------------- 15-16
+def _limit_to_data(ax, series: list[np.ndarray], pad: float = 0.25) -> None:
+    """Keep the y-axis on the signals (a wide start-up band would flatten them)."""
+    vals = np.concatenate([np.asarray(s).ravel() for s in series]) if series else np.array([])
+    vals = vals[np.isfinite(vals)]
+    if vals.size:
+        lo, hi = float(vals.min()), float(vals.max())
+        span = max(hi - lo, 1e-9 * max(abs(hi), 1.0), 1e-12)
+        ax.set_ylim(lo - pad * span, hi + pad * span)
 
 
-def _lift_figure(inputs: ReportInputs, style: ReportStyle, lay: str, title: str) -> Figure:
+def _lift_distribution_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
     lift, ref = inputs.lifts[lay], inputs.reference
     r = lift.station_radius
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    lo = lift.steady_lift[0] - 2.0 * lift.steady_lift_std[0]
-    hi = lift.steady_lift[0] + 2.0 * lift.steady_lift_std[0]
-    ax.fill_between(r, lo, hi, color=style.estimate_color, alpha=0.2, lw=0,
-                    label="± 2σ of the estimation noise (model error not included)")
-    ax.plot(r, lift.steady_lift[0], "-", color=style.estimate_color,
-            label=f"reconstructed, layout {lay}")
-    ax.plot(ref.station_radius, ref.steady_lift[0], "o-", ms=4, lw=0.8,
-            color=style.reference_color, label="reference (aero stations)")
+    for b in range(lift.steady_lift.shape[0]):
+        kw = blade_style(style.estimate_color, b, r.size)
+        lo = lift.steady_lift[b] - 2.0 * lift.steady_lift_std[b]
+        hi = lift.steady_lift[b] + 2.0 * lift.steady_lift_std[b]
+        ax.fill_between(r, lo, hi, color=kw["color"], alpha=0.2, lw=0,
+                        label=f"±2σ (estimation noise), blade {b}")
+        ax.plot(r, lift.steady_lift[b], lw=1.2, label=f"reconstructed, blade {b}", **kw)
+    for b in range(ref.steady_lift.shape[0]):
+        kw = blade_style(style.reference_color, b)
+        kw["ls"] = "none"
+        ax.plot(ref.station_radius, ref.steady_lift[b], label=f"reference (aero stations), "
+                f"blade {b}", **kw)
     ax.set_xlabel("radius r [m]")
     ax.set_ylabel("steady lift per unit span dL/dr [N/m]")
-    ax.set_title(title + ", blade 0", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left")
     return fig
 
 
-def fig15(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 15: reconstructed steady lift distribution vs reference, layout table2."""
-    lay, note = first_layout(inputs)
-    fig = _lift_figure(inputs, style, lay, f"Fig. 15 - lift distribution, layout {lay}{note}")
-    return _save(fig, out_dir, "fig15_lift_distribution_table2.png", style)
+def _lift_error_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
+    lift = inputs.lifts[lay]
+    mask, ref_lift = reference_lift_at(inputs, lift.station_radius)
+    r = lift.station_radius[mask]
+    err = lift.steady_lift[:, mask] - ref_lift
+    sd = lift.steady_lift_std[:, mask]
+    scale = float(np.max(np.abs(ref_lift))) if ref_lift.size else 1.0
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for b in range(err.shape[0]):
+        kw = blade_style(style.estimate_color, b, r.size)
+        ax.fill_between(r, -2 * sd[b], 2 * sd[b], color=kw["color"], alpha=0.22, lw=0,
+                        label=f"±2σ band (estimation noise), blade {b}")
+        ax.plot(r, err[b], lw=1.2, label=f"reconstructed - reference, blade {b}", **kw)
+    ax.axhline(0.0, color=style.reference_color, lw=0.8)
+    ax.set_xlabel("radius r [m]")
+    ax.set_ylabel("steady lift error [N/m]")
+    if scale > 0:
+        sec = ax.secondary_yaxis("right", functions=(lambda x: 100 * x / scale,
+                                                     lambda p: p * scale / 100))
+        sec.set_ylabel("error / max|reference| [%]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    return fig
 
 
-def fig16(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    """Seed Fig. 16: as Fig. 15, layout table3."""
-    lay, note = second_layout(inputs)
-    fig = _lift_figure(inputs, style, lay, f"Fig. 16 - lift distribution, layout {lay}{note}")
-    return _save(fig, out_dir, "fig16_lift_distribution_table3.png", style)
+def _lift_stations_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
+    lift, ref = inputs.lifts[lay], inputs.reference
+    r = lift.station_radius
+    picks = pick_stations(r, float(r[-1]))
+    fig, axes = plt.subplots(len(picks), 1, figsize=(7, 2.4 * len(picks) + 0.8), sharex=True,
+                             squeeze=False)
+    lo_r, hi_r = ref.station_radius[0], ref.station_radius[-1]
+    for ax, s in zip(axes[:, 0], picks, strict=True):
+        inside = lo_r - 1e-12 <= r[s] <= hi_r + 1e-12
+        series = []
+        if inside:
+            ref_t = interp_along(np.array([r[s]]), ref.station_radius, ref.lift)[..., 0]
+            for b in range(ref_t.shape[1]):
+                kw = blade_style(style.reference_color, b, ref.time.size)
+                kw["ls"] = "-"
+                ax.plot(ref.time, ref_t[:, b], lw=1.0, label=f"reference, blade {b}", **kw)
+                series.append(ref_t[:, b])
+        for b in range(lift.lift.shape[1]):
+            kw = blade_style(style.estimate_color, b, lift.time.size)
+            sd = lift.lift_std[:, b, s]
+            ax.fill_between(lift.time, lift.lift[:, b, s] - 2 * sd, lift.lift[:, b, s] + 2 * sd,
+                            color=kw["color"], alpha=0.2, lw=0, label=f"±2σ, blade {b}")
+            kw["ls"] = "--"
+            ax.plot(lift.time, lift.lift[:, b, s], lw=1.2, label=f"reconstructed, blade {b}",
+                    **kw)
+            series.append(lift.lift[:, b, s])
+        _limit_to_data(ax, series, pad=0.15)
+        ax.set_ylabel("dL/dr [N/m]")
+        ax.set_title(f"r = {r[s]:.3g} m (r/R = {r[s] / r[-1]:.2f})"
+                     + ("" if inside else ", outside the reference stations: no reference"),
+                     fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right", ncol=3)
+    axes[-1, 0].set_xlabel("time t [s]")
+    return fig
 
 
-#: Every figure function, in the seed's order.
-FIGURES = (fig06, fig07, fig08, fig09, fig10, fig11, fig12, fig13, fig14, fig15, fig16)
+def _rotor_figure(inputs: ReportInputs, style: ReportStyle) -> Figure:
+    ref, um = inputs.reference, inputs.user_model
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True, squeeze=False)
+    for ax, attr, label in ((axes[0, 0], "thrust", "thrust T [N]"),
+                            (axes[1, 0], "lambda_i", "inflow ratio λ_i [-]")):
+        ax.plot(ref.time, getattr(ref, attr), "-", color=style.reference_color, lw=1.4,
+                label="reference")
+        ax.plot(um.time, getattr(um, attr), ":", color=style.user_model_color, lw=1.4,
+                label="open-loop user model")
+        for i, (lay, lift) in enumerate(inputs.lifts.items()):
+            n = lift.time.size
+            ax.plot(lift.time, getattr(lift, attr), "--", color=layout_color(style, i), lw=1.1,
+                    marker=layout_marker(i), markevery=max(n // 12, 1), ms=4,
+                    label=f"reconstructed, layout {lay}")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    axes[-1, 0].set_xlabel("time t [s]")
+    return fig
+
+
+def _ramp_note(inputs: ReportInputs) -> str:
+    ramps = {lift.aero_ramp for lift in inputs.lifts.values()}
+    if ramps == {None}:
+        return ("The reconstruction did not record an aerodynamic ramp: during the config's "
+                "load ramp its thrust is that of the full loads, not comparable with the "
+                "reference.")
+    vals = sorted(r for r in ramps if r is not None)
+    if vals and vals[-1] > 0:
+        return (f"The reconstruction applies the config's C1 aerodynamic load ramp "
+                f"(simulation.aero_ramp = {', '.join(f'{v:g}' for v in vals)} s, the user's own "
+                "load schedule), so it starts from zero as the reference does.")
+    return "No aerodynamic ramp (simulation.aero_ramp = 0): loads are full from t = 0."
+
+
+# ----------------------------------------------------------------------------- assembly
+
+
+def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_dir: Path,
+                   planform: Planform | None = None, config_yaml: str = ""
+                   ) -> list[ReportFigure]:
+    """Write every figure into ``out_dir``; return them in page order with captions.
+
+    Parameters
+    ----------
+    inputs : ReportInputs
+    omega : float, rad/s
+    style : ReportStyle
+    out_dir : Path
+    planform : Planform, optional
+        Blade geometry for the layout drawings; default from the artefacts and
+        ``config_yaml`` (:func:`rotorid.report.planform.planform_from_artefacts`).
+    config_yaml : str
+    """
+    out: list[ReportFigure] = []
+    layouts = list(inputs.layouts)
+    roles = seed_roles(layouts)
+    slugs = file_slugs(layouts)
+
+    def add(fig: Figure, name: str, caption: str, section: str, seed: int | None = None):
+        out.append(ReportFigure(save(fig, out_dir, name, style), caption, section, seed))
+
+    sec = "Model and reference"
+    blades = "Blades are told apart by colour and marker."
+    add(fig06(inputs, omega, style), "fig06_displacement_gravity.png",
+        "Steady vertical displacement along the span under rotation and gravity: reference "
+        "(beam nodes) against the open-loop user model (body centres), every blade (seed "
+        f"Fig. 6). {blades}", sec, 6)
+    add(fig07(inputs, omega, style), "fig07_displacement_error_gravity.png",
+        "Relative error of the user-model displacement of Fig. 6 at the body centres, "
+        "100 (model - reference) / max|reference| (seed Fig. 7).", sec, 7)
+    add(fig08(inputs, omega, style), "fig08_displacement_aero.png",
+        "As Fig. 6 with aerodynamics (seed Fig. 8).", sec, 8)
+    add(fig09(inputs, omega, style), "fig09_displacement_error_aero.png",
+        "As Fig. 7 with aerodynamics (seed Fig. 9).", sec, 9)
+    add(fig10(inputs, omega, style), "fig10_displacement_error_estimate.png",
+        "Relative error of the estimated displacement, every layout, against the open-loop "
+        "user model's (dashed), blade 0 (seed Fig. 10).", sec, 10)
+
+    for lay in layouts:
+        est, slug, role = inputs.estimates[lay], slugs[lay], roles[lay]
+        sec = f"Layout {lay}"
+        channels = parse_channels(est.channel_names, est.channel_units)
+
+        def name(kind: str, slug: str = slug, role: dict = role) -> str:
+            n = role.get(kind)
+            return f"fig{n:02d}_{kind}_{slug}.png" if n else f"{kind}_{slug}.png"
+
+        lift = inputs.lifts.get(lay)
+        pf = (replace(planform, body_radius=est.body_radius) if planform is not None else
+              planform_from_artefacts(config_yaml, est.body_radius,
+                                      None if lift is None else lift.station_radius))
+        first = {}
+        for ch in channels:
+            first.setdefault(ch.sensor, ch)
+        fig_path = draw_sensor_layout(pf, list(first.values()), f"Layout {lay}: sensors on "
+                                      "the blade planform (every blade)", style, out_dir,
+                                      name("sensor_layout"))
+        out.append(ReportFigure(fig_path, (
+            f"Layout {lay}: where each sensor sits on the blade (seen from above, leading "
+            "edge up, chord exaggerated): body-centre sensors at their body, strain, moment "
+            "and acceleration sensors at their radial station; marker = quantity, label = "
+            "direction and frame (→ spanwise/x, ↑ chordwise/y/lag, ⊙ out of plane: "
+            "z/normal/flap). The same layout is on every blade."), sec))
+        n = role.get("sensors")
+        fig = sensor_figure(est.time, est.measured, est.estimated, channels, omega, style)
+        fig.suptitle(f"Layout {lay}: measured vs estimated signals{_seed_suffix(n)}",
+                     fontsize=10)
+        add(fig, name("sensors"),
+            f"Layout {lay}: measured (dots) and a-posteriori estimated (lines) signals of "
+            f"every channel ({len(channels)}), one panel per sensor with every blade, grouped "
+            f"by quantity, each in its unit, last two revolutions{_seed_suffix(n)}. {blades}",
+            sec, n)
+        n = role.get("velocity_y")
+        fig = _velocity_figure(inputs, lay, omega, style)
+        fig.suptitle(f"Layout {lay}: in-plane (y) velocity{_seed_suffix(n)}", fontsize=10)
+        add(fig, name("velocity_y"),
+            f"Layout {lay}: fixed-frame y-velocity of the bodies of the velocity metric, "
+            f"reference against estimate, every blade, last two revolutions{_seed_suffix(n)}.",
+            sec, n)
+        n = role.get("lift_direct")
+        fig = _direct_lift_figure(inputs, lay, style)
+        fig.suptitle(f"Layout {lay}: direct lift estimation{_seed_suffix(n)}", fontsize=10)
+        add(fig, name("lift_direct"),
+            f"Layout {lay}: estimated inputs on the input bodies against the reference lift "
+            f"integrated over each body, every blade{_seed_suffix(n)}; {INPUT_BAND_NOTE}. "
+            "The y-axis is kept on the signals.", sec, n)
+        if lift is not None:
+            n = role.get("lift_distribution")
+            fig = _lift_distribution_figure(inputs, lay, style)
+            fig.axes[0].set_title(f"Layout {lay}: steady lift distribution{_seed_suffix(n)}",
+                                  fontsize=10)
+            add(fig, name("lift_distribution"),
+                f"Layout {lay}: reconstructed steady lift per unit span (mean over the last "
+                f"revolution) against the reference at its aero stations{_seed_suffix(n)}; "
+                f"{BAND_NOTE}. At this scale the band is usually thinner than the line: see "
+                "the next figure.", sec, n)
+            fig = _lift_error_figure(inputs, lay, style)
+            fig.axes[0].set_title(f"Layout {lay}: steady lift error along the span",
+                                  fontsize=10)
+            add(fig, name("lift_error"),
+                f"Layout {lay}: reconstructed minus reference steady lift at the "
+                "reconstruction stations inside the reference's station range, with the "
+                f"±2σ band around zero; {BAND_NOTE}. Where the error leaves the band, the "
+                "difference is model error, not noise. Right axis: percent of the largest "
+                "reference lift.", sec)
+            fig = _lift_stations_figure(inputs, lay, style)
+            fig.suptitle(f"Layout {lay}: lift at three stations", fontsize=10)
+            add(fig, name("lift_stations"),
+                f"Layout {lay}: reconstructed lift per unit span at three stations (near "
+                "r/R = 0.5, 0.75, 0.95) against time, with the reference interpolated there; "
+                f"{BAND_NOTE}. {_ramp_note(inputs)}", sec)
+        fig = hinge_angle_figure(est.time, est.hinge_angles, inputs.reference.time,
+                                 inputs.reference.hinge_angles, style)
+        fig.suptitle(f"Layout {lay}: hinge angles", fontsize=10)
+        add(fig, name("hinge_angles"),
+            f"Layout {lay}: flap and lag hinge angles against time, estimated (dashed) and "
+            f"reference (solid), every blade. {blades}", sec)
+        fig, s = nis_figure(est.time, est.nis, len(est.channel_names), omega, style,
+                            f"Layout {lay}: filter consistency (NIS)")
+        add(fig, name("nis"),
+            f"Layout {lay}: normalised innovation squared per step and its one-revolution "
+            f"moving mean; expected value {s.dof} (the measured channels of all blades); the "
+            f"grey band holds 95 % of a χ²({s.dof}) variable, the dotted lines 95 % of a "
+            f"{s.window}-step mean of independent ones. {100 * s.fraction_inside:.0f} % of the "
+            "steps lie inside the per-step bounds.", sec)
+        fig = innovations_figure(est.time, est.innovations, channels, omega, style)
+        fig.suptitle(f"Layout {lay}: innovations", fontsize=10)
+        add(fig, name("innovations"),
+            f"Layout {lay}: innovations (measured minus predicted) of every channel, one panel "
+            "per sensor with every blade; thin: per step, thick: moving mean over 1/16 "
+            "revolution (a bias, steady or periodic, shows as a mean away from zero).", sec)
+
+    if inputs.lifts:
+        add(_rotor_figure(inputs, style), "rotor_thrust_inflow.png",
+            "Rotor thrust and uniform inflow ratio against time: reference, open-loop user "
+            f"model and the reconstruction of every layout (seed eq. 18). {_ramp_note(inputs)}",
+            "Rotor")
+    return out
+
+
+#: Figure kinds per layout and the seed's numbers (for docs and tests).
+LAYOUT_FIGURE_KINDS: tuple[str, ...] = (
+    "sensor_layout", "sensors", "velocity_y", "lift_direct", "lift_distribution",
+    "lift_error", "lift_stations", "hinge_angles", "nis", "innovations",
+)

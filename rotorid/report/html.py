@@ -26,6 +26,10 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; }
 pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
 figure { margin: 1.5em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
 figcaption { font-size: 0.9em; color: #555; }
+figcaption b { color: #222; }
+h3 { font-size: 1.05em; margin-top: 1.6em; }
+ul.warnings li { color: #8a4b00; }
+nav ul { columns: 2; font-size: 0.9em; }
 code { font-size: 0.9em; }
 """
 
@@ -45,6 +49,13 @@ METRIC_DESCRIPTIONS: dict[str, str] = {
     "stage_seconds": "wall time of each stage's last run, s",
     "filter_steps_per_second": "filter steps per wall-clock second, 1/s",
     "filter_realtime_factor": "simulated seconds filtered per wall-clock second, -",
+    "nis_mean": "mean normalised innovation squared over the steps (expected: the number of "
+                "measured channels), -",
+    "nis_fraction_in_95pct_bounds": "fraction of steps whose NIS lies inside the 95 % "
+                                    "chi-square bounds (0.95 when consistent), -",
+    "n_measurements": "measured channels (all blades), -",
+    "steady_input_N": "last-revolution mean of the estimated input, mean over the blades, N",
+    "reconstructed_thrust_N": "rotor thrust of the steady reconstructed lift, N",
 }
 
 
@@ -94,32 +105,85 @@ loads on a rotating blade, Section 5 (Figs. 6-16). Definitions of every metric:
 <code>docs/metrics.md</code>; raw values: <a href="metrics.json">metrics.json</a>."""
 
 
+def _anchor(text: str) -> str:
+    return "sec-" + "".join(c if c.isalnum() else "-" for c in text).strip("-").lower()
+
+
+def _figures_html(figures: Sequence[Sequence[str]]) -> tuple[str, str]:
+    """The figures grouped under their section headings, numbered in page order, and a
+    table of contents. Each entry is ``(src, caption)`` or ``(src, caption, section)``."""
+    blocks: list[str] = []
+    toc: list[str] = []
+    current = None
+    for k, entry in enumerate(figures, start=1):
+        src, cap = entry[0], entry[1]
+        section = entry[2] if len(entry) > 2 else None
+        if section is not None and section != current:
+            current = section
+            aid = _anchor(section)
+            blocks.append(f'<h3 id="{escape(aid)}">{escape(section)}</h3>')
+            toc.append(f'<li><a href="#{escape(aid)}">{escape(section)}</a></li>')
+        blocks.append(
+            f'<figure id="figure-{k}"><a href="{escape(src)}"><img src="{escape(src)}" '
+            f'alt="Figure {k}. {escape(cap)}"></a>'
+            f"<figcaption><b>Figure {k}.</b> {escape(cap)}</figcaption></figure>"
+        )
+    nav = f"<nav><ul>{''.join(toc)}</ul></nav>" if toc else ""
+    return "\n".join(blocks), nav
+
+
+def _checks_html(checks: Mapping[str, Mapping[str, object]]) -> str:
+    """Per layout: the NIS summary line and the filter's observability warnings."""
+    if not checks:
+        return ""
+    out = ["<h2>Filter checks</h2>",
+           "<p>The filter's own consistency (NIS against its chi-square distribution) and "
+           "the observability check it ran at the start (the estimate artefact's "
+           "<code>extra.warnings</code>).</p>"]
+    for lay, c in checks.items():
+        out.append(f"<h3>Layout {escape(lay)}</h3>")
+        line = c.get("nis_line")
+        if line:
+            out.append(f"<p>{escape(str(line))}</p>")
+        warns = c.get("warnings")
+        if warns is None:
+            out.append("<p>Observability: not recorded by this estimate.</p>")
+        elif not warns:
+            out.append("<p>Observability: no warning (the augmented system is observable "
+                       "and the unknown inputs identifiable at the initial state).</p>")
+        else:
+            items = "".join(f"<li>{escape(str(w))}</li>" for w in warns)  # type: ignore[union-attr]
+            out.append(f'<p>Observability warnings:</p><ul class="warnings">{items}</ul>')
+    return "\n".join(out)
+
+
 def render_index(
     metrics: Mapping[str, Mapping[str, float]],
-    figures: Sequence[tuple[str, str]],
+    figures: Sequence[Sequence[str]],
     config_yaml: str,
     provenance: Mapping[str, Provenance],
     title: str = "rotorid report",
     intro: str | None = None,
+    checks: Mapping[str, Mapping[str, object]] | None = None,
 ) -> str:
     """The HTML text of ``index.html``.
 
     Parameters
     ----------
     metrics : ``{key: {sub-key: float}}`` (the content of ``metrics.json``).
-    figures : ``(relative path, caption)`` per figure, e.g. ``("figures/fig06_x.png", "...")``.
+    figures : ``(relative path, caption[, section])`` per figure, in page order, e.g.
+        ``("figures/fig06_x.png", "...", "Model and reference")``; numbered "Figure 1" ...
+        in this order, grouped under their section headings.
     config_yaml : the YAML text of the config used.
     provenance : ``{artefact file name: Provenance}``.
     title : page title.
     intro : the paragraph under the title (HTML); default: the paper reproduction's.
+    checks : ``{layout: {"nis_line": str, "warnings": list of str or None}}``, optional
+        The "Filter checks" section (every value is escaped).
     """
     if intro is None:
         intro = _PAPER_INTRO
-    figs = "\n".join(
-        f'<figure><a href="{escape(src)}"><img src="{escape(src)}" alt="{escape(cap)}"></a>'
-        f"<figcaption>{escape(cap)}</figcaption></figure>"
-        for src, cap in figures
-    )
+    figs, nav = _figures_html(figures)
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -139,7 +203,10 @@ def render_index(
 </tbody>
 </table>
 
+{_checks_html(checks or {})}
+
 <h2>Figures</h2>
+{nav}
 {figs}
 
 <h2>Provenance</h2>

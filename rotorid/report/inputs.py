@@ -13,9 +13,10 @@ one place to align with the stages (``SCHEMA_VERSION`` of each ``rotorid.stages`
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 from rotorid.artefacts import ArtefactError, Provenance, file_sha256, read_datasets, read_provenance
@@ -25,7 +26,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "simulate-reference": 1,
     "simulate-user-model": 1,
     "estimate": 1,
-    "reconstruct-lift": 1,
+    "reconstruct-lift": 2,
 }
 
 REFERENCE_FILE = "reference.h5"
@@ -77,6 +78,10 @@ class ReferenceData:
         Lift integrated over each user-model body's span.
     thrust : ndarray, shape (n_t,), N
     lambda_i : ndarray, shape (n_t,), -
+    lift : ndarray, shape (n_t, n_bl, n_st), N/m
+        Lift per unit span at the aero stations over time (same station order).
+    hinge_angles : dict of str to ndarray, shape (n_t, n_bl), rad
+        Hinge angle of each hinge kind (``lag``, ``flap``, ...) of the aero case.
     """
 
     time: np.ndarray
@@ -87,6 +92,8 @@ class ReferenceData:
     body_lift: np.ndarray
     thrust: np.ndarray
     lambda_i: np.ndarray
+    lift: np.ndarray
+    hinge_angles: dict[str, np.ndarray]
 
     def case(self, name: str) -> ReferenceCase:
         """The load case ``gravity`` or ``aero``."""
@@ -142,10 +149,23 @@ class EstimateData:
         Estimated unknown inputs.
     input_bodies : tuple of str, length n_p
     channel_names : tuple of str, length n_y
-    measured, estimated : ndarray, shape (n_t, n_y), m or m/s
+    measured, estimated : ndarray, shape (n_t, n_y), unit of each channel
     body_radius : ndarray, shape (n_b,), m
     position_fixed, velocity_fixed : ndarray, shape (n_t, n_bl, n_b, 3), m and m/s
         Estimated body-centre kinematics, fixed frame.
+    p_cov : ndarray, shape (n_t, n_bl, n_p, n_p), N^2
+        Filter covariance of the inputs.
+    nis : ndarray, shape (n_t,), -
+        Normalised innovation squared summed over the blades (NaN where not computed,
+        e.g. row 0).
+    innovations : ndarray, shape (n_t, n_y), unit of each channel
+    channel_units : tuple of str or None
+        UDUNITS string per channel (``channels/units``), when the artefact has it.
+    hinge_angles : dict of str to ndarray, shape (n_t, n_bl), rad
+        Estimated hinge angle of each hinge kind found in ``state_names``.
+    warnings : tuple of str or None
+        The filter's observability and consistency warnings (``extra.warnings`` of the
+        artefact); None when the artefact does not record them.
     """
 
     layout: str
@@ -158,6 +178,12 @@ class EstimateData:
     body_radius: np.ndarray
     position_fixed: np.ndarray
     velocity_fixed: np.ndarray
+    p_cov: np.ndarray
+    nis: np.ndarray
+    innovations: np.ndarray
+    channel_units: tuple[str, ...] | None = None
+    hinge_angles: dict[str, np.ndarray] = field(default_factory=dict)
+    warnings: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -169,12 +195,26 @@ class LiftData:
     layout : str
     station_radius : ndarray, shape (n_s,), m
     steady_lift, steady_lift_std : ndarray, shape (n_bl, n_s), N/m
+    time : ndarray, shape (n_t,), s
+    lift, lift_std : ndarray, shape (n_t, n_bl, n_s), N/m
+        Reconstructed lift per unit span over time and one standard deviation.
+    thrust : ndarray, shape (n_t,), N
+    lambda_i : ndarray, shape (n_t,), -
+    aero_ramp : float or None, s
+        The C1 aerodynamic ramp time the reconstruction applied (``extra.aero_ramp``;
+        0: none), None if the artefact does not say.
     """
 
     layout: str
     station_radius: np.ndarray
     steady_lift: np.ndarray
     steady_lift_std: np.ndarray
+    time: np.ndarray
+    lift: np.ndarray
+    lift_std: np.ndarray
+    thrust: np.ndarray
+    lambda_i: np.ndarray
+    aero_ramp: float | None = None
 
 
 @dataclass(frozen=True)
@@ -224,13 +264,31 @@ def _strings(a: np.ndarray) -> tuple[str, ...]:
     return tuple(str(s) for s in np.atleast_1d(a))
 
 
+def _present(path: Path, names: Sequence[str]) -> list[str]:
+    """The ``names`` that exist in ``path`` (for optional datasets; the file was checked)."""
+    try:
+        with h5py.File(path, "r") as fh:
+            return [n for n in names if n in fh]
+    except OSError:
+        return []
+
+
+def _hinge_names(d: Mapping[str, np.ndarray], key: str, n_h: int) -> tuple[str, ...]:
+    if key in d:
+        names = _strings(d[key])
+        if len(names) == n_h:
+            return names
+    return tuple(f"hinge{i}" for i in range(n_h))
+
+
 def _load_reference(path: Path, schema: int) -> ReferenceData:
     stage = "simulate-reference"
     names = ["time", "aero/stations/radius", "aero/steady/lift", "aero/body_lift",
-             "aero/thrust", "aero/lambda_i"]
+             "aero/thrust", "aero/lambda_i", "aero/lift", "aero/hinge_angles"]
     for case in CASES:
         names += [f"{case}/nodes/radius", f"{case}/steady/displacement_z",
                   f"{case}/nodes/velocity_fixed"]
+    names += _present(path, ["aero/hinge_names"])
     d = read_datasets(path, stage, schema, names)
     cases = {
         c: ReferenceCase(
@@ -242,6 +300,8 @@ def _load_reference(path: Path, schema: int) -> ReferenceData:
     }
     r_st = np.asarray(d["aero/stations/radius"], dtype=float)
     order = np.argsort(r_st, kind="stable")
+    angles = np.asarray(d["aero/hinge_angles"], dtype=float)  # (n_t, n_bl, n_h)
+    kinds = _hinge_names(d, "aero/hinge_names", angles.shape[-1])
     return ReferenceData(
         time=np.asarray(d["time"], dtype=float),
         gravity=cases["gravity"],
@@ -251,6 +311,8 @@ def _load_reference(path: Path, schema: int) -> ReferenceData:
         body_lift=np.asarray(d["aero/body_lift"], dtype=float),
         thrust=np.asarray(d["aero/thrust"], dtype=float),
         lambda_i=np.asarray(d["aero/lambda_i"], dtype=float),
+        lift=np.asarray(d["aero/lift"], dtype=float)[..., order],
+        hinge_angles={k: angles[..., i] for i, k in enumerate(kinds)},
     )
 
 
@@ -275,11 +337,37 @@ def _load_user_model(path: Path, schema: int) -> UserModelData:
     )
 
 
-def _load_estimate(path: Path, layout: str, schema: int) -> EstimateData:
+def estimate_hinge_angles(x: np.ndarray, state_names: Sequence[str]) -> dict[str, np.ndarray]:
+    """Hinge angles ``<kind>_angle`` of the estimated state, ``{kind: (n_t, n_bl)}``, rad.
+
+    ``x`` : (n_t, n_bl, n_x); ``state_names`` names its last axis (a longer list, e.g. with
+    the inputs appended, is fine: only names inside ``n_x`` count).
+    """
+    out: dict[str, np.ndarray] = {}
+    for i, name in enumerate(list(state_names)[: x.shape[-1]]):
+        if name.endswith("_angle") and "." not in name:
+            out[name.removesuffix("_angle")] = np.asarray(x[..., i], dtype=float)
+    return out
+
+
+def _warnings(extra: Mapping[str, object]) -> tuple[str, ...] | None:
+    w = extra.get("warnings")
+    if w is None:
+        return None
+    if isinstance(w, str):
+        return (w,)
+    return tuple(str(x) for x in w)  # type: ignore[union-attr]
+
+
+def _load_estimate(path: Path, layout: str, schema: int,
+                   extra: Mapping[str, object] | None = None) -> EstimateData:
     names = ["time", "p", "input_bodies", "channels/names", "channels/measured",
              "channels/estimated", "bodies/radius", "bodies/position_fixed",
-             "bodies/velocity_fixed"]
+             "bodies/velocity_fixed", "P_input", "nis", "innovations"]
+    names += _present(path, ["channels/units", "state_names", "x"])
     d = read_datasets(path, "estimate", schema, names, layout=layout)
+    angles = ({} if "state_names" not in d or "x" not in d
+              else estimate_hinge_angles(np.asarray(d["x"]), _strings(d["state_names"])))
     return EstimateData(
         layout=layout,
         time=np.asarray(d["time"], dtype=float),
@@ -291,17 +379,32 @@ def _load_estimate(path: Path, layout: str, schema: int) -> EstimateData:
         body_radius=np.asarray(d["bodies/radius"], dtype=float),
         position_fixed=np.asarray(d["bodies/position_fixed"], dtype=float),
         velocity_fixed=np.asarray(d["bodies/velocity_fixed"], dtype=float),
+        p_cov=np.asarray(d["P_input"], dtype=float),
+        nis=np.asarray(d["nis"], dtype=float),
+        innovations=np.asarray(d["innovations"], dtype=float),
+        channel_units=_strings(d["channels/units"]) if "channels/units" in d else None,
+        hinge_angles=angles,
+        warnings=_warnings(extra or {}),
     )
 
 
-def _load_lift(path: Path, layout: str, schema: int) -> LiftData:
-    names = ["stations/radius", "steady/lift", "steady/lift_std"]
+def _load_lift(path: Path, layout: str, schema: int,
+               extra: Mapping[str, object] | None = None) -> LiftData:
+    names = ["stations/radius", "steady/lift", "steady/lift_std", "time", "lift", "lift_std",
+             "thrust", "lambda_i"]
     d = read_datasets(path, "reconstruct-lift", schema, names, layout=layout)
+    ramp = (extra or {}).get("aero_ramp")
     return LiftData(
         layout=layout,
         station_radius=np.asarray(d["stations/radius"], dtype=float),
         steady_lift=np.asarray(d["steady/lift"], dtype=float),
         steady_lift_std=np.asarray(d["steady/lift_std"], dtype=float),
+        time=np.asarray(d["time"], dtype=float),
+        lift=np.asarray(d["lift"], dtype=float),
+        lift_std=np.asarray(d["lift_std"], dtype=float),
+        thrust=np.asarray(d["thrust"], dtype=float),
+        lambda_i=np.asarray(d["lambda_i"], dtype=float),
+        aero_ramp=None if ramp is None else float(ramp),  # type: ignore[arg-type]
     )
 
 
@@ -357,7 +460,7 @@ def load_inputs(
                 f"{ep}: computed from a different {ref_path.name} than the one present; "
                 f"rerun `rotorid estimate --layout {lay}`"
             )
-        estimates[lay] = _load_estimate(ep, lay, sv["estimate"])
+        estimates[lay] = _load_estimate(ep, lay, sv["estimate"], prov[ep.name].extra)
         prov[lp.name] = read_provenance(lp, "reconstruct-lift", sv["reconstruct-lift"], layout=lay)
-        lifts[lay] = _load_lift(lp, lay, sv["reconstruct-lift"])
+        lifts[lay] = _load_lift(lp, lay, sv["reconstruct-lift"], prov[lp.name].extra)
     return ReportInputs(reference, user_model, estimates, lifts, prov, lays)

@@ -12,10 +12,16 @@ against the synthetic reference). Per layout it shows what the estimate itself c
   filter covariance (the seed's Fig. 14);
 * the reconstructed steady lift distribution (seed eq. 18, ``rotorid reconstruct``) with
   its ±2σ estimation-noise band, when ``lift_<layout>.h5`` exists (Figs. 15-16);
-* the normalised innovation squared (NIS) against its expected value, the number of
-  measurements: the filter's own consistency check.
+* the normalised innovation squared (NIS) against its expected value (the number of
+  measurements) and its chi-square bounds, and the innovations of every channel: the
+  filter's own consistency check;
+* a drawing of the layout on the blade planform and the estimated hinge angles.
 
-Metrics (``metrics.json``): ``nis_mean`` and ``n_measurements``, ``filter_realtime_factor``,
+The sensor, NIS, innovation, hinge-angle and layout figures are the reference report's own
+(:mod:`rotorid.report.diagnostics`, :mod:`rotorid.report.planform`).
+
+Metrics (``metrics.json``): ``nis_mean``, ``nis_fraction_in_95pct_bounds`` and
+``n_measurements``, ``filter_realtime_factor``,
 the last-revolution mean of each input (``steady_input_N``, N, mean over the blades) and,
 with the lift, the reconstructed rotor thrust (``reconstructed_thrust_N``, N).
 """
@@ -23,7 +29,7 @@ with the lift, the reconstructed rotor thrust (``reconstructed_thrust_N``, N).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import matplotlib
@@ -33,8 +39,30 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rotorid.artefacts import Provenance, read_datasets, read_provenance  # noqa: E402
-from rotorid.report.figures import ReportStyle, _save, sensor_figure  # noqa: E402
-from rotorid.report.inputs import estimate_file, lift_file  # noqa: E402
+from rotorid.report.channels import parse_channels  # noqa: E402
+from rotorid.report.diagnostics import (  # noqa: E402
+    hinge_angle_figure,
+    innovations_figure,
+    nis_figure,
+    sensor_figure,
+)
+from rotorid.report.figures import ReportFigure  # noqa: E402
+from rotorid.report.inputs import (  # noqa: E402
+    _present,
+    _strings,
+    _warnings,
+    estimate_file,
+    estimate_hinge_angles,
+    lift_file,
+)
+from rotorid.report.metrics import nis_summary  # noqa: E402
+from rotorid.report.planform import (  # noqa: E402
+    Planform,
+    draw_sensor_layout,
+    planform_from_artefacts,
+)
+from rotorid.report.style import ReportStyle, blade_style, file_slugs  # noqa: E402
+from rotorid.report.style import save as _save  # noqa: E402
 from rotorid.signals import last_revolution_mean  # noqa: E402
 
 __all__ = ["MeasuredRun", "is_measurement_run", "load_measured", "measured_metrics",
@@ -53,10 +81,16 @@ class MeasuredRun:
     p_cov : ndarray, shape (n_t, n_bl, n_p, n_p), N^2
     input_bodies : tuple of str
     channel_names : tuple of str
-    measured, estimated : ndarray, shape (n_t, n_y), m or m/s
+    measured, estimated : ndarray, shape (n_t, n_y), unit of each channel
     nis : ndarray, shape (n_t,)
     lift_radius : ndarray, shape (n_s,), m, or None
     lift, lift_std : ndarray, shape (n_bl, n_s), N/m, or None
+    innovations : ndarray, shape (n_t, n_y), unit of each channel
+    channel_units : tuple of str or None
+    body_radius : ndarray, shape (n_b,), m
+    hinge_angles : dict of str to ndarray, shape (n_t, n_bl), rad
+    warnings : tuple of str or None
+        The filter's observability warnings (``extra.warnings``).
     """
 
     layout: str
@@ -71,6 +105,11 @@ class MeasuredRun:
     lift_radius: np.ndarray | None
     lift: np.ndarray | None
     lift_std: np.ndarray | None
+    innovations: np.ndarray
+    channel_units: tuple[str, ...] | None
+    body_radius: np.ndarray
+    hinge_angles: dict[str, np.ndarray]
+    warnings: tuple[str, ...] | None
 
 
 def is_measurement_run(workdir: Path, layouts: Sequence[str], schema: int) -> bool:
@@ -102,7 +141,10 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
         path = workdir / estimate_file(lay)
         d = read_datasets(path, "estimate", schemas["estimate"],
                           ["time", "p", "P_input", "input_bodies", "channels/names",
-                           "channels/measured", "channels/estimated", "nis"], layout=lay)
+                           "channels/measured", "channels/estimated", "nis", "innovations",
+                           "bodies/radius"]
+                          + _present(path, ["channels/units", "state_names", "x"]),
+                          layout=lay)
         prov[path.name] = read_provenance(path, "estimate", schemas["estimate"])
         lift_path = workdir / lift_file(lay)
         lr = lf = ls = None
@@ -121,6 +163,12 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
             measured=np.asarray(d["channels/measured"], dtype=float),
             estimated=np.asarray(d["channels/estimated"], dtype=float),
             nis=np.asarray(d["nis"], dtype=float), lift_radius=lr, lift=lf, lift_std=ls,
+            innovations=np.asarray(d["innovations"], dtype=float),
+            channel_units=_strings(d["channels/units"]) if "channels/units" in d else None,
+            body_radius=np.asarray(d["bodies/radius"], dtype=float),
+            hinge_angles=({} if "x" not in d or "state_names" not in d else
+                          estimate_hinge_angles(np.asarray(d["x"]), _strings(d["state_names"]))),
+            warnings=_warnings(prov[path.name].extra),
         )
     return runs, prov
 
@@ -129,11 +177,14 @@ def measured_metrics(runs: dict[str, MeasuredRun], prov: dict[str, Provenance],
                      omega: float) -> dict[str, dict[str, float]]:
     """The metrics of a measurement run, ``{metric: {key: value}}`` (see module docstring)."""
     m: dict[str, dict[str, float]] = {
-        "nis_mean": {}, "n_measurements": {}, "filter_realtime_factor": {},
+        "nis_mean": {}, "nis_fraction_in_95pct_bounds": {}, "n_measurements": {},
+        "filter_realtime_factor": {},
         "steady_input_N": {}, "reconstructed_thrust_N": {},
     }
     for lay, run in runs.items():
-        m["nis_mean"][lay] = float(np.nanmean(run.nis[1:]))
+        nis = nis_summary(run.nis, len(run.channel_names), 1)
+        m["nis_mean"][lay] = nis.mean
+        m["nis_fraction_in_95pct_bounds"][lay] = nis.fraction_inside
         m["n_measurements"][lay] = float(len(run.channel_names))
         extra = prov[estimate_file(lay)].extra
         m["filter_realtime_factor"][lay] = float(extra.get("realtime_factor", float("nan")))
@@ -147,86 +198,91 @@ def measured_metrics(runs: dict[str, MeasuredRun], prov: dict[str, Provenance],
 
 
 def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportStyle,
-                     out_dir: Path) -> list[tuple[Path, str]]:
-    """Write the figures of every layout; returns ``(path, caption)`` pairs."""
-    out: list[tuple[Path, str]] = []
+                     out_dir: Path, planform: Planform | None = None, config_yaml: str = ""
+                     ) -> list[ReportFigure]:
+    """Write the figures of every layout; returns them in page order with captions."""
+    out: list[ReportFigure] = []
+    slugs = file_slugs(runs)
     for lay, run in runs.items():
-        out.append((_sensors(run, omega, style, out_dir),
-                    f"Layout {lay}: measured and estimated sensor signals, blade 0, last two "
-                    "revolutions (seed Fig. 11)."))
-        out.append((_inputs(run, style, out_dir),
-                    f"Layout {lay}: estimated lift inputs with ±2σ of the filter covariance "
-                    "(seed Fig. 14)."))
+        slug, sec = slugs[lay], f"Layout {lay}"
+        channels = parse_channels(run.channel_names, run.channel_units)
+        first = {}
+        for ch in channels:
+            first.setdefault(ch.sensor, ch)
+        pf = (replace(planform, body_radius=run.body_radius) if planform is not None else
+              planform_from_artefacts(config_yaml, run.body_radius, run.lift_radius))
+        out.append(ReportFigure(draw_sensor_layout(
+            pf, list(first.values()), f"Layout {lay}: sensors on the blade planform (every "
+            "blade)", style, out_dir, f"sensor_layout_{slug}.png"),
+            f"Layout {lay}: where each sensor sits on the blade (seen from above, leading edge "
+            "up, chord exaggerated); marker = quantity, label = direction and frame.", sec))
+        fig = sensor_figure(run.time, run.measured, run.estimated, channels, omega, style)
+        fig.suptitle(f"Layout {lay}: measured vs estimated signals", fontsize=10)
+        out.append(ReportFigure(_save(fig, out_dir, f"sensors_{slug}.png", style),
+                   f"Layout {lay}: measured (dots) and a-posteriori estimated (lines) signals of "
+                   f"every channel ({len(channels)}), one panel per sensor with every blade, "
+                   "grouped by quantity, last two revolutions (seed Fig. 11).", sec))
+        out.append(ReportFigure(_inputs(run, style, out_dir, slug),
+                   f"Layout {lay}: estimated lift inputs, every blade; the band is ±2σ of the "
+                   "filter's input covariance (estimation noise only; seed Fig. 14).", sec))
         if run.lift is not None:
-            out.append((_lift(run, style, out_dir),
-                        f"Layout {lay}: reconstructed steady lift distribution with ±2σ of "
-                        "the estimation noise (seed Figs. 15-16; model error not included)."))
-        out.append((_nis(run, omega, style, out_dir),
-                    f"Layout {lay}: normalised innovation squared, one-revolution moving "
-                    "mean, against its expected value (the number of measurements)."))
+            out.append(ReportFigure(_lift(run, style, out_dir, slug),
+                       f"Layout {lay}: reconstructed steady lift distribution; the band is ±2σ "
+                       "of the estimation noise propagated from the filter covariance (model "
+                       "error not included; seed Figs. 15-16).", sec))
+        if run.hinge_angles:
+            fig = hinge_angle_figure(run.time, run.hinge_angles, None, None, style)
+            fig.suptitle(f"Layout {lay}: estimated hinge angles", fontsize=10)
+            out.append(ReportFigure(_save(fig, out_dir, f"hinge_angles_{slug}.png", style),
+                       f"Layout {lay}: estimated flap and lag hinge angles, every blade.", sec))
+        fig, s = nis_figure(run.time, run.nis, len(run.channel_names), omega, style,
+                            f"Layout {lay}: filter consistency (NIS)")
+        out.append(ReportFigure(_save(fig, out_dir, f"nis_{slug}.png", style),
+                   f"Layout {lay}: normalised innovation squared per step and its "
+                   f"one-revolution moving mean; expected value {s.dof}; the grey band holds "
+                   f"95 % of a χ²({s.dof}) variable, the dotted lines 95 % of a {s.window}-step "
+                   f"mean. {100 * s.fraction_inside:.0f} % of the steps lie inside the per-step "
+                   "bounds.", sec))
+        fig = innovations_figure(run.time, run.innovations, channels, omega, style)
+        fig.suptitle(f"Layout {lay}: innovations", fontsize=10)
+        out.append(ReportFigure(_save(fig, out_dir, f"innovations_{slug}.png", style),
+                   f"Layout {lay}: innovations of every channel (thin: per step, thick: "
+                   "moving mean over 1/16 revolution).", sec))
     return out
 
 
-def _sensors(run: MeasuredRun, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    fig = sensor_figure(run.time, run.measured, run.estimated, run.channel_names, omega, style)
-    fig.suptitle(f"sensor signals, layout {run.layout}", fontsize=10)
-    return _save(fig, out_dir, f"sensors_{run.layout}.png", style)
-
-
-def _inputs(run: MeasuredRun, style: ReportStyle, out_dir: Path) -> Path:
+def _inputs(run: MeasuredRun, style: ReportStyle, out_dir: Path, slug: str) -> Path:
     n_bl, n_p = run.p.shape[1:]
     fig, axes = plt.subplots(n_p, 1, figsize=(7, 2.2 * n_p + 0.8), sharex=True, squeeze=False)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, ax in enumerate(axes[:, 0]):
         for b in range(n_bl):
-            c = style.estimate_color if b == 0 else colors[(b + 1) % len(colors)]
+            kw = blade_style(style.estimate_color, b, run.time.size)
             sd = np.sqrt(np.maximum(run.p_cov[:, b, j, j], 0.0))
             ax.fill_between(run.time, run.p[:, b, j] - 2 * sd, run.p[:, b, j] + 2 * sd,
-                            color=c, alpha=0.15, lw=0)
-            ax.plot(run.time, run.p[:, b, j], "-", lw=1.0, color=c, label=f"blade {b}")
+                            color=kw["color"], alpha=0.15, lw=0)
+            ax.plot(run.time, run.p[:, b, j], lw=1.0, label=f"blade {b}", **kw)
         ax.set_ylabel("lift [N]")
         ax.set_title(f"input on {run.input_bodies[j]}", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     axes[-1, 0].set_xlabel("time t [s]")
     fig.suptitle(f"estimated lift inputs ± 2σ, layout {run.layout}", fontsize=10)
-    return _save(fig, out_dir, f"inputs_{run.layout}.png", style)
+    return _save(fig, out_dir, f"inputs_{slug}.png", style)
 
 
-def _lift(run: MeasuredRun, style: ReportStyle, out_dir: Path) -> Path:
+def _lift(run: MeasuredRun, style: ReportStyle, out_dir: Path, slug: str) -> Path:
     assert run.lift is not None and run.lift_std is not None and run.lift_radius is not None
     fig, ax = plt.subplots(figsize=(7, 4.2))
     r = run.lift_radius
     for b in range(run.lift.shape[0]):
+        kw = blade_style(style.estimate_color, b, r.size)
         ax.fill_between(r, run.lift[b] - 2 * run.lift_std[b], run.lift[b] + 2 * run.lift_std[b],
-                        alpha=0.2, lw=0)
-        ax.plot(r, run.lift[b], "-", label=f"blade {b}")
+                        color=kw["color"], alpha=0.2, lw=0)
+        ax.plot(r, run.lift[b], label=f"blade {b}", **kw)
     ax.set_xlabel("radius r [m]")
     ax.set_ylabel("steady lift per unit span dL/dr [N/m]")
     ax.set_title(f"reconstructed steady lift ± 2σ (estimation noise), layout {run.layout}",
                  fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    return _save(fig, out_dir, f"lift_{run.layout}.png", style)
-
-
-def _nis(run: MeasuredRun, omega: float, style: ReportStyle, out_dir: Path) -> Path:
-    t, nis = run.time[1:], run.nis[1:]
-    n = max(int(round(2 * np.pi / omega / (t[1] - t[0]))) if t.size > 1 else 1, 1)
-    ok = np.isfinite(nis)
-    kernel = np.ones(n)
-    num = np.convolve(np.where(ok, nis, 0.0), kernel, mode="same")
-    den = np.convolve(ok.astype(float), kernel, mode="same")
-    fig, ax = plt.subplots(figsize=(7, 3.2))
-    ax.plot(t, nis, ".", ms=1.5, color="0.7", label="NIS per step")
-    ax.plot(t, num / np.maximum(den, 1.0), "-", color=style.estimate_color,
-            label="moving mean (one revolution)")
-    ax.axhline(len(run.channel_names), color=style.reference_color, ls="--",
-               label=f"expected: {len(run.channel_names)} measurements")
-    ax.set_yscale("log")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("NIS [-]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
-    fig.suptitle(f"filter consistency, layout {run.layout}", fontsize=10)
-    return _save(fig, out_dir, f"nis_{run.layout}.png", style)
+    return _save(fig, out_dir, f"lift_{slug}.png", style)

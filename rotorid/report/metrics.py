@@ -10,11 +10,14 @@ only place where the estimates meet the reference's truth (house rule).
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import chi2
 
 from rotorid.lift import last_revolution_mean
 from rotorid.report.inputs import EstimateData, ReportInputs
@@ -32,6 +35,9 @@ METRIC_KEYS: tuple[str, ...] = (
     "stage_seconds",
     "filter_steps_per_second",
     "filter_realtime_factor",
+    "n_measurements",
+    "nis_mean",
+    "nis_fraction_in_95pct_bounds",
 )
 
 
@@ -122,9 +128,74 @@ def velocity_bodies(n_bodies: int) -> list[int]:
     return list(range(max(0, n_bodies - 2), n_bodies))
 
 
+def parse_body(name: str) -> int | None:
+    """0-based index of a body name ``elemK`` (K >= 1), None for any other name."""
+    m = re.fullmatch(r"elem([1-9][0-9]*)", name)
+    return None if m is None else int(m.group(1)) - 1
+
+
 def body_index(name: str) -> int:
-    """0-based index of body ``elemK``."""
-    return int(name.removeprefix("elem")) - 1
+    """0-based index of body ``elemK``.
+
+    Raises
+    ------
+    MetricError
+        If ``name`` is not a body name ``elemK``.
+    """
+    k = parse_body(name)
+    if k is None:
+        raise MetricError(f"{name!r} is not a user-model body name (elem1 ... elemN)")
+    return k
+
+
+#: Probability content of the NIS bounds (two-sided).
+NIS_CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class NisSummary:
+    """NIS of a run against its chi-square distribution.
+
+    Attributes
+    ----------
+    dof : int
+        Degrees of freedom: the number of measured channels (all blades).
+    mean : float
+        Mean NIS over the finite steps (its expectation is ``dof``).
+    lower, upper : float
+        Per-step two-sided :data:`NIS_CONFIDENCE` bounds, chi-square with ``dof``.
+    fraction_inside : float
+        Fraction of finite steps with ``lower <= NIS <= upper`` (0.95 when consistent).
+    window : int
+        Steps of the moving mean (one revolution).
+    mean_lower, mean_upper : float
+        Bounds of a ``window``-step mean of independent NIS values:
+        ``chi2.ppf(q, window dof) / window``.
+    """
+
+    dof: int
+    mean: float
+    lower: float
+    upper: float
+    fraction_inside: float
+    window: int
+    mean_lower: float
+    mean_upper: float
+
+
+def nis_summary(nis: np.ndarray, dof: int, window: int) -> NisSummary:
+    """:class:`NisSummary` of ``nis`` (shape (n_t,), NaN rows ignored)."""
+    a = (1.0 - NIS_CONFIDENCE) / 2.0
+    ok = np.isfinite(nis)
+    vals = nis[ok]
+    lo, hi = float(chi2.ppf(a, dof)), float(chi2.ppf(1.0 - a, dof))
+    inside = float(np.mean((vals >= lo) & (vals <= hi))) if vals.size else float("nan")
+    return NisSummary(
+        dof=dof, mean=float(np.mean(vals)) if vals.size else float("nan"), lower=lo, upper=hi,
+        fraction_inside=inside, window=window,
+        mean_lower=float(chi2.ppf(a, window * dof) / window),
+        mean_upper=float(chi2.ppf(1.0 - a, window * dof) / window),
+    )
 
 
 # ----------------------------------------------------------------------------- derived fields
@@ -264,6 +335,11 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
             if attr not in extra:
                 raise MetricError(f"{key}: estimate_{lay}.h5 has no extra attribute {attr!r}")
             m[key][lay] = extra[attr]
+    for lay, est in inputs.estimates.items():
+        s = nis_summary(est.nis, len(est.channel_names), 1)
+        m["n_measurements"][lay] = len(est.channel_names)
+        m["nis_mean"][lay] = s.mean
+        m["nis_fraction_in_95pct_bounds"][lay] = s.fraction_inside
     return check_finite(m)
 
 

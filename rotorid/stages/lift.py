@@ -1,4 +1,9 @@
-"""Stage ``reconstruct-lift``: distributed lift from the estimated kinematics (seed 5.3)."""
+"""Stage ``reconstruct-lift``: distributed lift from the estimated kinematics (seed 5.3).
+
+The loads follow the config's C1 aerodynamic ramp (``simulation.aero_ramp``, the user's
+own load schedule, recorded as ``extra.aero_ramp``): see :mod:`rotorid.lift`. A record
+whose loads are not ramped needs ``simulation.aero_ramp: 0``.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +12,12 @@ import numpy as np
 from rotorid import artefacts
 from rotorid.lift import last_revolution_mean, reconstruct_lift
 from rotorid.progress import progress_bar
+from rotorid.spec import c1_ramp
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 from rotorid.stages.estimate import SCHEMA_VERSION as ESTIMATE_SCHEMA
 from rotorid.stages.estimate import estimate_output
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: loads follow the config's aero ramp
 
 
 def lift_output(ctx: StageContext, layout: str):
@@ -38,6 +44,8 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
             rec = reconstruct_lift(
                 pb.rotor, pb.aero, d["bodies/radius"], d["bodies/velocity_rotating"],
                 d["bodies/velocity_cov_rotating"], pb.lift.n_stations, adv,
+                load_scale=np.asarray(c1_ramp(np.asarray(t, dtype=float),
+                                              pb.simulation.aero_ramp), dtype=float),
             )
         om = pb.rotor.omega
         datasets = {
@@ -58,7 +66,7 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                 "steady_p": (last_revolution_mean(t, d["p"], om), "N"),
             },
         }
-        return datasets, {"layout": layout}
+        return datasets, {"layout": layout, "aero_ramp": pb.simulation.aero_ramp}
 
     return run_cached(
         ctx, stage="reconstruct-lift", schema_version=SCHEMA_VERSION,

@@ -74,7 +74,8 @@ def test_index_html_references_existing_figures_and_every_metric(workdir):
     parser = _Refs()
     parser.feed((rep / "index.html").read_text())
     figs = [r for r in parser.refs if r.endswith(".png")]
-    assert len(set(figs)) == 11  # each figure is linked and shown
+    # Figs. 6-10, ten per layout (docs/metrics.md), the rotor thrust and inflow
+    assert len(set(figs)) == 5 + 2 * 10 + 1  # each figure is linked and shown
     for r in parser.refs:
         assert (rep / r).exists(), r
     text = " ".join(parser.text)
@@ -102,6 +103,21 @@ def test_seed_qualitative_findings_hold_on_smoke(workdir):
     assert rec["table3"] < rec["table2"]
     for lay in ("table2", "table3"):
         assert rec[lay] < m["lift_direct_rel_error_pct"][lay]
+
+
+def test_reconstructed_thrust_follows_the_aero_ramp(workdir):
+    """Issue 18: the reconstruction applies the config's C1 aero ramp, so its thrust starts
+    from 0 N as the reference's does and follows it through the ramp (smoke: within
+    2 % of the steady thrust at every step; measured 1.6 % worst, table2)."""
+    with h5py.File(workdir / "reference.h5") as g:
+        t_ref = g["aero/thrust"][()]
+    steady = float(t_ref[-1])
+    for lay in ("table2", "table3"):
+        with h5py.File(workdir / f"lift_{lay}.h5") as g:
+            thrust = g["thrust"][()]
+            assert json.loads(g.attrs["extra"])["aero_ramp"] == 1.0
+        assert thrust[0] == 0.0 and t_ref[0] == 0.0
+        assert np.max(np.abs(thrust - t_ref)) < 0.02 * steady, lay
 
 
 def test_exact_reference_kinematics_give_reference_lift(workdir):
@@ -290,8 +306,8 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     res = _run("report", "--config", str(SMOKE), "--workdir", str(wd), "--quiet")
     assert res.exit_code == 0, res.output
     metrics = json.loads((wd / "report" / "metrics.json").read_text())
-    assert set(metrics) == {"nis_mean", "n_measurements", "filter_realtime_factor",
-                            "steady_input_N", "reconstructed_thrust_N"}
+    assert set(metrics) == {"nis_mean", "nis_fraction_in_95pct_bounds", "n_measurements",
+                            "filter_realtime_factor", "steady_input_N", "reconstructed_thrust_N"}
     assert set(metrics["steady_input_N"]) == {"table3/elem3", "table3/elem4"}
     ref = json.loads((workdir / "report" / "metrics.json").read_text())
     with h5py.File(workdir / "estimate_table3.h5") as fh:
@@ -303,7 +319,8 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     parser = _Refs()
     parser.feed((wd / "report" / "index.html").read_text())
     images = {r for r in parser.refs if r.endswith(".png")}
-    assert len(images) == 4
+    # layout drawing, sensors, inputs, lift, hinge angles, NIS, innovations
+    assert len(images) == 7
     for src in images:
         assert (wd / "report" / src).is_file()
     # an unchanged CSV is up to date; an edited one reruns the filter

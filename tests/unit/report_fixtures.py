@@ -126,8 +126,35 @@ def _osc_t(t: np.ndarray, mean: float, amp: float) -> np.ndarray:
     return mean * (1.0 + amp * np.sin(2.0 * OMEGA * t))
 
 
-def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", "table3")) -> Knobs:
-    """Write the six synthetic artefacts into ``workdir``; return the knobs used."""
+#: Station sensors (strain, bending moment, acceleration) of a ``station_layouts`` layout.
+STATION_SENSORS = ("r2.5/strain/flap/local", "r5/bending_moment/lag/local",
+                   "r6.8/acceleration/normal/local", "r4.2/strain/lag/local")
+STATION_UNITS = {"strain": "1", "bending_moment": "N m", "acceleration": "m/s2"}
+#: Flap and lag hinge angles of the synthetic rotor, rad (constant coning and lag).
+HINGE_ANGLES = {"lag": -0.02, "flap": 0.03}
+
+
+def _station_signals(t: np.ndarray) -> tuple[list[str], np.ndarray, list[str]]:
+    """Synthetic strain (-), moment (N m) and specific-force (m/s2) channels per blade."""
+    names, cols, units = [], [], []
+    scale = {"strain": 2e-4, "bending_moment": 800.0, "acceleration": 40.0}
+    for b in range(N_BL):
+        for k, sensor in enumerate(STATION_SENSORS):
+            q = sensor.split("/")[1]
+            names.append(f"blade{b}/{sensor}")
+            units.append(STATION_UNITS[q])
+            cols.append(scale[q] * (1.0 + 0.1 * np.sin(OMEGA * t + np.pi * b + k)))
+    return names, np.stack(cols, axis=1), units
+
+
+def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", "table3"),
+                  station_layouts: tuple[str, ...] = (), warnings: dict | None = None) -> Knobs:
+    """Write the six synthetic artefacts into ``workdir``; return the knobs used.
+
+    ``station_layouts``: layouts whose channels are strain, bending-moment and acceleration
+    sensors at radial stations (:data:`STATION_SENSORS`) instead of body-centre kinematics.
+    ``warnings``: ``{layout: list of str}`` recorded as the estimate's ``extra.warnings``.
+    """
     k = knobs or Knobs()
     workdir = Path(workdir)
     t = time_grid()
@@ -150,7 +177,9 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
                 "position_rotating": (pos, "m"),
                 "velocity_rotating": (vel, "m/s"),
             },
-            "hinge_angles": (np.zeros((n_t, N_BL, 2)), "rad"),
+            "hinge_angles": (np.broadcast_to([HINGE_ANGLES["lag"], HINGE_ANGLES["flap"]],
+                                             (n_t, N_BL, 2)).copy(), "rad"),
+            "hinge_names": (np.array(["lag", "flap"]), "-"),
             "steady": {"displacement_z": (z_steady, "m")},
             "bodies": {"radius": (rb, "m"), "displacement_z": (pb[..., 2], "m")},
         }
@@ -213,28 +242,43 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
         datasets=um, wall_seconds=2 * k.wall_seconds,
     )
 
+    st_names, st_true, st_units = _station_signals(t)
     for lay in layouts:
         pos, vel = kinematics(t, rb, k.slope["aero"], k.velocity_y_scale.get(lay, 1.0),
                               z_scale=k.estimate_scale.get(lay, 1.0))
+        if lay in station_layouts:
+            ch_names, ch_units = st_names, st_units
+            ch_meas = st_true * (1.0 + 1e-3 * rng.standard_normal(st_true.shape))
+            ch_est = st_true
+        else:
+            ch_names = names
+            ch_units = ["m" if "/position/" in n else "m/s" for n in names]
+            ch_meas, ch_est = measured, true * 1.001
+        x = np.zeros((n_t, N_BL, 8))
+        x[..., 0], x[..., 1] = 1.01 * HINGE_ANGLES["lag"], 0.99 * HINGE_ANGLES["flap"]
         s3, s4 = k.input_scale.get(lay, (1.0, 1.0))
         body = reference_body_lift()
         p = np.stack([s3 * body[2], s4 * body[3]])[None, None, :] * (1.0 + 0.1 * np.sin(psi))
-        est_ch = true * 1.001
         est = {
             "time": (t, "s"),
-            "x": (np.zeros((n_t, N_BL, 8)), "mixed"),
+            "x": (x, "mixed"),
+            "state_names": (np.array(["lag_angle", "flap_angle"]
+                                     + [f"elem1.{c}" for c in "xyz"]
+                                     + ["lag_rate", "flap_rate", "elem1.vx", "p.elem3",
+                                        "p.elem4"]), "-"),
             "p": (p, "N"),
             "input_bodies": (np.array(["elem3", "elem4"]), "-"),
             "P_diag": (np.ones((n_t, N_BL, 10)), "mixed"),
             "P_input": (np.ones((n_t, N_BL, 2, 2)), "N^2"),
             "channels": {
-                "names": (np.array(names), "-"),
-                "measured": (measured, "m or m/s"),
-                "predicted": (est_ch, "m or m/s"),
-                "estimated": (est_ch, "m or m/s"),
+                "names": (np.array(ch_names), "-"),
+                "units": (np.array(ch_units), "-"),
+                "measured": (ch_meas, "per channel"),
+                "predicted": (ch_est, "per channel"),
+                "estimated": (ch_est, "per channel"),
             },
-            "innovations": (measured - est_ch, "m or m/s"),
-            "nis": (np.ones(n_t), "-"),
+            "innovations": (ch_meas - ch_est, "per channel"),
+            "nis": (nis_series(t, len(ch_names)), "-"),
             "bodies": {
                 "radius": (rb, "m"),
                 "position_fixed": (pos, "m"),
@@ -249,7 +293,9 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
             config_hash="e" * 64, inputs={"reference": ref_path, "user_model": um_path},
             datasets=est,
             attrs={"wall_seconds_filter": 0.3, "steps_per_second": k.steps_per_second.get(lay, 1000.0),
-                   "realtime_factor": k.realtime_factor.get(lay, 10.0), "nis_mean": 1.0},
+                   "realtime_factor": k.realtime_factor.get(lay, 10.0), "nis_mean": 1.0,
+                   **({} if warnings is None or lay not in warnings
+                      else {"warnings": list(warnings[lay])})},
             wall_seconds=k.wall_seconds,
         )
         rl = lift_station_radius()
@@ -276,9 +322,19 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
         write_artefact(
             workdir / f"lift_{lay}.h5", stage="reconstruct-lift",
             schema_version=sv["reconstruct-lift"], config_hash="f" * 64,
-            inputs={"estimate": est_path}, datasets=lft, wall_seconds=k.wall_seconds / 3,
+            inputs={"estimate": est_path}, datasets=lft, attrs={"aero_ramp": 0.0},
+            wall_seconds=k.wall_seconds / 3,
         )
     return k
+
+
+def nis_series(t: np.ndarray, dof: int) -> np.ndarray:
+    """NIS with row 0 NaN (as the filter writes it), then a known pattern: every fourth
+    step 0 (below any chi-square lower bound), the others ``dof`` (inside): 75 % inside."""
+    nis = np.full(t.size, float(dof))
+    nis[::4] = 0.0
+    nis[0] = np.nan
+    return nis
 
 
 CONFIG_YAML = "flight:\n  rotor_speed_rpm: 60.0\n  collective_deg: 3.0\nreport:\n  dpi: 60\n"

@@ -87,3 +87,56 @@ def test_last_revolution_mean():
     t = np.linspace(0.0, 3.0, 3001)
     x = 2.0 + np.sin(om * t)[:, None] * np.array([1.0, 3.0])
     np.testing.assert_allclose(last_revolution_mean(t, x, om), [2.0, 2.0], atol=1e-6)
+
+
+def test_load_schedule_scales_loads_and_the_inflow_balances_the_ramped_thrust(problem):
+    """With a known load schedule s(t) (the config's C1 aero ramp), every step must be the
+    hover state of the ramped rotor: lambda solves 2 lambda^2 = s T(lambda) / (rho A (Omega
+    R)^2) (seed eq. 18 in hover) and dL = s f(lambda). Oracle: brentq on that scalar
+    equation with the rigid-blade station loads; s = 0 gives exactly no load and no inflow."""
+    from scipy.optimize import brentq
+
+    from rotorid.aero.bemt import station_loads
+    from rotorid.spec import c1_ramp
+
+    rotor, aero = problem.rotor, problem.aero
+    n_s, n_b = 30, 4
+    r_b = rotor.root_radius + (np.arange(n_b) + 0.5) * rotor.blade.length / n_b
+    t = np.array([0.0, 0.05, 0.3, 0.7, 1.0, 1.5])
+    s = c1_ramp(t, 1.0)
+    v = _rigid_velocities(rotor, r_b, t.size)
+    cov = np.broadcast_to(1e-4 * np.eye(2 * n_b), (t.size, rotor.n_blades, 2 * n_b, 2 * n_b))
+    rec = reconstruct_lift(rotor, aero, r_b, v, cov, n_stations=n_s, load_scale=s)
+    full = reconstruct_lift(rotor, aero, r_b, v, cov, n_stations=n_s)
+
+    r = rec.r
+    chord = rotor.blade.at("chord", r - rotor.root_radius)
+    w = np.zeros_like(r)
+    w[:-1] += 0.5 * np.diff(r)
+    w[1:] += 0.5 * np.diff(r)
+    area_scale = rotor.air_density * rotor.disk_area * (rotor.omega * rotor.radius) ** 2
+
+    def loads(lam):
+        return station_loads(r, rotor.omega * r, np.zeros_like(r), rotor.collective, lam,
+                             rotor.omega, rotor.radius, chord, rotor.air_density, aero)
+
+    for k, sk in enumerate(s):
+        if sk == 0.0:
+            assert rec.lambda_i[k] == 0.0 and rec.thrust[k] == 0.0
+            np.testing.assert_array_equal(rec.lift[k], 0.0)
+            np.testing.assert_array_equal(rec.lift_std[k], 0.0)
+            continue
+        lam = brentq(lambda x, sk=sk: 2 * x * abs(x)
+                     - sk * rotor.n_blades * (w @ loads(x).thrust_per_length) / area_scale,
+                     1e-9, 0.2, xtol=1e-15)
+        # Newton to 1e-12 in lambda vs brentq to 1e-15: 1e-8 relative is far above both.
+        np.testing.assert_allclose(rec.lambda_i[k], lam, rtol=1e-8, atol=1e-12)
+        for b in range(rotor.n_blades):
+            np.testing.assert_allclose(rec.lift[k, b], sk * loads(lam).lift_per_length,
+                                       rtol=1e-8, atol=1e-9)
+        assert np.all(np.isfinite(rec.lift_std[k]))
+    # Fully loaded steps are the unscheduled reconstruction, bit for bit.
+    np.testing.assert_array_equal(rec.lift[s == 1.0], full.lift[s == 1.0])
+    np.testing.assert_array_equal(rec.thrust[s == 1.0], full.thrust[s == 1.0])
+    with pytest.raises(ValueError, match="load_scale"):
+        reconstruct_lift(rotor, aero, r_b, v, n_stations=n_s, load_scale=s[:-1])

@@ -149,6 +149,29 @@ def test_metric_values_match_the_construction(metrics, workdir):
     assert m["lift_band_coverage"]["table3"] == pytest.approx(0.5, abs=1e-15)
     assert m["stage_seconds"]["simulate-user-model"] == 2 * k.wall_seconds
     assert m["stage_seconds"]["reconstruct-lift [table3]"] == pytest.approx(k.wall_seconds / 3)
+    # NIS (fx.nis_series): row 0 NaN, then every fourth step 0 (below the chi-square lower
+    # bound), the others equal to the dof (inside): mean 0.75 dof, 75 % inside.
+    for lay in ("table2", "table3"):
+        assert m["n_measurements"][lay] == 8.0
+        assert m["nis_mean"][lay] == close(0.75 * 8)
+        assert m["nis_fraction_in_95pct_bounds"][lay] == close(0.75)
+
+
+def test_nis_bounds_hold_95_percent_of_chi_square_samples():
+    """Independent oracle: NIS of a consistent filter is chi-square with n_y dof; 95 % of
+    20000 draws must fall inside the per-step bounds (binomial sd 0.15 %, tolerance 0.6 %),
+    and 95 % of 2000 means of 50 draws inside the mean bounds (sd 0.5 %, tolerance 1.5 %)."""
+    from rotorid.report.metrics import nis_summary
+
+    rng = np.random.default_rng(3)
+    for dof in (1, 8, 30):
+        draws = rng.chisquare(dof, 20000)
+        s = nis_summary(np.concatenate([[np.nan], draws]), dof, 50)
+        assert s.fraction_inside == pytest.approx(0.95, abs=0.006)
+        assert s.mean == pytest.approx(dof, rel=0.05)
+        means = rng.chisquare(dof, (2000, 50)).mean(axis=1)
+        inside = np.mean((means >= s.mean_lower) & (means <= s.mean_upper))
+        assert inside == pytest.approx(0.95, abs=0.015)
 
 
 def test_steady_means_only_the_last_revolution(workdir):

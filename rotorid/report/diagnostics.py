@@ -1,0 +1,205 @@
+"""Figures an engineer checks first, shared by the reference report and the report of
+your own measurements: sensor signals, NIS with its chi-square bounds, innovations, hinge
+angles, lift at three stations and rotor thrust and inflow against time.
+
+Each function takes plain arrays (shapes and units in its docstring) and returns a
+matplotlib figure; :mod:`rotorid.report.figures` saves them and writes the captions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from rotorid.report.channels import Channel, sensors_by_quantity
+from rotorid.report.metrics import NIS_CONFIDENCE, NisSummary, last_revolutions, nis_summary
+from rotorid.report.style import ReportStyle, blade_style, plt
+
+
+#: The innovations' moving mean spans 1/this of a revolution.
+INNOVATION_WINDOW_PER_REV = 16
+
+
+def steps_per_revolution(time: np.ndarray, omega: float) -> int:
+    """Samples in one revolution (at least 1), from the median time step."""
+    if time.size < 2:
+        return 1
+    dt = float(np.median(np.diff(time)))
+    return max(int(round(2.0 * np.pi / omega / dt)), 1) if dt > 0 else 1
+
+
+# ----------------------------------------------------------------------------- NIS
+
+
+def moving_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving mean over ``window`` samples, NaNs skipped (shape of ``x``)."""
+    ok = np.isfinite(x)
+    kernel = np.ones(max(window, 1))
+    num = np.convolve(np.where(ok, x, 0.0), kernel, mode="same")
+    den = np.convolve(ok.astype(float), kernel, mode="same")
+    out = np.full(x.shape, np.nan)
+    np.divide(num, den, out=out, where=den > 0)
+    return out
+
+
+def nis_figure(time: np.ndarray, nis: np.ndarray, dof: int, omega: float, style: ReportStyle,
+               title: str) -> tuple[Figure, NisSummary]:
+    """NIS per step, its one-revolution moving mean, the expected value and the
+    chi-square bounds of both (log scale). ``time`` (n_t,) s; ``nis`` (n_t,)."""
+    window = steps_per_revolution(time, omega)
+    s = nis_summary(nis, dof, window)
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    ax.plot(time, nis, ".", ms=1.5, color="0.65", label="NIS per step")
+    ax.axhspan(s.lower, s.upper, color="0.5", alpha=0.12, lw=0,
+               label=f"{100 * NIS_CONFIDENCE:.0f} % χ²({dof}) bounds per step "
+                     f"({100 * s.fraction_inside:.0f} % of steps inside)")
+    ax.plot(time, moving_mean(nis, window), "-", color=style.estimate_color,
+            label="moving mean over one revolution")
+    ax.axhline(s.mean_lower, color=style.estimate_color, ls=":", lw=0.9)
+    ax.axhline(s.mean_upper, color=style.estimate_color, ls=":", lw=0.9,
+               label=f"{100 * NIS_CONFIDENCE:.0f} % bounds of a {window}-step mean")
+    ax.axhline(dof, color=style.reference_color, ls="--", lw=1.0,
+               label=f"expected value: {dof} measurements")
+    ax.set_yscale("log")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("NIS [-]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=6, loc="lower right", ncol=2, framealpha=0.85)
+    ax.set_title(f"{title}; mean {s.mean:.3g}", fontsize=10)
+    return fig, s
+
+
+# ----------------------------------------------------------------------------- channels
+
+
+def _grid(n: int, height: float = 1.7) -> tuple[Figure, list]:
+    ncol = 1 if n <= 6 else 2
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(7 * ncol if ncol == 1 else 12,
+                                                  height * nrow + 0.9),
+                             sharex=True, squeeze=False)
+    flat = list(axes.T.ravel()) if ncol > 1 else list(axes[:, 0])
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    for c in range(ncol):
+        col = [ax for ax in axes[:, c] if ax.get_visible()]
+        if col:
+            col[-1].set_xlabel("time t [s]")
+            col[-1].xaxis.set_tick_params(labelbottom=True)
+    return fig, flat[:n]
+
+
+#: Short axis names of each quantity.
+_AXIS_NAMES = {"position": "position", "velocity": "velocity", "strain": "strain",
+               "bending_moment": "moment", "acceleration": "specific force"}
+
+
+def _unit_label(ch: Channel) -> str:
+    q = _AXIS_NAMES.get(ch.quantity, "value")
+    unit = "-" if ch.unit == "1" else ch.unit
+    return f"{q} [{unit}]"
+
+
+def sensor_figure(time: np.ndarray, measured: np.ndarray, estimated: np.ndarray,
+                  channels: Sequence[Channel], omega: float, style: ReportStyle,
+                  n_rev: float = 2.0) -> Figure:
+    """Measured vs estimated, every channel: one panel per sensor (all blades in it, told
+    apart by colour and marker), panels grouped by quantity, last ``n_rev`` revolutions.
+
+    ``measured``, ``estimated`` : (n_t, n_y), each channel in its own unit.
+    """
+    groups = sensors_by_quantity(channels)
+    sel = last_revolutions(time, omega, n_rev)
+    t = time[sel]
+    fig, axes = _grid(len(groups))
+    for ax, (_, idx) in zip(axes, groups, strict=True):
+        ch0 = channels[idx[0]]
+        for j in idx:
+            b = channels[j].blade or 0
+            kw = blade_style(style.reference_color, b)
+            ax.plot(t, measured[sel, j], kw["marker"], ms=1.8, color=kw["color"], ls="none",
+                    label=f"measured, blade {b}")
+            kw = blade_style(style.estimate_color, b, t.size)
+            ax.plot(t, estimated[sel, j], lw=1.2, label=f"estimated, blade {b}", **kw)
+        ax.set_ylabel(_unit_label(ch0), fontsize=8)
+        ax.set_title(ch0.label, fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc="upper right", ncol=2)
+    return fig
+
+
+def innovations_figure(time: np.ndarray, innovations: np.ndarray,
+                       channels: Sequence[Channel], omega: float, style: ReportStyle) -> Figure:
+    """Innovations ``y - h(x_pred)`` of every channel, one panel per sensor (all blades),
+    grouped by quantity, with a moving mean over 1/16 revolution that shows a bias, also a
+    periodic one (a one-revolution mean would hide a 1/rev pattern).
+
+    ``innovations`` : (n_t, n_y), each channel in its own unit.
+    """
+    groups = sensors_by_quantity(channels)
+    window = max(steps_per_revolution(time, omega) // INNOVATION_WINDOW_PER_REV, 1)
+    fig, axes = _grid(len(groups))
+    for ax, (_, idx) in zip(axes, groups, strict=True):
+        ch0 = channels[idx[0]]
+        for j in idx:
+            b = channels[j].blade or 0
+            kw = blade_style(style.estimate_color, b, time.size)
+            ax.plot(time, innovations[:, j], "-", lw=0.4, alpha=0.45, color=kw["color"])
+            ax.plot(time, moving_mean(innovations[:, j], window), lw=1.3,
+                    label=f"blade {b}: mean over 1/{INNOVATION_WINDOW_PER_REV} rev", **kw)
+        ax.axhline(0.0, color=style.reference_color, lw=0.8)
+        ax.set_ylabel(_unit_label(ch0), fontsize=8)
+        ax.set_title(ch0.label, fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc="upper right")
+    return fig
+
+
+# ----------------------------------------------------------------------------- time histories
+
+
+def hinge_angle_figure(est_time: np.ndarray, est_angles: dict[str, np.ndarray],
+                       ref_time: np.ndarray | None, ref_angles: dict[str, np.ndarray] | None,
+                       style: ReportStyle, kinds: Sequence[str] = ("flap", "lag")) -> Figure:
+    """Flap and lag hinge angles against time, deg, every blade; estimate dashed in the
+    estimate colour, reference solid in the reference colour. Angles: (n_t, n_bl), rad."""
+    shown = [k for k in kinds if k in est_angles or (ref_angles and k in ref_angles)]
+    fig, axes = plt.subplots(max(len(shown), 1), 1, figsize=(7, 2.5 * max(len(shown), 1) + 0.8),
+                             sharex=True, squeeze=False)
+    for ax, kind in zip(axes[:, 0], shown, strict=False):
+        if ref_angles and kind in ref_angles and ref_time is not None:
+            a = ref_angles[kind]
+            for b in range(a.shape[1]):
+                kw = blade_style(style.reference_color, b, ref_time.size)
+                kw["ls"] = "-"
+                ax.plot(ref_time, np.degrees(a[:, b]), lw=1.0, label=f"reference, blade {b}",
+                        **kw)
+        if kind in est_angles:
+            a = est_angles[kind]
+            for b in range(a.shape[1]):
+                kw = blade_style(style.estimate_color, b, est_time.size)
+                kw["ls"] = "--"
+                ax.plot(est_time, np.degrees(a[:, b]), lw=1.2, label=f"estimated, blade {b}",
+                        **kw)
+        sign = {"flap": "positive tip up", "lag": "positive lead"}.get(kind, "")
+        ax.set_ylabel(f"{kind} angle [deg]")
+        ax.set_title(f"{kind} hinge" + (f" ({sign})" if sign else ""), fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best", ncol=2)
+    if not shown:
+        axes[0, 0].text(0.5, 0.5, "no flap or lag hinge angle in the artefacts", ha="center",
+                        va="center", transform=axes[0, 0].transAxes)
+    axes[-1, 0].set_xlabel("time t [s]")
+    return fig
+
+
+def pick_stations(r: np.ndarray, radius: float, fractions=(0.5, 0.75, 0.95)) -> list[int]:
+    """Indices of the stations of ``r`` (m) nearest to ``fractions`` of ``radius``, unique."""
+    out: list[int] = []
+    for f in fractions:
+        i = int(np.argmin(np.abs(r - f * radius)))
+        if i not in out:
+            out.append(i)
+    return out
