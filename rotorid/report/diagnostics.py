@@ -17,7 +17,6 @@ from rotorid.report.channels import Channel, sensors_by_quantity
 from rotorid.report.metrics import NIS_CONFIDENCE, NisSummary, last_revolutions, nis_summary
 from rotorid.report.style import ReportStyle, blade_style, plt
 
-
 #: The innovations' moving mean spans 1/this of a revolution.
 INNOVATION_WINDOW_PER_REV = 16
 
@@ -36,7 +35,7 @@ def steps_per_revolution(time: np.ndarray, omega: float) -> int:
 def moving_mean(x: np.ndarray, window: int) -> np.ndarray:
     """Centred moving mean over ``window`` samples, NaNs skipped (shape of ``x``)."""
     ok = np.isfinite(x)
-    kernel = np.ones(max(window, 1))
+    kernel = np.ones(min(max(window, 1), max(x.size, 1)))  # a run shorter than the window
     num = np.convolve(np.where(ok, x, 0.0), kernel, mode="same")
     den = np.convolve(ok.astype(float), kernel, mode="same")
     out = np.full(x.shape, np.nan)
@@ -48,7 +47,7 @@ def nis_figure(time: np.ndarray, nis: np.ndarray, dof: int, omega: float, style:
                title: str) -> tuple[Figure, NisSummary]:
     """NIS per step, its one-revolution moving mean, the expected value and the
     chi-square bounds of both (log scale). ``time`` (n_t,) s; ``nis`` (n_t,)."""
-    window = steps_per_revolution(time, omega)
+    window = min(steps_per_revolution(time, omega), max(time.size, 1))
     s = nis_summary(nis, dof, window)
     fig, ax = plt.subplots(figsize=(7, 3.4))
     ax.plot(time, nis, ".", ms=1.5, color="0.65", label="NIS per step")

@@ -27,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
 
-from rotorid.report.channels import parse_channels
+from rotorid.report.channels import Channel, parse_channels
 from rotorid.report.diagnostics import (
     hinge_angle_figure,
     innovations_figure,
@@ -310,8 +311,13 @@ def _lift_error_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Fi
     ax.set_xlabel("radius r [m]")
     ax.set_ylabel("steady lift error [N/m]")
     if scale > 0:
-        sec = ax.secondary_yaxis("right", functions=(lambda x: 100 * x / scale,
-                                                     lambda p: p * scale / 100))
+        def to_pct(x: ArrayLike) -> np.ndarray:
+            return 100.0 * np.asarray(x, dtype=float) / scale
+
+        def from_pct(p: ArrayLike) -> np.ndarray:
+            return np.asarray(p, dtype=float) * scale / 100.0
+
+        sec = ax.secondary_yaxis("right", functions=(to_pct, from_pct))
         sec.set_ylabel("error / max|reference| [%]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
@@ -447,7 +453,7 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
         pf = (replace(planform, body_radius=est.body_radius) if planform is not None else
               planform_from_artefacts(config_yaml, est.body_radius,
                                       None if lift is None else lift.station_radius))
-        first = {}
+        first: dict[str, Channel] = {}
         for ch in channels:
             first.setdefault(ch.sensor, ch)
         fig_path = draw_sensor_layout(pf, list(first.values()), f"Layout {lay}: sensors on "

@@ -152,7 +152,8 @@ def _checks_html(checks: Mapping[str, Mapping[str, object]]) -> str:
             out.append("<p>Observability: no warning (the augmented system is observable "
                        "and the unknown inputs identifiable at the initial state).</p>")
         else:
-            items = "".join(f"<li>{escape(str(w))}</li>" for w in warns)  # type: ignore[union-attr]
+            seq = warns if isinstance(warns, list | tuple) else [warns]
+            items = "".join(f"<li>{escape(str(w))}</li>" for w in seq)
             out.append(f'<p>Observability warnings:</p><ul class="warnings">{items}</ul>')
     return "\n".join(out)
 

@@ -356,7 +356,9 @@ def _warnings(extra: Mapping[str, object]) -> tuple[str, ...] | None:
         return None
     if isinstance(w, str):
         return (w,)
-    return tuple(str(x) for x in w)  # type: ignore[union-attr]
+    if isinstance(w, list | tuple):
+        return tuple(str(x) for x in w)
+    return (str(w),)
 
 
 def _load_estimate(path: Path, layout: str, schema: int,

@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rotorid.artefacts import Provenance, read_datasets, read_provenance  # noqa: E402
-from rotorid.report.channels import parse_channels  # noqa: E402
+from rotorid.report.channels import Channel, parse_channels  # noqa: E402
 from rotorid.report.diagnostics import (  # noqa: E402
     hinge_angle_figure,
     innovations_figure,
@@ -206,7 +206,7 @@ def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportSt
     for lay, run in runs.items():
         slug, sec = slugs[lay], f"Layout {lay}"
         channels = parse_channels(run.channel_names, run.channel_units)
-        first = {}
+        first: dict[str, Channel] = {}
         for ch in channels:
             first.setdefault(ch.sensor, ch)
         pf = (replace(planform, body_radius=run.body_radius) if planform is not None else

@@ -108,7 +108,7 @@ def test_seed_qualitative_findings_hold_on_smoke(workdir):
 def test_reconstructed_thrust_follows_the_aero_ramp(workdir):
     """Issue 18: the reconstruction applies the config's C1 aero ramp, so its thrust starts
     from 0 N as the reference's does and follows it through the ramp (smoke: within
-    2 % of the steady thrust at every step; measured 1.6 % worst, table2)."""
+    2 % of the steady thrust at every step; measured 1.65 % worst, table2)."""
     with h5py.File(workdir / "reference.h5") as g:
         t_ref = g["aero/thrust"][()]
     steady = float(t_ref[-1])
