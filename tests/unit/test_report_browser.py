@@ -29,7 +29,7 @@ def find_chromium() -> str | None:
     return None
 
 
-def test_index_renders_in_headless_chromium(rig_report):
+def test_index_renders_in_headless_chromium(request):
     sync_api = pytest.importorskip(
         "playwright.sync_api",
         reason="playwright is not installed (pip install -e '.[dev]' brings it)")
@@ -38,7 +38,7 @@ def test_index_renders_in_headless_chromium(rig_report):
         pytest.skip("no headless Chromium on this machine: install Debian's "
                     "chromium-headless-shell (apt-get install -y chromium-headless-shell) or "
                     "chromium, or set ROTORID_CHROMIUM to a Chromium binary")
-    _, out, res, _ = rig_report
+    _, out, res, _ = request.getfixturevalue("rig_report")  # built only when a browser is
     errors: list[str] = []
     failed: list[str] = []
     with sync_api.sync_playwright() as p:
