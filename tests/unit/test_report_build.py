@@ -267,3 +267,29 @@ def test_omega_from_config():
     assert omega_from_config(fx.CONFIG_YAML) == pytest.approx(2 * math.pi, rel=1e-15)
     with pytest.raises(ValueError, match="rotor_speed_rpm"):
         omega_from_config("report: {}\n")
+
+
+def test_every_text_of_the_page_is_escaped():
+    """Layout names, captions, metric keys, warnings and the config come from the user:
+    none may inject markup (only the page's own tags survive)."""
+    from rotorid.report.html import render_index
+
+    evil = 'x<img src=y onerror=alert(1)>&"'
+    html = render_index(
+        {"nis_mean": {evil: 1.0}},
+        [("figures/a.png", f"caption {evil}", f"Layout {evil}")],
+        f"sensors: {{layouts: {{{evil}: []}}}}\n",
+        {},
+        checks={evil: {"nis_line": f"NIS {evil}", "warnings": [evil]}},
+    )
+    assert "<img src=y" not in html and 'onerror=alert(1)>&"' not in html
+    assert html.count("x&lt;img src=y onerror=alert(1)&gt;&amp;") >= 6
+    page = _parse_text(html)
+    assert page.headings.count(f"Layout {evil}") == 2  # filter checks and figures
+    assert page.captions == [f"Figure 1. caption {evil}"]
+
+
+def _parse_text(html: str) -> _Page:
+    page = _Page()
+    page.feed(html)
+    return page
