@@ -115,11 +115,13 @@ def sensor_figure(time: np.ndarray, measured: np.ndarray, estimated: np.ndarray,
     fig, axes = _grid(len(groups))
     for ax, (_, idx) in zip(axes, groups, strict=True):
         ch0 = channels[idx[0]]
-        for j in idx:
+        for j in idx:  # every measurement first, the estimates on top of them
             b = channels[j].blade or 0
             kw = blade_style(style.reference_color, b)
             ax.plot(t, measured[sel, j], kw["marker"], ms=1.8, color=kw["color"], ls="none",
                     label=f"measured, blade {b}")
+        for j in idx:
+            b = channels[j].blade or 0
             kw = blade_style(style.estimate_color, b, t.size)
             ax.plot(t, estimated[sel, j], lw=1.2, label=f"estimated, blade {b}", **kw)
         ax.set_ylabel(_unit_label(ch0), fontsize=8)

@@ -189,8 +189,9 @@ def sensor_layout_figure(pf: Planform, sensors: Sequence[Channel], title: str) -
                     arrowprops={"arrowstyle": "-", "color": "0.3", "lw": 0.7}, zorder=5)
     ax.set_xlim(-0.03 * pf.radius, 1.04 * pf.radius)
     ax.set_ylim(-y_max * half, y_max * half)
-    ax.set_yticks([-half, 0.0, half])
-    ax.set_yticklabels(["trailing\nedge", "axis", "leading\nedge"], fontsize=7)
+    ax.set_yticks([-half, half])
+    ax.set_yticklabels(["TE", "LE"], fontsize=7)
+    ax.set_ylabel("chord (exaggerated)", fontsize=7)
     ax.set_xlabel("radius from the hub centre r [m]")
     note = "" if pf.chord is not None else " (chord unknown: drawn at 7 % R)"
     ax.set_title(title + note, fontsize=10)

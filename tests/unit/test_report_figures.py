@@ -132,7 +132,7 @@ def test_sensor_figure_has_a_panel_per_sensor_with_units_of_every_kind(inputs):
     for ax, (_, idx) in zip(axes, sensors_by_quantity(chs), strict=True):
         assert len(ax.get_lines()) == 2 * fx.N_BL  # measured and estimated, every blade
         sel = est.time >= est.time[-1] - 2 * 2 * np.pi / fx.OMEGA - 1e-12
-        for line, j in zip(ax.get_lines()[1::2], idx, strict=True):
+        for line, j in zip(ax.get_lines()[len(idx):], idx, strict=True):
             np.testing.assert_array_equal(line.get_ydata(), est.estimated[sel, j])
     names = [f"blade{b}/elem{k}/{q}/z/fixed" for b in range(2) for k in (1, 2, 3)
              for q in ("position", "velocity")]
