@@ -71,13 +71,16 @@ def blade_color(color: str, blade: int) -> tuple[float, float, float]:
 
 
 def blade_style(color: str, blade: int, n_points: int | None = None) -> dict:
-    """Line keyword arguments of ``blade``: its shade of ``color``, marker and line style.
+    """Line keyword arguments of ``blade``: its shade of ``color``, marker and line style
+    (blade 0: a larger hollow marker, so that coinciding blades both show).
 
     ``n_points``: length of the line, to place about a dozen markers on it.
     """
     kw: dict = {"color": blade_color(color, blade),
                 "marker": BLADE_MARKERS[blade % len(BLADE_MARKERS)],
                 "ls": BLADE_LINESTYLES[blade % len(BLADE_LINESTYLES)], "ms": 4}
+    if blade == 0:  # hollow and larger: where the blades coincide (hover) both stay visible
+        kw.update(ms=7, mfc="none")
     if n_points is not None and n_points > 24:
         kw["markevery"] = (blade * max(n_points // 48, 1) % max(n_points // 12, 1),
                            max(n_points // 12, 1))
