@@ -29,7 +29,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from rotorid.report.channels import Channel, parse_channels
+from rotorid.report.channels import parse_channels
 from rotorid.report.diagnostics import (
     hinge_angle_figure,
     innovations_figure,
@@ -453,10 +453,7 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
         pf = (replace(planform, body_radius=est.body_radius) if planform is not None else
               planform_from_artefacts(config_yaml, est.body_radius,
                                       None if lift is None else lift.station_radius))
-        first: dict[str, Channel] = {}
-        for ch in channels:
-            first.setdefault(ch.sensor, ch)
-        fig_path = draw_sensor_layout(pf, list(first.values()), f"Layout {lay}: sensors on "
+        fig_path = draw_sensor_layout(pf, list(channels), f"Layout {lay}: sensors on "
                                       "the blade planform (every blade)", style, out_dir,
                                       name("sensor_layout"))
         out.append(ReportFigure(fig_path, (
@@ -464,7 +461,7 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
             "edge up, chord exaggerated): body-centre sensors at their body, strain, moment "
             "and acceleration sensors at their radial station; marker = quantity, label = "
             "direction and frame (→ spanwise/x, ↑ chordwise/y/lag, ⊙ out of plane: "
-            "z/normal/flap). The same layout is on every blade."), sec))
+            "z/normal/flap); a sensor on only some blades names them."), sec))
         n = role.get("sensors")
         fig = sensor_figure(est.time, est.measured, est.estimated, channels, omega, style)
         fig.suptitle(f"Layout {lay}: measured vs estimated signals{_seed_suffix(n)}",

@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rotorid.artefacts import Provenance, read_datasets, read_provenance  # noqa: E402
-from rotorid.report.channels import Channel, parse_channels  # noqa: E402
+from rotorid.report.channels import parse_channels  # noqa: E402
 from rotorid.report.diagnostics import (  # noqa: E402
     hinge_angle_figure,
     innovations_figure,
@@ -206,16 +206,14 @@ def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportSt
     for lay, run in runs.items():
         slug, sec = slugs[lay], f"Layout {lay}"
         channels = parse_channels(run.channel_names, run.channel_units)
-        first: dict[str, Channel] = {}
-        for ch in channels:
-            first.setdefault(ch.sensor, ch)
         pf = (replace(planform, body_radius=run.body_radius) if planform is not None else
               planform_from_artefacts(config_yaml, run.body_radius, run.lift_radius))
         out.append(ReportFigure(draw_sensor_layout(
-            pf, list(first.values()), f"Layout {lay}: sensors on the blade planform (every "
+            pf, list(channels), f"Layout {lay}: sensors on the blade planform (every "
             "blade)", style, out_dir, f"sensor_layout_{slug}.png"),
             f"Layout {lay}: where each sensor sits on the blade (seen from above, leading edge "
-            "up, chord exaggerated); marker = quantity, label = direction and frame.", sec))
+            "up, chord exaggerated); marker = quantity, label = direction and frame; a sensor on "
+            "only some blades names them.", sec))
         fig = sensor_figure(run.time, run.measured, run.estimated, channels, omega, style)
         fig.suptitle(f"Layout {lay}: measured vs estimated signals", fontsize=10)
         out.append(ReportFigure(_save(fig, out_dir, f"sensors_{slug}.png", style),

@@ -117,20 +117,35 @@ def _sensor_radius(ch: Channel, pf: Planform) -> float | None:
     return None
 
 
-def draw_sensor_layout(pf: Planform, sensors: Sequence[Channel], title: str,
+def layout_sensors(channels: Sequence[Channel]) -> tuple[list[Channel], dict[str, list[int]]]:
+    """One channel per sensor (its first) and the blades each sensor is on, by
+    :attr:`Channel.sensor`."""
+    first: dict[str, Channel] = {}
+    blades: dict[str, list[int]] = {}
+    for ch in channels:
+        first.setdefault(ch.sensor, ch)
+        if ch.blade is not None and ch.blade not in blades.setdefault(ch.sensor, []):
+            blades[ch.sensor].append(ch.blade)
+    return list(first.values()), blades
+
+
+def draw_sensor_layout(pf: Planform, channels: Sequence[Channel], title: str,
                        style: ReportStyle, out_dir: Path, name: str) -> Path:
-    """:func:`sensor_layout_figure` saved as ``out_dir/name``."""
-    return save(sensor_layout_figure(pf, sensors, title), out_dir, name, style)
+    """:func:`sensor_layout_figure` of every channel, saved as ``out_dir/name``."""
+    return save(sensor_layout_figure(pf, channels, title), out_dir, name, style)
 
 
-def sensor_layout_figure(pf: Planform, sensors: Sequence[Channel], title: str) -> Figure:
-    """Draw the sensors (one :class:`Channel` per sensor, e.g. blade 0's) on the planform.
+def sensor_layout_figure(pf: Planform, channels: Sequence[Channel], title: str) -> Figure:
+    """Draw the sensors of ``channels`` (every blade's) once each on the planform; a
+    sensor that is not on every blade the channels cover says which blades it is on.
 
     A sensor whose location is not on the blade (a body the model does not have, a radius
     outside it, an unrecognised name) is listed under the drawing instead. Each sensor's
     marker is a line with one point at ``(radius, chord offset)``, labelled by its
     quantity's name on its first appearance.
     """
+    sensors, on_blades = layout_sensors(channels)
+    all_blades = sorted({b for bl in on_blades.values() for b in bl})
     chord = pf.chord if pf.chord is not None else 0.07 * pf.radius
     half = 0.5 * chord
     per_place: dict[float, int] = {}
@@ -177,11 +192,14 @@ def sensor_layout_figure(pf: Planform, sensors: Sequence[Channel], title: str) -
             ax.plot([r], [y], marker, color=color, ms=8, mec="black", mew=0.5, zorder=4,
                     label=None if lab in seen else lab)
             seen.add(lab)
+            only = on_blades.get(ch.sensor, all_blades)
+            where = ("" if only == all_blades else
+                     " [blade" + ("s " if len(only) > 1 else " ") + ", ".join(map(str, only)) + "]")
             if ch.recognised:
                 lines.append(f"{_GLYPH.get(ch.direction, '')} {ch.quantity.replace('_', ' ')} "
-                             f"{ch.direction} ({ch.frame})")
+                             f"{ch.direction} ({ch.frame}){where}")
             else:
-                lines.append(ch.sensor)
+                lines.append(ch.sensor + where)
         up = n % 2 == 0
         ty = (1.6 + 2.2 * ((n // 2) % 2)) * half * (1 if up else -1)
         ax.annotate("\n".join(lines), xy=(r, half if up else -half), xytext=(r, ty),

@@ -234,3 +234,17 @@ def test_moving_mean_of_a_run_shorter_than_the_window():
     assert m.shape == x.shape
     np.testing.assert_allclose(m, 2.5, rtol=1e-12)
     np.testing.assert_allclose(moving_mean(np.arange(5.0), 3), [0.5, 1, 2, 3, 3.5])
+
+
+def test_layout_drawing_names_the_blades_of_a_sensor_not_on_every_blade():
+    """A gauge that failed on blade 1 (a per-blade record): drawn once, saying blade 0."""
+    pf = Planform(0.432, 7.42, 0.537, (), np.array([1.3, 3.0, 4.8, 6.6]))
+    names = ["blade0/elem3/position/z/fixed", "blade1/elem3/position/z/fixed",
+             "blade0/r2.5/strain/flap/local"]
+    fig = sensor_layout_figure(pf, parse_channels(names), "t")
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert any(t.endswith("strain flap (local) [blade 0]") for t in "\n".join(texts).split("\n"))
+    assert any(t.endswith("position z (fixed)") for t in "\n".join(texts).split("\n"))
+    markers = [line for line in fig.axes[0].get_lines() if len(line.get_xdata()) == 1
+               and line.get_marker() in ("s", "D")]
+    assert len(markers) == 2  # each sensor once, not once per blade
