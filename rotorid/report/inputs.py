@@ -350,6 +350,20 @@ def estimate_hinge_angles(x: np.ndarray, state_names: Sequence[str]) -> dict[str
     return out
 
 
+def estimate_angles(d: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Hinge angles of an estimate's datasets: ``hinge_angles`` (n_t, n_bl, n_h) named by the
+    ``hinge`` coordinate when the artefact has them, else from ``x`` and ``state_names``;
+    ``{}`` when neither is there (e.g. a summary store without ``x``)."""
+    if "hinge_angles" in d and "hinge" in d:
+        a = np.asarray(d["hinge_angles"], dtype=float)
+        kinds = _strings(d["hinge"])
+        if a.ndim == 3 and a.shape[-1] == len(kinds):
+            return {k: a[..., i] for i, k in enumerate(kinds)}
+    if "state_names" in d and "x" in d:
+        return estimate_hinge_angles(np.asarray(d["x"]), _strings(d["state_names"]))
+    return {}
+
+
 def _warnings(extra: Mapping[str, object]) -> tuple[str, ...] | None:
     w = extra.get("warnings")
     if w is None:
@@ -366,10 +380,9 @@ def _load_estimate(path: Path, layout: str, schema: int,
     names = ["time", "p", "input_bodies", "channels/names", "channels/measured",
              "channels/estimated", "bodies/radius", "bodies/position_fixed",
              "bodies/velocity_fixed", "P_input", "nis", "innovations"]
-    names += _present(path, ["channels/units", "state_names", "x"])
+    names += _present(path, ["channels/units", "state_names", "x", "hinge_angles", "hinge"])
     d = read_datasets(path, "estimate", schema, names, layout=layout)
-    angles = ({} if "state_names" not in d or "x" not in d
-              else estimate_hinge_angles(np.asarray(d["x"]), _strings(d["state_names"])))
+    angles = estimate_angles(d)
     return EstimateData(
         layout=layout,
         time=np.asarray(d["time"], dtype=float),

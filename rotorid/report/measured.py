@@ -51,8 +51,8 @@ from rotorid.report.inputs import (  # noqa: E402
     _present,
     _strings,
     _warnings,
+    estimate_angles,
     estimate_file,
-    estimate_hinge_angles,
     lift_file,
 )
 from rotorid.report.metrics import nis_summary  # noqa: E402
@@ -143,7 +143,8 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
                           ["time", "p", "P_input", "input_bodies", "channels/names",
                            "channels/measured", "channels/estimated", "nis", "innovations",
                            "bodies/radius"]
-                          + _present(path, ["channels/units", "state_names", "x"]),
+                          + _present(path, ["channels/units", "state_names", "x",
+                                            "hinge_angles", "hinge"]),
                           layout=lay)
         prov[path.name] = read_provenance(path, "estimate", schemas["estimate"])
         lift_path = workdir / lift_file(lay)
@@ -166,8 +167,7 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
             innovations=np.asarray(d["innovations"], dtype=float),
             channel_units=_strings(d["channels/units"]) if "channels/units" in d else None,
             body_radius=np.asarray(d["bodies/radius"], dtype=float),
-            hinge_angles=({} if "x" not in d or "state_names" not in d else
-                          estimate_hinge_angles(np.asarray(d["x"]), _strings(d["state_names"]))),
+            hinge_angles=estimate_angles(d),
             warnings=_warnings(prov[path.name].extra),
         )
     return runs, prov

@@ -248,3 +248,18 @@ def test_layout_drawing_names_the_blades_of_a_sensor_not_on_every_blade():
     markers = [line for line in fig.axes[0].get_lines() if len(line.get_xdata()) == 1
                and line.get_marker() in ("s", "D")]
     assert len(markers) == 2  # each sensor once, not once per blade
+
+
+def test_hinge_angles_from_their_own_dataset_or_the_state():
+    from rotorid.report.inputs import estimate_angles
+
+    a = np.arange(2 * 3 * 2, dtype=float).reshape(2, 3, 2)
+    got = estimate_angles({"hinge_angles": a, "hinge": np.array(["lag", "flap"])})
+    np.testing.assert_array_equal(got["flap"], a[..., 1])
+    x = np.zeros((2, 3, 4))
+    x[..., 1] = 0.5
+    got = estimate_angles({"x": x, "state_names": np.array(["lag_angle", "flap_angle",
+                                                              "elem1.x", "lag_rate", "p.elem3"])})
+    assert set(got) == {"lag", "flap"}
+    np.testing.assert_array_equal(got["flap"], 0.5)
+    assert estimate_angles({"p": x}) == {}  # a summary store without x: no hinge figure data
