@@ -516,11 +516,11 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
         add(fig, name("hinge_angles"),
             f"Layout {lay}: flap and lag hinge angles against time, estimated (dashed) and "
             f"reference (solid), every blade. {blades}", sec)
-        fig, s = nis_figure(est.time, est.nis, len(est.channel_names), omega, style,
+        fig, s = nis_figure(est.time, est.nis, est.dof, omega, style,
                             f"Layout {lay}: filter consistency (NIS)")
         add(fig, name("nis"),
             f"Layout {lay}: normalised innovation squared per step and its one-revolution "
-            f"moving mean; expected value {s.dof} (the measured channels of all blades); the "
+            f"moving mean; expected value {s.dof} (the channels the filter used, all blades); the "
             f"grey band holds 95 % of a χ²({s.dof}) variable, the dotted lines 95 % of a "
             f"{s.window}-step mean of independent ones. {100 * s.fraction_inside:.0f} % of the "
             "steps lie inside the per-step bounds.", sec)

@@ -166,6 +166,9 @@ class EstimateData:
     warnings : tuple of str or None
         The filter's observability and consistency warnings (``extra.warnings`` of the
         artefact); None when the artefact does not record them.
+    n_used : int or None
+        Channels the filter used per step, all blades (``extra.n_measurements``: the NIS's
+        degrees of freedom); None: every channel of ``channel_names``.
     """
 
     layout: str
@@ -184,6 +187,12 @@ class EstimateData:
     channel_units: tuple[str, ...] | None = None
     hinge_angles: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: tuple[str, ...] | None = None
+    n_used: int | None = None
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom of the NIS: :attr:`n_used`, else every channel."""
+        return len(self.channel_names) if self.n_used is None else self.n_used
 
 
 @dataclass(frozen=True)
@@ -364,6 +373,11 @@ def estimate_angles(d: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {}
 
 
+def _n_used(extra: Mapping[str, object]) -> int | None:
+    n = extra.get("n_measurements")
+    return int(n) if isinstance(n, int | float) and not isinstance(n, bool) and n > 0 else None
+
+
 def _warnings(extra: Mapping[str, object]) -> tuple[str, ...] | None:
     w = extra.get("warnings")
     if w is None:
@@ -400,6 +414,7 @@ def _load_estimate(path: Path, layout: str, schema: int,
         channel_units=_strings(d["channels/units"]) if "channels/units" in d else None,
         hinge_angles=angles,
         warnings=_warnings(extra or {}),
+        n_used=_n_used(extra or {}),
     )
 
 

@@ -48,6 +48,7 @@ from rotorid.report.diagnostics import (  # noqa: E402
 )
 from rotorid.report.figures import ReportFigure  # noqa: E402
 from rotorid.report.inputs import (  # noqa: E402
+    _n_used,
     _present,
     _strings,
     _warnings,
@@ -91,6 +92,8 @@ class MeasuredRun:
     hinge_angles : dict of str to ndarray, shape (n_t, n_bl), rad
     warnings : tuple of str or None
         The filter's observability warnings (``extra.warnings``).
+    n_used : int or None
+        Channels the filter used (``extra.n_measurements``), None: all of ``channel_names``.
     """
 
     layout: str
@@ -110,6 +113,12 @@ class MeasuredRun:
     body_radius: np.ndarray
     hinge_angles: dict[str, np.ndarray]
     warnings: tuple[str, ...] | None
+    n_used: int | None = None
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom of the NIS."""
+        return len(self.channel_names) if self.n_used is None else self.n_used
 
 
 def is_measurement_run(workdir: Path, layouts: Sequence[str], schema: int) -> bool:
@@ -169,6 +178,7 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
             body_radius=np.asarray(d["bodies/radius"], dtype=float),
             hinge_angles=estimate_angles(d),
             warnings=_warnings(prov[path.name].extra),
+            n_used=_n_used(prov[path.name].extra),
         )
     return runs, prov
 
@@ -182,10 +192,10 @@ def measured_metrics(runs: dict[str, MeasuredRun], prov: dict[str, Provenance],
         "steady_input_N": {}, "reconstructed_thrust_N": {},
     }
     for lay, run in runs.items():
-        nis = nis_summary(run.nis, len(run.channel_names), 1)
+        nis = nis_summary(run.nis, run.dof, 1)
         m["nis_mean"][lay] = nis.mean
         m["nis_fraction_in_95pct_bounds"][lay] = nis.fraction_inside
-        m["n_measurements"][lay] = float(len(run.channel_names))
+        m["n_measurements"][lay] = float(run.dof)
         extra = prov[estimate_file(lay)].extra
         m["filter_realtime_factor"][lay] = float(extra.get("realtime_factor", float("nan")))
         steady = last_revolution_mean(run.time, run.p, omega)  # (n_bl, n_p)
@@ -233,7 +243,7 @@ def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportSt
             fig.suptitle(f"Layout {lay}: estimated hinge angles", fontsize=10)
             out.append(ReportFigure(_save(fig, out_dir, f"hinge_angles_{slug}.png", style),
                        f"Layout {lay}: estimated flap and lag hinge angles, every blade.", sec))
-        fig, s = nis_figure(run.time, run.nis, len(run.channel_names), omega, style,
+        fig, s = nis_figure(run.time, run.nis, run.dof, omega, style,
                             f"Layout {lay}: filter consistency (NIS)")
         out.append(ReportFigure(_save(fig, out_dir, f"nis_{slug}.png", style),
                    f"Layout {lay}: normalised innovation squared per step and its "

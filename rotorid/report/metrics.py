@@ -336,8 +336,8 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
                 raise MetricError(f"{key}: estimate_{lay}.h5 has no extra attribute {attr!r}")
             m[key][lay] = extra[attr]
     for lay, est in inputs.estimates.items():
-        s = nis_summary(est.nis, len(est.channel_names), 1)
-        m["n_measurements"][lay] = len(est.channel_names)
+        s = nis_summary(est.nis, est.dof, 1)
+        m["n_measurements"][lay] = est.dof
         m["nis_mean"][lay] = s.mean
         m["nis_fraction_in_95pct_bounds"][lay] = s.fraction_inside
     return check_finite(m)

@@ -263,3 +263,18 @@ def test_hinge_angles_from_their_own_dataset_or_the_state():
     assert set(got) == {"lag", "flap"}
     np.testing.assert_array_equal(got["flap"], 0.5)
     assert estimate_angles({"p": x}) == {}  # a summary store without x: no hinge figure data
+
+
+def test_nis_degrees_of_freedom_are_the_channels_the_filter_used(inputs):
+    """A record with absent channels: the filter says how many it used
+    (``extra.n_measurements``); the NIS is graded against that, not the channel count."""
+    from dataclasses import replace
+
+    from rotorid.report.inputs import _n_used
+
+    assert _n_used({"n_measurements": 6}) == 6
+    assert _n_used({"n_measurements": True}) is None and _n_used({}) is None
+    inp, _ = inputs
+    est = inp.estimates["rigA"]
+    assert est.dof == len(est.channel_names) == 8
+    assert replace(est, n_used=6).dof == 6
