@@ -293,3 +293,18 @@ def _parse_text(html: str) -> _Page:
     page = _Page()
     page.feed(html)
     return page
+
+
+def test_report_stage_orders_layouts_as_the_config_then_any_other(tmp_path):
+    """The first layout plays the seed's Table 2: the config's order decides, not the
+    alphabet; an estimate of a layout the config no longer has comes last."""
+    from types import SimpleNamespace
+
+    from rotorid.stages.report import _layout_order
+
+    for name in ("zeta", "alpha", "old"):
+        (tmp_path / f"estimate_{name}.h5").write_bytes(b"")
+    ctx = SimpleNamespace(workdir=tmp_path, problem=SimpleNamespace(layouts=(
+        SimpleNamespace(name="zeta"), SimpleNamespace(name="alpha"),
+        SimpleNamespace(name="never_run"))))
+    assert _layout_order(ctx) == ["zeta", "alpha", "old"]
