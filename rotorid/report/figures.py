@@ -44,7 +44,6 @@ from rotorid.report.metrics import (
     last_revolutions,
     parse_body,
     pointwise_error_pct,
-    reference_lift_at,
     reference_velocity_y_at_bodies,
     velocity_bodies,
 )
@@ -295,11 +294,16 @@ def _lift_distribution_figure(inputs: ReportInputs, lay: str, style: ReportStyle
 
 
 def _lift_error_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
-    lift = inputs.lifts[lay]
-    mask, ref_lift = reference_lift_at(inputs, lift.station_radius)
-    r = lift.station_radius[mask]
-    err = lift.steady_lift[:, mask] - ref_lift
-    sd = lift.steady_lift_std[:, mask]
+    """Steady reconstructed minus reference lift at the reference's aero stations (where
+    the truth is: the smooth reconstruction is interpolated there, not the reference's
+    piecewise-linear profile to the reconstruction stations), with the ±2σ band."""
+    lift, ref = inputs.lifts[lay], inputs.reference
+    r = ref.station_radius
+    inside = (r >= lift.station_radius[0] - 1e-12) & (r <= lift.station_radius[-1] + 1e-12)
+    r = r[inside]
+    ref_lift = ref.steady_lift[:, inside]
+    err = interp_along(r, lift.station_radius, lift.steady_lift) - ref_lift
+    sd = interp_along(r, lift.station_radius, lift.steady_lift_std)
     scale = float(np.max(np.abs(ref_lift))) if ref_lift.size else 1.0
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for b in range(err.shape[0]):
@@ -308,7 +312,7 @@ def _lift_error_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Fi
                         label=f"±2σ band (estimation noise), blade {b}")
         ax.plot(r, err[b], lw=1.2, label=f"reconstructed - reference, blade {b}", **kw)
     ax.axhline(0.0, color=style.reference_color, lw=0.8)
-    ax.set_xlabel("radius r [m]")
+    ax.set_xlabel("radius r [m] (the reference's aero stations)")
     ax.set_ylabel("steady lift error [N/m]")
     if scale > 0:
         def to_pct(x: ArrayLike) -> np.ndarray:
@@ -499,9 +503,9 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
             fig.axes[0].set_title(f"Layout {lay}: steady lift error along the span",
                                   fontsize=10)
             add(fig, name("lift_error"),
-                f"Layout {lay}: reconstructed minus reference steady lift at the "
-                "reconstruction stations inside the reference's station range, with the "
-                f"±2σ band around zero; {BAND_NOTE}. Where the error leaves the band, the "
+                f"Layout {lay}: reconstructed minus reference steady lift at the reference's "
+                "aero stations (the reconstruction interpolated there), with the ±2σ band "
+                f"around zero; {BAND_NOTE}. Where the error leaves the band, the "
                 "difference is model error, not noise. Right axis: percent of the largest "
                 "reference lift.", sec)
             fig = _lift_stations_figure(inputs, lay, style)

@@ -165,26 +165,26 @@ def _edge(vertices: np.ndarray, upper: bool):
 
 
 def test_lift_error_figure_shows_the_error_and_its_band_along_the_span(inputs):
-    """rigA's lift is the reference exactly (no knob), rigC's too: error 0; the band is
-    ±2σ = ±5 % of |lift| on even stations (fx.Knobs.lift_std_rel), inside the reference range
-    (stations 1..10 of 12)."""
+    """At the reference's aero stations: rigA's reconstruction is the reference exactly
+    (linear in r, no knob), so the error is 0; the band is ±2σ of the reconstruction
+    interpolated there (fx: 2σ = 5 % of |lift| on even reconstruction stations, 0 on odd)."""
     inp, k = inputs
-    lift = inp.lifts["rigA"]
+    ref = inp.reference
     fig = _lift_error_figure(inp, "rigA", STYLE)
     ax = fig.axes[0]
-    inside = slice(1, fx.N_S - 1)
-    r = lift.station_radius[inside]
+    r = ref.station_radius  # all inside the reconstruction's root-to-tip range
     for line in ax.get_lines()[: fx.N_BL]:
         np.testing.assert_allclose(line.get_xdata(), r, rtol=0, atol=1e-12)
         np.testing.assert_allclose(line.get_ydata(), 0.0, atol=1e-9)
     bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
     assert len(bands) == fx.N_BL
     x, top = _edge(bands[0].get_paths()[0].vertices, upper=True)
-    expected = 2 * lift.steady_lift_std[0, inside]
-    np.testing.assert_allclose(top, expected, rtol=1e-12, atol=1e-12)
-    even = (np.arange(fx.N_S) % 2 == 0)[inside]
-    np.testing.assert_allclose(top[even], k.lift_std_rel * np.abs(lift.steady_lift[0, inside][even]),
-                               rtol=1e-12)
+    np.testing.assert_allclose(x, r, rtol=0, atol=1e-12)
+    sd = np.where(np.arange(fx.N_S) % 2 == 0,
+                  k.lift_std_rel * np.abs(fx.reference_lift(fx.lift_station_radius())) / 2, 0.0)
+    np.testing.assert_allclose(top, 2 * np.interp(r, fx.lift_station_radius(), sd),
+                               rtol=1e-12, atol=1e-12)
+    assert np.all(top > 0)
 
 
 def test_hinge_angles_figure_in_degrees_for_every_blade(inputs):
