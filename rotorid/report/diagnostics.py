@@ -9,12 +9,19 @@ matplotlib figure; :mod:`rotorid.report.figures` saves them and writes the capti
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from rotorid.report.channels import Channel, sensors_by_quantity
-from rotorid.report.metrics import NIS_CONFIDENCE, NisSummary, last_revolutions, nis_summary
+from rotorid.report.metrics import (
+    NIS_CONFIDENCE,
+    NisSummary,
+    interp_along,
+    last_revolutions,
+    nis_summary,
+)
 from rotorid.report.style import ReportStyle, blade_style, plt
 
 #: The innovations' moving mean spans 1/this of a revolution.
@@ -204,3 +211,92 @@ def pick_stations(r: np.ndarray, radius: float, fractions=(0.5, 0.75, 0.95)) -> 
         if i not in out:
             out.append(i)
     return out
+
+
+def limit_to_data(ax, series: list[np.ndarray], pad: float = 0.25) -> None:
+    """Keep the y-axis on the signals (a wide start-up band would flatten them)."""
+    vals = np.concatenate([np.asarray(s).ravel() for s in series]) if series else np.array([])
+    vals = vals[np.isfinite(vals)]
+    if vals.size:
+        lo, hi = float(vals.min()), float(vals.max())
+        span = max(hi - lo, 1e-9 * max(abs(hi), 1.0), 1e-12)
+        ax.set_ylim(lo - pad * span, hi + pad * span)
+
+
+def lift_stations_figure(time: np.ndarray, r: np.ndarray, lift: np.ndarray,
+                         lift_std: np.ndarray, style: ReportStyle,
+                         reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                         ) -> Figure:
+    """Reconstructed lift per unit span at the stations nearest r/R = 0.5, 0.75, 0.95
+    against time, ±2σ, every blade; with the reference interpolated there when given.
+
+    ``time`` (n_t,) s; ``r`` (n_s,) m; ``lift``, ``lift_std`` (n_t, n_bl, n_s) N/m;
+    ``reference`` = (time (n_tr,), station radius (n_st,) ascending, lift (n_tr, n_bl, n_st)).
+    """
+    picks = pick_stations(r, float(r[-1]))
+    fig, axes = plt.subplots(len(picks), 1, figsize=(7, 2.4 * len(picks) + 0.8), sharex=True,
+                             squeeze=False)
+    for ax, s in zip(axes[:, 0], picks, strict=True):
+        inside = reference is not None and (
+            reference[1][0] - 1e-12 <= r[s] <= reference[1][-1] + 1e-12)
+        series = []
+        if reference is not None and inside:
+            ref_time, ref_r, ref_lift = reference
+            ref_t = interp_along(np.array([r[s]]), ref_r, ref_lift)[..., 0]
+            for b in range(ref_t.shape[1]):
+                kw = blade_style(style.reference_color, b, ref_time.size)
+                kw["ls"] = "-"
+                ax.plot(ref_time, ref_t[:, b], lw=1.0, label=f"reference, blade {b}", **kw)
+                series.append(ref_t[:, b])
+        for b in range(lift.shape[1]):
+            kw = blade_style(style.estimate_color, b, time.size)
+            sd = lift_std[:, b, s]
+            ax.fill_between(time, lift[:, b, s] - 2 * sd, lift[:, b, s] + 2 * sd,
+                            color=kw["color"], alpha=0.2, lw=0, label=f"±2σ, blade {b}")
+            kw["ls"] = "--"
+            ax.plot(time, lift[:, b, s], lw=1.2, label=f"reconstructed, blade {b}", **kw)
+            series.append(lift[:, b, s])
+        limit_to_data(ax, series, pad=0.15)
+        ax.set_ylabel("dL/dr [N/m]")
+        note = ("" if reference is None or inside
+                else ", outside the reference stations: no reference")
+        ax.set_title(f"r = {r[s]:.3g} m (r/R = {r[s] / r[-1]:.2f}){note}", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right", ncol=3)
+    axes[-1, 0].set_xlabel("time t [s]")
+    return fig
+
+
+@dataclass(frozen=True)
+class RotorCurve:
+    """One source on the thrust and inflow figure.
+
+    Attributes
+    ----------
+    label : str
+    time : ndarray, shape (n_t,), s
+    thrust : ndarray, shape (n_t,), N
+    lambda_i : ndarray, shape (n_t,), -
+    line : dict
+        Matplotlib line keywords.
+    """
+
+    label: str
+    time: np.ndarray
+    thrust: np.ndarray
+    lambda_i: np.ndarray
+    line: dict = field(default_factory=dict)
+
+
+def rotor_figure(curves: Sequence[RotorCurve]) -> Figure:
+    """Rotor thrust and uniform inflow ratio against time, one line per curve."""
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True, squeeze=False)
+    for ax, attr, label in ((axes[0, 0], "thrust", "thrust T [N]"),
+                            (axes[1, 0], "lambda_i", "inflow ratio λ_i [-]")):
+        for c in curves:
+            ax.plot(c.time, getattr(c, attr), label=c.label, **c.line)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    axes[-1, 0].set_xlabel("time t [s]")
+    return fig

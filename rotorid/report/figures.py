@@ -31,10 +31,13 @@ from numpy.typing import ArrayLike
 
 from rotorid.report.channels import parse_channels
 from rotorid.report.diagnostics import (
+    RotorCurve,
     hinge_angle_figure,
     innovations_figure,
+    lift_stations_figure,
+    limit_to_data,
     nis_figure,
-    pick_stations,
+    rotor_figure,
     sensor_figure,
 )
 from rotorid.report.inputs import ReportInputs
@@ -250,7 +253,7 @@ def _direct_lift_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> F
             kw["ls"] = "--"
             ax.plot(est.time, est.p[:, bl, j], lw=1.2, label=f"estimated input, blade {bl}", **kw)
             lo_hi.append(est.p[:, bl, j])
-        _limit_to_data(ax, lo_hi)
+        limit_to_data(ax, lo_hi)
         ax.set_ylabel("lift [N]")
         ax.set_title(f"input on {name}" + ("" if b_idx is not None else
                                            " (not a body name: no reference)"), fontsize=9)
@@ -258,16 +261,6 @@ def _direct_lift_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> F
         ax.legend(fontsize=6, loc="lower right", ncol=2)
     axes[-1, 0].set_xlabel("time t [s]")
     return fig
-
-
-def _limit_to_data(ax, series: list[np.ndarray], pad: float = 0.25) -> None:
-    """Keep the y-axis on the signals (a wide start-up band would flatten them)."""
-    vals = np.concatenate([np.asarray(s).ravel() for s in series]) if series else np.array([])
-    vals = vals[np.isfinite(vals)]
-    if vals.size:
-        lo, hi = float(vals.min()), float(vals.max())
-        span = max(hi - lo, 1e-9 * max(abs(hi), 1.0), 1e-12)
-        ax.set_ylim(lo - pad * span, hi + pad * span)
 
 
 def _lift_distribution_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
@@ -330,60 +323,24 @@ def _lift_error_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Fi
 
 def _lift_stations_figure(inputs: ReportInputs, lay: str, style: ReportStyle) -> Figure:
     lift, ref = inputs.lifts[lay], inputs.reference
-    r = lift.station_radius
-    picks = pick_stations(r, float(r[-1]))
-    fig, axes = plt.subplots(len(picks), 1, figsize=(7, 2.4 * len(picks) + 0.8), sharex=True,
-                             squeeze=False)
-    lo_r, hi_r = ref.station_radius[0], ref.station_radius[-1]
-    for ax, s in zip(axes[:, 0], picks, strict=True):
-        inside = lo_r - 1e-12 <= r[s] <= hi_r + 1e-12
-        series = []
-        if inside:
-            ref_t = interp_along(np.array([r[s]]), ref.station_radius, ref.lift)[..., 0]
-            for b in range(ref_t.shape[1]):
-                kw = blade_style(style.reference_color, b, ref.time.size)
-                kw["ls"] = "-"
-                ax.plot(ref.time, ref_t[:, b], lw=1.0, label=f"reference, blade {b}", **kw)
-                series.append(ref_t[:, b])
-        for b in range(lift.lift.shape[1]):
-            kw = blade_style(style.estimate_color, b, lift.time.size)
-            sd = lift.lift_std[:, b, s]
-            ax.fill_between(lift.time, lift.lift[:, b, s] - 2 * sd, lift.lift[:, b, s] + 2 * sd,
-                            color=kw["color"], alpha=0.2, lw=0, label=f"±2σ, blade {b}")
-            kw["ls"] = "--"
-            ax.plot(lift.time, lift.lift[:, b, s], lw=1.2, label=f"reconstructed, blade {b}",
-                    **kw)
-            series.append(lift.lift[:, b, s])
-        _limit_to_data(ax, series, pad=0.15)
-        ax.set_ylabel("dL/dr [N/m]")
-        ax.set_title(f"r = {r[s]:.3g} m (r/R = {r[s] / r[-1]:.2f})"
-                     + ("" if inside else ", outside the reference stations: no reference"),
-                     fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6, loc="lower right", ncol=3)
-    axes[-1, 0].set_xlabel("time t [s]")
-    return fig
+    return lift_stations_figure(lift.time, lift.station_radius, lift.lift, lift.lift_std, style,
+                                (ref.time, ref.station_radius, ref.lift))
 
 
 def _rotor_figure(inputs: ReportInputs, style: ReportStyle) -> Figure:
     ref, um = inputs.reference, inputs.user_model
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True, squeeze=False)
-    for ax, attr, label in ((axes[0, 0], "thrust", "thrust T [N]"),
-                            (axes[1, 0], "lambda_i", "inflow ratio λ_i [-]")):
-        ax.plot(ref.time, getattr(ref, attr), "-", color=style.reference_color, lw=1.4,
-                label="reference")
-        ax.plot(um.time, getattr(um, attr), ":", color=style.user_model_color, lw=1.4,
-                label="open-loop user model")
-        for i, (lay, lift) in enumerate(inputs.lifts.items()):
-            n = lift.time.size
-            ax.plot(lift.time, getattr(lift, attr), "--", color=layout_color(style, i), lw=1.1,
-                    marker=layout_marker(i), markevery=max(n // 12, 1), ms=4,
-                    label=f"reconstructed, layout {lay}")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
-    axes[-1, 0].set_xlabel("time t [s]")
-    return fig
+    curves = [
+        RotorCurve("reference", ref.time, ref.thrust, ref.lambda_i,
+                   {"ls": "-", "color": style.reference_color, "lw": 1.4}),
+        RotorCurve("open-loop user model", um.time, um.thrust, um.lambda_i,
+                   {"ls": ":", "color": style.user_model_color, "lw": 1.4}),
+    ]
+    for i, (lay, lift) in enumerate(inputs.lifts.items()):
+        curves.append(RotorCurve(
+            f"reconstructed, layout {lay}", lift.time, lift.thrust, lift.lambda_i,
+            {"ls": "--", "color": layout_color(style, i), "lw": 1.1, "marker": layout_marker(i),
+             "markevery": max(lift.time.size // 12, 1), "ms": 4}))
+    return rotor_figure(curves)
 
 
 def _ramp_note(inputs: ReportInputs) -> str:

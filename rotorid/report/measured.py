@@ -6,8 +6,8 @@ When every estimate in the work directory was made from a measurement CSV
 Figs. 6-16, whether or not a ``reference.h5`` is present (a measurement is never graded
 against the synthetic reference). Per layout it shows what the estimate itself can say:
 
-* the measured and the estimated (a posteriori) sensor signals of blade 0 over the last
-  two revolutions (the seed's Fig. 11 without the reference);
+* the measured and the estimated (a posteriori) sensor signals of every channel over the
+  last two revolutions (the seed's Fig. 11 without the reference);
 * the estimated lift inputs ``p`` of every blade over time with their ±2σ band from the
   filter covariance (the seed's Fig. 14);
 * the reconstructed steady lift distribution (seed eq. 18, ``rotorid reconstruct``) with
@@ -15,7 +15,8 @@ against the synthetic reference). Per layout it shows what the estimate itself c
 * the normalised innovation squared (NIS) against its expected value (the number of
   measurements) and its chi-square bounds, and the innovations of every channel: the
   filter's own consistency check;
-* a drawing of the layout on the blade planform and the estimated hinge angles.
+* a drawing of the layout on the blade planform, the estimated hinge angles, and, with the
+  lift, the lift at three stations and the rotor thrust and inflow against time.
 
 The sensor, NIS, innovation, hinge-angle and layout figures are the reference report's own
 (:mod:`rotorid.report.diagnostics`, :mod:`rotorid.report.planform`).
@@ -41,9 +42,12 @@ import numpy as np  # noqa: E402
 from rotorid.artefacts import Provenance, read_datasets, read_provenance  # noqa: E402
 from rotorid.report.channels import parse_channels  # noqa: E402
 from rotorid.report.diagnostics import (  # noqa: E402
+    RotorCurve,
     hinge_angle_figure,
     innovations_figure,
+    lift_stations_figure,
     nis_figure,
+    rotor_figure,
     sensor_figure,
 )
 from rotorid.report.figures import ReportFigure  # noqa: E402
@@ -71,6 +75,25 @@ __all__ = ["MeasuredRun", "is_measurement_run", "load_measured", "measured_metri
 
 
 @dataclass(frozen=True)
+class LiftHistory:
+    """The lift reconstruction over time (``lift_<layout>.h5``).
+
+    Attributes
+    ----------
+    time : ndarray, shape (n_t,), s
+    lift, lift_std : ndarray, shape (n_t, n_bl, n_s), N/m
+    thrust : ndarray, shape (n_t,), N
+    lambda_i : ndarray, shape (n_t,), -
+    """
+
+    time: np.ndarray
+    lift: np.ndarray
+    lift_std: np.ndarray
+    thrust: np.ndarray
+    lambda_i: np.ndarray
+
+
+@dataclass(frozen=True)
 class MeasuredRun:
     """One layout's estimate (and lift, if reconstructed) from a measurement CSV.
 
@@ -94,6 +117,8 @@ class MeasuredRun:
         The filter's observability warnings (``extra.warnings``).
     n_used : int or None
         Channels the filter used (``extra.n_measurements``), None: all of ``channel_names``.
+    lift_history : LiftHistory or None
+        The reconstruction over time, when ``lift_<layout>.h5`` exists.
     """
 
     layout: str
@@ -114,6 +139,7 @@ class MeasuredRun:
     hinge_angles: dict[str, np.ndarray]
     warnings: tuple[str, ...] | None
     n_used: int | None = None
+    lift_history: LiftHistory | None = None
 
     @property
     def dof(self) -> int:
@@ -158,13 +184,17 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
         prov[path.name] = read_provenance(path, "estimate", schemas["estimate"])
         lift_path = workdir / lift_file(lay)
         lr = lf = ls = None
+        hist: LiftHistory | None = None
         if lift_path.exists():
             g = read_datasets(lift_path, "reconstruct-lift", schemas["reconstruct-lift"],
-                              ["stations/radius", "steady/lift", "steady/lift_std"], layout=lay)
+                              ["stations/radius", "steady/lift", "steady/lift_std", "time",
+                               "lift", "lift_std", "thrust", "lambda_i"], layout=lay)
             prov[lift_path.name] = read_provenance(lift_path, "reconstruct-lift",
                                                    schemas["reconstruct-lift"])
             lr, lf, ls = (np.asarray(g[k], dtype=float)
                           for k in ("stations/radius", "steady/lift", "steady/lift_std"))
+            hist = LiftHistory(*(np.asarray(g[k], dtype=float)
+                                 for k in ("time", "lift", "lift_std", "thrust", "lambda_i")))
         runs[lay] = MeasuredRun(
             layout=lay, time=np.asarray(d["time"], dtype=float),
             p=np.asarray(d["p"], dtype=float), p_cov=np.asarray(d["P_input"], dtype=float),
@@ -178,7 +208,7 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
             body_radius=np.asarray(d["bodies/radius"], dtype=float),
             hinge_angles=estimate_angles(d),
             warnings=_warnings(prov[path.name].extra),
-            n_used=_n_used(prov[path.name].extra),
+            n_used=_n_used(prov[path.name].extra), lift_history=hist,
         )
     return runs, prov
 
@@ -238,6 +268,21 @@ def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportSt
                        f"Layout {lay}: reconstructed steady lift distribution; the band is ±2σ "
                        "of the estimation noise propagated from the filter covariance (model "
                        "error not included; seed Figs. 15-16).", sec))
+        h = run.lift_history
+        if h is not None and run.lift_radius is not None:
+            fig = lift_stations_figure(h.time, run.lift_radius, h.lift, h.lift_std, style)
+            fig.suptitle(f"Layout {lay}: lift at three stations", fontsize=10)
+            out.append(ReportFigure(_save(fig, out_dir, f"lift_stations_{slug}.png", style),
+                       f"Layout {lay}: reconstructed lift per unit span at three stations "
+                       "(near r/R = 0.5, 0.75, 0.95) against time, every blade; the band is "
+                       "±2σ of the estimation noise (model error not included).", sec))
+            fig = rotor_figure([RotorCurve(f"reconstructed, layout {lay}", h.time, h.thrust,
+                                           h.lambda_i, {"color": style.estimate_color})])
+            out.append(ReportFigure(_save(fig, out_dir, f"rotor_thrust_inflow_{slug}.png",
+                                          style),
+                       f"Layout {lay}: rotor thrust and uniform inflow ratio of the "
+                       "reconstruction against time (seed eq. 18); it follows the config's "
+                       "aerodynamic ramp (simulation.aero_ramp).", sec))
         if run.hinge_angles:
             fig = hinge_angle_figure(run.time, run.hinge_angles, None, None, style)
             fig.suptitle(f"Layout {lay}: estimated hinge angles", fontsize=10)

@@ -319,8 +319,9 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     parser = _Refs()
     parser.feed((wd / "report" / "index.html").read_text())
     images = {r for r in parser.refs if r.endswith(".png")}
-    # layout drawing, sensors, inputs, lift, hinge angles, NIS, innovations
-    assert len(images) == 7
+    # layout drawing, sensors, inputs, lift, lift at three stations, thrust and inflow,
+    # hinge angles, NIS, innovations
+    assert len(images) == 9
     for src in images:
         assert (wd / "report" / src).is_file()
     # an unchanged CSV is up to date; an edited one reruns the filter
