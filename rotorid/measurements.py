@@ -1,29 +1,49 @@
-"""Measurement files: your own sensor signals in, the reference's synthetic ones out.
+"""Measurement records: your own sensor signals in, the reference's synthetic ones out.
 
-A measurement file is a CSV table, one row per time step of the config's grid
-(``simulation.dt``, from ``t = 0`` to ``simulation.duration``), SI units:
+A record is a CSV table or an HDF5 file on **its own time base** (any sample rate, any
+start time, steps need not be uniform), SI units. CSV:
 
 .. code-block:: text
 
     # any comment lines first
-    time,blade0/elem3/position/z/fixed,blade0/elem4/position/z/fixed,...
-    0.000,0.0,0.0,...
-    0.001,-1.2e-05,,...
+    time,azimuth,blade0/elem3/position/z/fixed,blade1/elem3/position/z/fixed,...
+    std,,2e-4,,...
+    12.000,0.0,0.0,0.0,...
+    12.0005,0.0031,-1.2e-05,,...
 
-* ``time`` (s) must be the config's grid (to a thousandth of a step);
-* one column per channel the layout needs, named ``blade<b>/<body>/<quantity>/<direction>/
-  <frame>`` (:meth:`rotorid.spec.SensorSpec.channel_name`), positions in m, velocities in
-  m/s, in the fixed or the blade's hub-rotating axes as the name says; other columns are
-  ignored, so one file can serve several layouts;
+* ``time`` (s): strictly increasing, finite; the filter steps from sample to sample
+  (``h_k = t_{k+1} - t_k``), so the config's ``simulation.dt``/``duration`` describe only
+  the simulation, not the record;
+* one column per channel, named ``blade<b>/<location>/<quantity>/<direction>/<frame>``
+  (:meth:`rotorid.spec.SensorSpec.channel_name`), in SI units (m, m/s, ...); other
+  columns are ignored, so one file can serve several layouts. A layout channel missing on
+  a blade (a failed gauge) is absent: that blade's filter has no update from it (a
+  warning names it). Every blade needs at least one of the layout's channels;
+* optional hub signals (:func:`hub_motion`): ``azimuth`` (rad, blade 0's azimuth, any
+  unwrapping), ``once_per_rev`` (a pulse signal, its rising edge at azimuth 0) and/or
+  ``rotor_speed`` (rad/s); without them the hub turns at the config's constant speed from
+  azimuth 0 at the first sample;
+* optional row ``std`` right after the header (the word ``std`` in the time column):
+  the noise standard deviation of each channel in its unit, overriding the config's
+  ``noise`` for that channel in R (empty = the config's);
 * an empty cell or ``nan`` is a dropped sample (the filter skips that channel's update);
-  every row has as many cells as the header (a short row is an error);
+  every row has exactly as many cells as the header (a short row or a stray comma is an
+  error);
 * UTF-8 (a byte-order mark is accepted), comma-separated; lines starting with ``#`` and
   blank lines are skipped wherever they are.
 
-:func:`read_measurement_csv` validates a file against a layout and a time grid and
-collects every problem (column, row, value, reason) into one :class:`MeasurementError`;
-:func:`write_measurement_csv` writes the same format (``rotorid measurements export``
-writes the reference's noisy channels, a ready-made example).
+HDF5 (any file starting with the HDF5 signature): a 1-D dataset ``/time`` (s) and either
+a 2-D dataset ``/channels`` (n_t, n_c) with ``/channel_names`` (n_c,) strings and an
+optional ``/channel_std`` (n_c,) (NaN = the config's), or one 1-D dataset per channel at
+its name as a path (``/blade0/elem3/position/z/fixed``) with an optional ``std``
+attribute; the hub signals as 1-D datasets ``/azimuth``, ``/once_per_rev``,
+``/rotor_speed``. NaN is a dropped sample.
+
+:func:`read_record` validates a record against a layout's channel names and collects
+every problem (column, row, value, reason) into one :class:`MeasurementError`;
+:func:`write_measurement_csv` and :func:`write_measurement_h5` write the formats
+(``rotorid measurements export`` writes the reference's noisy channels, a ready-made
+example).
 """
 
 from __future__ import annotations
@@ -31,14 +51,20 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MeasurementError", "read_measurement_csv", "write_measurement_csv"]
+__all__ = ["HUB_SIGNALS", "HubMotion", "MeasurementError", "MeasurementRecord", "hub_motion",
+           "read_measurement_csv", "read_record", "write_measurement_csv",
+           "write_measurement_h5"]
 
 #: Problems listed in one error at most (a wrong file usually is wrong everywhere).
 _MAX_PROBLEMS = 12
+#: Optional hub-motion columns of a record.
+HUB_SIGNALS = ("azimuth", "once_per_rev", "rotor_speed")
+_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
 class MeasurementError(Exception):
@@ -58,6 +84,43 @@ class MeasurementError(Exception):
         super().__init__(f"invalid measurements {self.path}: {lines}")
 
 
+@dataclass(frozen=True)
+class MeasurementRecord:
+    """A validated record, its channels in the order asked for.
+
+    Attributes
+    ----------
+    path : str
+    format : str
+        ``csv`` or ``hdf5``.
+    time : ndarray, shape (n_t,), s
+        Strictly increasing sample times.
+    names : tuple of str
+        The channels asked for (``values`` columns).
+    values : ndarray, shape (n_t, n_y)
+        SI units; NaN where a sample was dropped or the channel is absent.
+    present : ndarray of bool, shape (n_y,)
+        False for a channel the record lacks or that is empty from start to end.
+    std : ndarray, shape (n_y,)
+        Noise standard deviation per channel from the record; NaN = the config's.
+    azimuth, once_per_rev, rotor_speed : ndarray, shape (n_t,), or None
+        The hub signals as read (rad, pulse, rad/s).
+    warnings : tuple of str
+    """
+
+    path: str
+    format: str
+    time: np.ndarray
+    names: tuple[str, ...]
+    values: np.ndarray
+    present: np.ndarray
+    std: np.ndarray
+    azimuth: np.ndarray | None
+    once_per_rev: np.ndarray | None
+    rotor_speed: np.ndarray | None
+    warnings: tuple[str, ...]
+
+
 def _rows(path: Path):
     """``(line number, stripped cells)`` of the non-blank, non-comment lines."""
     with path.open(newline="", encoding="utf-8-sig") as fh:
@@ -71,31 +134,70 @@ def _rows(path: Path):
 _NAN = {"nan", "+nan", "-nan"}
 
 
-def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarray) -> np.ndarray:
-    """The channels ``names`` of a measurement CSV on the time grid ``time``.
+def _is_hdf5(path: Path) -> bool:
+    with path.open("rb") as fh:
+        return fh.read(8) == _HDF5_MAGIC
+
+
+def read_record(path: str | Path, names: Sequence[str]) -> MeasurementRecord:
+    """Read and validate a measurement record (CSV or HDF5) for the channels ``names``.
 
     Parameters
     ----------
     path : str or Path
     names : sequence of str
-        Channel names, in the order of the returned columns.
-    time : ndarray, shape (n_t,), s
-        The config's time grid (uniform, from 0).
+        Channel names ``blade<b>/...`` of the layout, in the order of the returned columns.
 
     Returns
     -------
-    ndarray, shape (n_t, len(names))
-        m or m/s; NaN where a sample was dropped.
+    MeasurementRecord
 
     Raises
     ------
     MeasurementError
-        Naming every missing column, malformed cell, wrong time and wrong row count (up
-        to 12 problems).
+        Naming every problem (up to 12): unreadable file, missing or duplicated ``time``,
+        malformed, infinite or mis-ordered cells, rows with too few or too many cells, a
+        blade without any of the layout's channels, a record whose every channel sample
+        is empty, bad ``std`` values and unusable hub signals.
     """
     path = Path(path)
     if not path.is_file():
-        raise MeasurementError(path, [("file", str(path), "no such file")])
+        what = "a directory, not a file" if path.is_dir() else (
+            "not a regular file" if path.exists() else "no such file")
+        raise MeasurementError(path, [("file", str(path), what)])
+    try:
+        hdf5 = _is_hdf5(path)
+    except OSError as err:
+        raise MeasurementError(path, [("file", str(path), f"not readable: {err}")]) from None
+    if hdf5:
+        raw = _parse_hdf5(path, names)
+    else:
+        raw = _parse_csv(path, names)
+    return _assemble(path, "hdf5" if hdf5 else "csv", names, *raw)
+
+
+def read_measurement_csv(path: str | Path, names: Sequence[str],
+                         time: np.ndarray | None = None) -> np.ndarray:
+    """The channels ``names`` of a record, shape (n_t, len(names)) (NaN: dropped/absent).
+
+    With ``time``, the record's sample times must equal it (to 1e-3 of a step).
+    """
+    rec = read_record(path, names)
+    if time is not None:
+        dt = float(time[1] - time[0]) if time.size > 1 else 1.0
+        if rec.time.shape != time.shape or not np.all(np.abs(rec.time - time) <= 1e-3 * dt):
+            raise MeasurementError(path, [("column time", f"{rec.time.size} samples",
+                                           f"expected the grid of {time.size} samples")])
+    return rec.values
+
+
+# ---------------------------------------------------------------------------- parsers
+# Each parser returns (time, columns, std, where, problems): ``columns`` maps the names
+# found (layout channels and hub signals) to float arrays (n_t,), NaN = empty; ``std``
+# maps channel names to the record's std (NaN = none); ``where(i)`` names sample i.
+
+
+def _parse_csv(path: Path, names: Sequence[str]):
     problems: list[tuple[str, str, str]] = []
     try:
         rows = list(_rows(path))
@@ -107,9 +209,10 @@ def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarra
         raise MeasurementError(path, [("header", "", "empty file: expected a header line "
                                                      "'time,<channel>,...'")])
     header_line, header = rows[0]
+    wanted_all = ("time", *HUB_SIGNALS, *names)
     col: dict[str, int] = {}
     for i, name in enumerate(header):
-        if name in col and name in ("time", *names):
+        if name in col and name in wanted_all:
             problems.append((f"header (line {header_line})", name,
                              f"column {name!r} appears twice (columns {col[name] + 1} and "
                              f"{i + 1})"))
@@ -119,29 +222,47 @@ def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarra
                 else "")
         problems.append((f"header (line {header_line})", ",".join(header[:3]) + ",...",
                          f"no 'time' column{hint}"))
-    for name in names:
-        if name not in col:
-            problems.append((f"column {name}", "missing", "the layout measures this channel"))
     if problems:
         raise MeasurementError(path, problems[:_MAX_PROBLEMS])
     body = rows[1:]
-    n_t = time.shape[0]
-    if len(body) != n_t:
-        dt = float(time[1] - time[0]) if n_t > 1 else 0.0
-        raise MeasurementError(path, [(
-            "rows", str(len(body)),
-            f"the config's grid has {n_t} samples (t = 0 ... {time[-1]:g} s, dt = {dt:g} s)",
-        )])
-    dt = float(time[1] - time[0]) if n_t > 1 else 1.0
-    wanted = ["time", *names]
-    out = np.empty((n_t, len(wanted)))
-    for k, (line_no, row) in enumerate(body):
-        if len(row) < len(header):
+    tcol = col["time"]
+    std: dict[str, float] = {}
+    if body and len(body[0][1]) > tcol and body[0][1][tcol].lower() == "std":
+        line_no, row = body.pop(0)
+        if len(row) != len(header):
             problems.append((f"line {line_no}", f"{len(row)} cells",
-                             f"the header has {len(header)} columns (an empty cell is a "
-                             "dropped sample; a short row is a damaged file)"))
+                             f"the std row must have the header's {len(header)} cells"))
+        else:
+            for name in names:
+                if name in col and row[col[name]] != "":
+                    cell = row[col[name]]
+                    try:
+                        v = float(cell) if "_" not in cell else math.nan
+                    except ValueError:
+                        v = math.nan
+                    if not (math.isfinite(v) and v > 0.0):
+                        problems.append((f"line {line_no} (std), column {name}", cell,
+                                         "a noise std must be a positive finite number "
+                                         "(leave it empty for the config's)"))
+                    else:
+                        std[name] = v
+    used = ["time", *[n for n in (*HUB_SIGNALS, *names) if n in col]]
+    n_t = len(body)
+    out = np.full((n_t, len(used)), np.nan)
+    lines = [line_no for line_no, _ in body]
+    for k, (line_no, row) in enumerate(body):
+        if len(row) != len(header):
+            if len(row) < len(header):
+                reason = (f"the header has {len(header)} columns (an empty cell is a "
+                          "dropped sample; a short row is a damaged file)")
+            else:
+                reason = (f"the header has {len(header)} columns: a stray comma would "
+                          "shift values into the wrong channels")
+            problems.append((f"line {line_no}", f"{len(row)} cells", reason))
+            if len(problems) >= _MAX_PROBLEMS:
+                break
             continue
-        for j, name in enumerate(wanted):
+        for j, name in enumerate(used):
             cell = row[col[name]]
             where = f"line {line_no}, column {name}"
             if cell == "" or cell.lower() in _NAN:
@@ -158,15 +279,328 @@ def read_measurement_csv(path: str | Path, names: Sequence[str], time: np.ndarra
                     problems.append((where, cell, "infinite: leave the cell empty or write "
                                                   "nan for a dropped sample"))
                     continue
-            if name == "time" and not abs(value - time[k]) <= 1e-3 * dt:
-                problems.append((where, cell, f"the config's grid has t = {time[k]:.9g} s "
-                                              f"here (dt = {dt:g} s)"))
             out[k, j] = value
         if len(problems) >= _MAX_PROBLEMS:
             break
     if problems:
         raise MeasurementError(path, problems[:_MAX_PROBLEMS])
-    return out[:, 1:]
+    columns = {name: out[:, j] for j, name in enumerate(used) if name != "time"}
+    return out[:, 0], columns, std, (lambda i: f"line {lines[i]}"), problems
+
+
+def _parse_hdf5(path: Path, names: Sequence[str]):
+    import h5py
+
+    problems: list[tuple[str, str, str]] = []
+    columns: dict[str, np.ndarray] = {}
+    std: dict[str, float] = {}
+
+    def vector(f, key, n=None):
+        obj = f.get(key)
+        if not isinstance(obj, h5py.Dataset):
+            return None
+        a = obj[()]
+        if a.ndim != 1 or a.dtype.kind not in "fiu" or (n is not None and a.shape[0] != n):
+            problems.append((f"/{key}", f"shape {a.shape}, dtype {a.dtype}",
+                             "expected a 1-D numeric dataset" +
+                             (f" of {n} samples (as /time)" if n is not None else "")))
+            return None
+        return a.astype(float)
+
+    try:
+        with h5py.File(path, "r") as f:
+            time = vector(f, "time")
+            if time is None:
+                problems.append(("/time", "missing", "a 1-D dataset /time (s) is required"))
+                raise MeasurementError(path, problems)
+            n_t = time.shape[0]
+            for key in HUB_SIGNALS:
+                if key in f:
+                    a = vector(f, key, n_t)
+                    if a is not None:
+                        columns[key] = a
+            if "channels" in f:
+                data = f["channels"]
+                cn = f.get("channel_names")
+                if not isinstance(data, h5py.Dataset) or data.ndim != 2 or \
+                        data.shape[0] != n_t or data.dtype.kind not in "fiu":
+                    problems.append(("/channels", f"shape {getattr(data, 'shape', '?')}",
+                                     f"expected a 2-D numeric dataset ({n_t}, n_channels)"))
+                elif not isinstance(cn, h5py.Dataset) or cn.ndim != 1 or \
+                        cn.shape[0] != data.shape[1]:
+                    problems.append(("/channel_names", "missing" if cn is None else
+                                     f"shape {cn.shape}", f"expected {data.shape[1]} names, "
+                                     "one per column of /channels"))
+                else:
+                    cnames = [n.decode() if isinstance(n, bytes) else str(n) for n in cn[()]]
+                    arr = data[()].astype(float)
+                    sd = vector(f, "channel_std", len(cnames)) if "channel_std" in f else None
+                    seen: dict[str, int] = {}
+                    for j, nm in enumerate(cnames):
+                        if nm in seen and nm in names:
+                            problems.append(("/channel_names", nm, f"channel {nm!r} appears "
+                                             f"twice (columns {seen[nm]} and {j})"))
+                        seen.setdefault(nm, j)
+                    for nm in names:
+                        if nm in seen:
+                            columns[nm] = arr[:, seen[nm]]
+                            if sd is not None and not math.isnan(sd[seen[nm]]):
+                                std[nm] = float(sd[seen[nm]])
+            else:
+                for nm in names:
+                    if nm in f:
+                        a = vector(f, nm, n_t)
+                        if a is not None:
+                            columns[nm] = a
+                            if "std" in f[nm].attrs:
+                                v = float(np.asarray(f[nm].attrs["std"]).ravel()[0])
+                                if not math.isnan(v):
+                                    std[nm] = v
+    except MeasurementError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError) as err:
+        raise MeasurementError(path, [("file", str(path), f"not a readable HDF5 record: "
+                                                          f"{err}")]) from None
+    for nm, v in std.items():
+        if not (math.isfinite(v) and v > 0.0):
+            problems.append((f"std of {nm}", repr(v), "a noise std must be a positive "
+                                                      "finite number (NaN for the config's)"))
+    for key, a in [("time", time), *columns.items()]:
+        bad = np.flatnonzero(np.isinf(a))
+        if bad.size:
+            problems.append((f"/{key}[{bad[0]}]", repr(float(a[bad[0]])),
+                             f"infinite ({bad.size} samples): write NaN for a dropped "
+                             "sample"))
+    if problems:
+        raise MeasurementError(path, problems[:_MAX_PROBLEMS])
+    return time, columns, std, (lambda i: f"sample {i}"), problems
+
+
+# ---------------------------------------------------------------------------- checks
+
+
+def _blade_of(name: str) -> str:
+    return name.split("/", 1)[0]
+
+
+def _assemble(path, fmt, names, time, columns, std, where, problems) -> MeasurementRecord:
+    """Checks common to both formats; the record or a :class:`MeasurementError`."""
+    warnings: list[str] = []
+    n_t = time.shape[0]
+    if n_t < 2:
+        problems.append(("rows", str(n_t), "a record needs at least two samples"))
+        raise MeasurementError(path, problems)
+    bad_t = np.flatnonzero(~np.isfinite(time))
+    for i in bad_t[:4]:
+        problems.append((f"{where(i)}, column time", "empty", "every sample needs a time"))
+    if not bad_t.size:
+        back = np.flatnonzero(np.diff(time) <= 0.0)
+        for i in back[:4]:
+            problems.append((f"{where(i + 1)}, column time", f"{time[i + 1]:.9g}",
+                             f"not after the previous sample (t = {time[i]:.9g} s): times "
+                             "must increase strictly"))
+    for key in HUB_SIGNALS:
+        a = columns.get(key)
+        if a is not None:
+            gaps = np.flatnonzero(~np.isfinite(a))
+            if gaps.size:
+                problems.append((f"{where(gaps[0])}, column {key}", "empty",
+                                 f"the hub signal {key} must be complete ({gaps.size} empty "
+                                 "samples)"))
+    present = np.array([n in columns for n in names], dtype=bool)
+    values = np.full((n_t, len(names)), np.nan)
+    for j, n in enumerate(names):
+        if present[j]:
+            values[:, j] = columns[n]
+    if not present.any():
+        problems.append(("columns", ", ".join(names[:3]) + (", ..." if len(names) > 3 else ""),
+                         "none of the layout's channels is in the record"))
+    else:
+        empty = present & ~np.isfinite(values).any(axis=0)
+        if empty.all() or not np.isfinite(values[:, present]).any():
+            problems.append(("data", "all empty", "every sample of the layout's channels is "
+                             "empty or nan: there is nothing to estimate from"))
+        elif empty.any():
+            warnings.append("channels empty from start to end (treated as absent): "
+                            + ", ".join(n for n, e in zip(names, empty, strict=True) if e))
+            present = present & ~empty
+        absent = [n for n, p in zip(names, present, strict=True) if n not in columns]
+        if absent and present.any():
+            warnings.append("channels not in the record (absent: no update from them): "
+                            + ", ".join(absent))
+        if present.any() and not problems:
+            for blade in dict.fromkeys(_blade_of(n) for n in names):
+                cols = [j for j, n in enumerate(names) if _blade_of(n) == blade]
+                if not present[cols].any():
+                    problems.append((blade, "no channel",
+                                     f"none of the layout's {len(cols)} channels of {blade} "
+                                     "has a sample: its loads cannot be estimated"))
+    if problems:
+        raise MeasurementError(path, problems[:_MAX_PROBLEMS])
+    if n_t > 2:
+        h = np.diff(time)
+        med = float(np.median(h))
+        if h.max() > 10.0 * med:
+            i = int(np.argmax(h))
+            warnings.append(f"a gap of {h[i]:.6g} s after t = {time[i]:.9g} s (the median "
+                            f"step is {med:.3g} s): the filter takes one long step there")
+    return MeasurementRecord(
+        path=str(path), format=fmt, time=np.asarray(time, dtype=float), names=tuple(names),
+        values=values, present=present,
+        std=np.array([std.get(n, math.nan) for n in names], dtype=float),
+        azimuth=columns.get("azimuth"), once_per_rev=columns.get("once_per_rev"),
+        rotor_speed=columns.get("rotor_speed"), warnings=tuple(warnings),
+    )
+
+
+# ---------------------------------------------------------------------------- hub motion
+
+
+@dataclass(frozen=True)
+class HubMotion:
+    """The hub's rotation at the record's samples.
+
+    Attributes
+    ----------
+    psi : ndarray, shape (n_t,), rad
+        Azimuth of blade 0 (blade ``b`` is at ``psi + 2 pi b / n_blades``).
+    omega : ndarray, shape (n_t,), rad/s
+        Rotor speed.
+    source : str
+        ``config`` (constant speed), ``azimuth``, ``once_per_rev``,
+        ``once_per_rev+rotor_speed`` or ``rotor_speed``.
+    warnings : tuple of str
+    """
+
+    psi: np.ndarray
+    omega: np.ndarray
+    source: str
+    warnings: tuple[str, ...] = ()
+
+
+def _cumtrapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(t)
+    out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))
+    return out
+
+
+def pulse_times(time: np.ndarray, pulse: np.ndarray) -> np.ndarray:
+    """Rising-edge times of a pulse signal (crossings of its mid level), s.
+
+    The crossing is placed by linear interpolation between the two samples around it
+    (a square pulse sampled at ``h`` is then located to within ``h / 2``).
+    """
+    lo, hi = float(np.min(pulse)), float(np.max(pulse))
+    if not hi > lo:
+        return np.zeros(0)
+    thr = 0.5 * (lo + hi)
+    i = np.flatnonzero((pulse[:-1] < thr) & (pulse[1:] >= thr))
+    frac = (thr - pulse[i]) / (pulse[i + 1] - pulse[i])
+    return time[i] + frac * (time[i + 1] - time[i])
+
+
+def hub_motion(path: str | Path, rec: MeasurementRecord | None, time: np.ndarray,
+               omega_config: float) -> HubMotion:
+    """Hub azimuth and speed at ``time`` from a record's hub signals (or the config's).
+
+    * ``azimuth``: ``psi`` is the unwrapped signal; ``omega`` is ``rotor_speed`` if the
+      record has it, else ``d psi / d t`` (second-order differences on the record's
+      times);
+    * ``once_per_rev`` (rising edge = azimuth 0, one per revolution): with
+      ``rotor_speed``, ``psi`` is its integral rescaled in each revolution so that it
+      gains exactly ``2 pi`` between pulses, and ``omega = d psi / d t`` (the speed signal
+      times that revolution's scale); without it, a cubic spline through
+      ``(t_j, 2 pi j)`` and its derivative (a pulse cannot resolve speed changes within a
+      revolution: a 4 % swing over 8 revolutions is placed to 2e-3 rad). Outside the first/last pulse the speed of the
+      nearest revolution is held (or ``rotor_speed``'s integral, unscaled);
+    * ``rotor_speed`` only: ``psi`` its integral (trapezoid) from 0 at the first sample;
+    * none: the config's ``omega_config`` from azimuth 0 at the first sample.
+
+    Raises
+    ------
+    MeasurementError
+        An azimuth that decreases, fewer than two pulses, a speed that is not positive.
+    """
+    t = np.asarray(time, dtype=float)
+    if rec is None or (rec.azimuth is None and rec.once_per_rev is None
+                       and rec.rotor_speed is None):
+        return HubMotion(omega_config * (t - t[0]), np.full(t.shape, omega_config), "config")
+    warnings: list[str] = []
+    speed = rec.rotor_speed
+    if speed is not None and not np.all(speed > 0.0):
+        i = int(np.flatnonzero(~(speed > 0.0))[0])
+        raise MeasurementError(path, [(f"sample {i}, column rotor_speed", repr(float(speed[i])),
+                                       "the rotor speed must be positive (rad/s, the "
+                                       "config's sense of rotation)")])
+    if rec.azimuth is not None:
+        psi = np.unwrap(rec.azimuth)
+        d = np.diff(psi)
+        if np.median(d) <= 0.0:
+            raise MeasurementError(path, [("column azimuth", "decreasing",
+                                           "the azimuth must increase with the rotation "
+                                           "(rad, positive about the shaft z axis)")])
+        om = speed if speed is not None else np.gradient(psi, t)
+        if speed is not None:
+            dev = np.median(np.abs(np.gradient(psi, t) - speed)) / np.median(speed)
+            if dev > 0.02:
+                warnings.append(f"azimuth and rotor_speed disagree ({100 * dev:.1f} % median "
+                                "deviation of d(azimuth)/dt): psi from azimuth, omega from "
+                                "rotor_speed")
+        source = "azimuth"
+    elif rec.once_per_rev is not None:
+        tp = pulse_times(t, rec.once_per_rev)
+        if tp.size < 2:
+            raise MeasurementError(path, [("column once_per_rev", f"{tp.size} pulses",
+                                           "at least two once-per-revolution pulses (rising "
+                                           "edges) are needed to place the azimuth")])
+        nodes = 2.0 * np.pi * np.arange(tp.size)
+        if speed is not None:
+            phi = _cumtrapz(speed, t)
+            phi_p = np.interp(tp, t, phi)
+            scale = 2.0 * np.pi / np.diff(phi_p)  # per revolution
+            j = np.clip(np.searchsorted(tp, t, side="right") - 1, 0, tp.size - 2)
+            inside = (t >= tp[0]) & (t <= tp[-1])
+            s = np.where(inside, scale[j], 1.0)
+            psi = np.where(inside, nodes[j] + scale[j] * (phi - phi_p[j]),
+                           np.where(t < tp[0], phi - phi_p[0], nodes[-1] + phi - phi_p[-1]))
+            om = speed * s
+            dev = float(np.max(np.abs(scale - 1.0)))
+            if dev > 0.01:
+                warnings.append(f"rotor_speed integrates to {100 * dev:.1f} % off 2 pi per "
+                                "revolution between once_per_rev pulses: rescaled per "
+                                "revolution")
+            source = "once_per_rev+rotor_speed"
+        else:
+            from scipy.interpolate import CubicSpline
+
+            f = CubicSpline(tp, nodes, extrapolate=False)
+            df = f.derivative()
+            psi, om = f(t), df(t)
+            if tp.size > 2 and not np.all(df(t[(t >= tp[0]) & (t <= tp[-1])]) > 0.0):
+                raise MeasurementError(path, [("column once_per_rev", f"{tp.size} pulses",
+                                               "the pulses imply a rotor that stops or turns "
+                                               "back: add a rotor_speed column")])
+            w0, w1 = df(tp[0]), df(tp[-1])
+            before, after = t < tp[0], t > tp[-1]
+            psi[before] = w0 * (t[before] - tp[0])
+            om[before] = w0
+            psi[after] = nodes[-1] + w1 * (t[after] - tp[-1])
+            om[after] = w1
+            outside = float(t[-1] - tp[-1] + tp[0] - t[0])
+            if outside > 0.1 * float(tp[-1] - tp[0]):
+                warnings.append(f"{outside:.3g} s of the record lie before the first or after "
+                                "the last once_per_rev pulse: the azimuth is extrapolated "
+                                "there at the nearest pulse's speed")
+            source = "once_per_rev"
+    else:
+        assert speed is not None
+        psi, om, source = _cumtrapz(speed, t), speed, "rotor_speed"
+    mean = float(np.mean(om))
+    if omega_config > 0 and abs(mean / omega_config - 1.0) > 0.1:
+        warnings.append(f"the record's mean rotor speed {mean:.4g} rad/s differs from the "
+                        f"config's {omega_config:.4g} rad/s by "
+                        f"{100 * (mean / omega_config - 1):+.0f} %")
+    return HubMotion(np.asarray(psi, float), np.asarray(om, float), source, tuple(warnings))
 
 
 def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[str],
@@ -188,6 +622,42 @@ def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[st
             for t, row in zip(time, values, strict=True):
                 w.writerow([repr(float(t))]
                            + ["" if math.isnan(v) else repr(float(v)) for v in row])
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str],
+                         values: np.ndarray, std: np.ndarray | None = None,
+                         hub: dict[str, np.ndarray] | None = None) -> None:
+    """Write a record in the 2-D HDF5 layout :func:`read_record` reads (atomically).
+
+    ``/time`` (n_t,) s, ``/channels`` (n_t, n_c), ``/channel_names`` (n_c,), optional
+    ``/channel_std`` (n_c,) and hub signals (``azimuth``, ``once_per_rev``,
+    ``rotor_speed``) as 1-D datasets; float64, so a round trip is exact.
+    """
+    import os
+    import tempfile
+
+    import h5py
+
+    path = Path(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                                    dir=path.parent or Path("."))
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.create_dataset("time", data=np.asarray(time, dtype=float)).attrs["units"] = "s"
+            f.create_dataset("channels", data=np.asarray(values, dtype=float))
+            f.create_dataset("channel_names", data=np.array(list(names), dtype=h5py.string_dtype()))
+            if std is not None:
+                f.create_dataset("channel_std", data=np.asarray(std, dtype=float))
+            for key, a in (hub or {}).items():
+                if key not in HUB_SIGNALS:
+                    raise ValueError(f"unknown hub signal {key!r} (one of {HUB_SIGNALS})")
+                f.create_dataset(key, data=np.asarray(a, dtype=float))
         tmp.replace(path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -257,7 +257,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     x : (n,) blade state at ``t_k``
     P_body : (N,) input force per body, N
     t_new, h : s; psi_b : rad, blade azimuth at ``t_new``; g_eff : m/s^2
-    omega : rad/s hub speed; w : rad/s rate of the BDF frame (0: plain BDF1)
+    omega : rad/s hub speed at ``t_new`` (the guess turns ``x`` by ``omega h``);
+    w : rad/s rate of the BDF frame (0: plain BDF1)
     a0, a1 : BDF1 coefficients
     nh ... c_ac : model arrays (see :func:`rotorid.multibody.system.blade_residual`)
     input_bodies : (n_p,) int; E : (n,) mass diagonal
@@ -311,7 +312,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     n = x.shape[0]
     m = n // 2
     n_p = input_bodies.shape[0]
-    psi = omega * t_new
+    psi = psi_b  # the hub angle of the equivariance (only differences matter)
     hrot = np.empty(n)
     rotate_blade_vector(x, nh, N, w * h, hrot)  # the BDF history term, G(w h) x_k
     c = -a1 / h
@@ -667,7 +668,8 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status,
-                 blocks_save, ref_save, blade, n_blades, h, omega, w, a0, a1, g_eff, nh, mass,
+                 blocks_save, ref_save, blade, n_blades, tt, psi_hub, om, w, a0, a1, g_eff,
+                 nh, mass,
                  inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies,
                  E, tol, max_iter, blocks, ref, Qd, Rd, idx3, axis, rotating, dummy,
                  dummy_std, quat, vidx):  # pragma: no cover
@@ -677,7 +679,9 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     :func:`rotorid.estimation.rotor_filter.run_rotor_filter` with the blade axis (row
     ``k`` holds the posterior at step ``k``); ``ypred``, ``innov``, ``nis`` per blade
     (n_t, n_s), (n_t,); ``P`` (n_a, n_a) in/out the posterior covariance at the current
-    step; ``g_eff`` (n_t,) ramped gravity at ``t_k``. On a stop at step ``k``
+    step; ``tt``, ``psi_hub``, ``om`` (n_t,) the sample times (s; step ``k`` has
+    ``h = tt[k+1] - tt[k]``), hub azimuth of blade 0 (rad) and hub speed (rad/s) at them;
+    ``g_eff`` (n_t,) ramped gravity at ``t_k``. On a stop at step ``k``
     (``status = [code, k]``) every record up to ``k`` and ``P`` are the posterior at step
     ``k``, and ``blocks``/``ref`` are restored to their values at the start of the step,
     so the step can be redone from there; this also holds when a kernel raises. The
@@ -699,7 +703,6 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     Gb = np.empty((m_half, n_p))
     Gg = np.empty(m_half)
     P_body = np.zeros(N)
-    c_hist = -a1 / h
     # the predictor's history: previous posterior, inputs and converged state
     have_pred = False
     x_prev = np.empty(n_x)
@@ -732,7 +735,11 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
                 status[0] = STOP_FALLBACK
                 return
         # -- prediction: one model step with p held (akf.predict)
-        t_new = (k + 1) * h
+        t_new = tt[k + 1]
+        h = t_new - tt[k]
+        c_hist = -a1 / h
+        omega = om[k + 1]
+        psi_new = psi_hub[k + 1] + offset
         for j in range(n_p):
             P_body[input_bodies[j]] = p[j]
         if have_pred:
@@ -741,7 +748,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
                 dx[i] -= x_prev[i]
             for j in range(n_p):
                 dpv[j] = p[j] - p_prev[j]
-        ok = blade_step(x, P_body, t_new, h, omega * t_new + offset, g_eff[k + 1], omega, w,
+        ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
                         Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev)
@@ -764,7 +771,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
             status[0] = STOP_FAILED
             return
         # -- measurement at t_{k+1} (BladeFilterModel.measure) and update (akf.update)
-        psi_m = omega * t_new + offset
+        psi_m = psi_new
         c, s = np.cos(psi_m), np.sin(psi_m)
         for i in range(n_s):
             rows[i, :] = 0.0

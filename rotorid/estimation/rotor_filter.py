@@ -76,6 +76,31 @@ from rotorid.spec import LayoutSpec, Problem, SensorSpec, c1_ramp
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
 
+@dataclass(frozen=True)
+class TimeBase:
+    """Sample times and hub rotation the filter steps on (a record's own time base).
+
+    Attributes
+    ----------
+    time : ndarray, shape (n_t,), s
+        Strictly increasing; step ``k`` goes from ``time[k]`` to ``time[k + 1]``.
+    psi : ndarray, shape (n_t,), rad
+        Hub azimuth (of blade 0; blade ``b`` is at ``psi + 2 pi b / n_blades``).
+    omega : ndarray, shape (n_t,), rad/s
+        Hub speed.
+    """
+
+    time: np.ndarray
+    psi: np.ndarray
+    omega: np.ndarray
+
+    @classmethod
+    def uniform(cls, omega: float, dt: float, n_t: int) -> TimeBase:
+        """``t_k = k dt`` and the constant speed ``omega`` from azimuth 0 (the config's)."""
+        t = np.arange(n_t) * dt
+        return cls(t, omega * t, np.full(n_t, float(omega)))
+
+
 class BladeFilterModel:
     """One blade of the user model as a :class:`rotorid.estimation.model.DiscreteModel`.
 
@@ -88,7 +113,10 @@ class BladeFilterModel:
         The layout's sensors (all on this blade).
     dt : float, s
     exc : Excitation
-        Gravity ramp; no aerodynamics.
+        Gravity ramp (from the first sample time); no aerodynamics.
+    timebase : TimeBase, optional
+        Sample times, hub azimuth and speed; default ``t_k = k dt`` at the config's
+        constant speed. Step ``k`` then has ``h = t_{k+1} - t_k``.
     """
 
     def __init__(
@@ -98,12 +126,15 @@ class BladeFilterModel:
         sensors: tuple[SensorSpec, ...],
         dt: float,
         exc: Excitation,
+        timebase: TimeBase | None = None,
     ):
         self.um = model
         self.blade = blade
         self.sensors = sensors
         self.dt = dt
         self.exc = exc
+        self.timebase = timebase
+        self._offset = 2.0 * np.pi * blade / model.n_blades
         self.n_x = model.n_blade_state
         self.n_p = model.n_inputs_per_blade
         self._E = mass_diagonal(model)
@@ -146,6 +177,21 @@ class BladeFilterModel:
             raise ValueError("only None can be assigned (restart Newton from scratch)")
         self._ref[1] = 0.0
 
+    def _time(self, k: int) -> tuple[float, float, float]:
+        """``(t_k, hub azimuth of this blade at t_k, hub speed at t_k)``."""
+        tb = self.timebase
+        if tb is None:
+            t = k * self.dt
+            return t, blade_azimuth(self.um, self.blade, t), self.um.rotor.omega
+        n = tb.time.shape[0]
+        if k < n:
+            return float(tb.time[k]), float(tb.psi[k]) + self._offset, float(tb.omega[k])
+        # past the last sample (the observability check of a one-sample record): go on
+        # at the last speed with steps of dt
+        dt_k = (k - n + 1) * self.dt
+        return (float(tb.time[-1]) + dt_k,
+                float(tb.psi[-1] + tb.omega[-1] * dt_k) + self._offset, float(tb.omega[-1]))
+
     # -- DiscreteModel -----------------------------------------------------------------
     def step(self, x: np.ndarray, p: np.ndarray, k: int) -> StepResult:
         """One BDF1 step from ``t_k`` with ``p`` held; F, G by the implicit function theorem.
@@ -162,10 +208,12 @@ class BladeFilterModel:
         :func:`~rotorid.estimation._rotor_kernels.full_step_jacobians` for the whole F, G.
         """
         um = self.um
-        h = self.dt
-        t_new = (k + 1) * h
+        t_new, psi_new, om_new = self._time(k + 1)
+        h = t_new - self._time(k)[0]
+        t0 = 0.0 if self.timebase is None else float(self.timebase.time[0])
         g_eff = (
-            um.rotor.gravity * c1_ramp(t_new, self.exc.gravity_ramp) if self.exc.gravity else 0.0
+            um.rotor.gravity * c1_ramp(t_new - t0, self.exc.gravity_ramp)
+            if self.exc.gravity else 0.0
         )
         P_body = np.zeros(um.n_bodies)
         P_body[self._input_bodies] = p
@@ -175,7 +223,7 @@ class BladeFilterModel:
         Gb = np.empty((m, self.n_p))
         ok = blade_step(
             np.ascontiguousarray(x, dtype=float), P_body, t_new, h,
-            blade_azimuth(um, self.blade, t_new), g_eff, *self._consts, self._tol,
+            psi_new, g_eff, om_new, *self._consts[1:], self._tol,
             self._max_iter, self._blocks, self._ref, z, Phi, Gb, np.zeros(m), False,
             np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n),
         )
@@ -194,8 +242,7 @@ class BladeFilterModel:
         Body-centre positions and velocities are states, so ``y`` is a selection of state
         components, turned onto the hub-rotating axes for ``rotating`` sensors.
         """
-        t = k * self.dt
-        Rt = hub_matrix(blade_azimuth(self.um, self.blade, t)).T
+        Rt = hub_matrix(self._time(k)[1]).T
         idx3 = self._sensor_idx  # (n_s, 3) state indices of the measured vector
         rows = np.where(self._rotating[:, None], Rt[self._axis], np.eye(3)[self._axis])
         y = np.einsum("sc,sc->s", rows, x[idx3])
@@ -249,6 +296,12 @@ class RotorEstimate:
     #: Mean modified-Newton iterations and exact Jacobian evaluations per blade step.
     newton_iterations_per_step: float = float("nan")
     jacobians_per_step: float = float("nan")
+    #: (n_y,) the diagonal of R used per channel (its unit squared), NaN where absent.
+    r_diag: np.ndarray | None = None
+    #: (n_y,) whether the channel was used (False: absent on that blade).
+    present: np.ndarray | None = None
+    #: The sample times and hub rotation the filter stepped on.
+    timebase: TimeBase | None = None
 
 
 def _covariances(pb: Problem, n_x: int, n_p: int, v0: int, mu0: int, n_y: int, sensors):
@@ -276,6 +329,9 @@ def run_rotor_filter(
     layout: LayoutSpec,
     ys: np.ndarray,
     progress: Callable[[int], None] | None = None,
+    timebase: TimeBase | None = None,
+    present: np.ndarray | None = None,
+    noise_std: np.ndarray | None = None,
 ) -> RotorEstimate:
     """Run the per-blade augmented Kalman filters on the measurements of ``layout``.
 
@@ -285,8 +341,18 @@ def run_rotor_filter(
     layout : LayoutSpec
     ys : ndarray, shape (n_t, n_blades * n_sensors)
         Measurements, blade-major (blade 0's channels in layout order first); row 0 is
-        at t = 0 and is not used (the filter starts from the initial state).
+        at the first sample time and is not used (the filter starts from the initial
+        state there).
     progress : callable, optional
+    timebase : TimeBase, optional
+        The samples' times and the hub's azimuth and speed (a record's own time base);
+        default the config's grid ``k dt`` at its constant rotor speed.
+    present : ndarray of bool, shape (n_blades * n_sensors,), optional
+        False for a channel the blade does not have (a failed gauge): that blade's filter
+        is built without the sensor (no update from it). Every blade needs one channel.
+    noise_std : ndarray, shape (n_blades * n_sensors,), optional
+        Noise standard deviation per channel (its unit); NaN entries take the config's
+        ``noise`` for the quantity. ``R = r_scale * std^2``.
 
     Returns
     -------
@@ -301,7 +367,7 @@ def run_rotor_filter(
 
     # Small dense matrices (~60): a threaded BLAS only adds synchronisation overhead.
     with threadpool_limits(limits=1, user_api="blas"):
-        return _run(pb, layout, ys, progress)
+        return _run(pb, layout, ys, progress, timebase, present, noise_std)
 
 
 def _usable_cores() -> int:
@@ -312,7 +378,8 @@ def _usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-def _run(pb, layout, ys, progress) -> RotorEstimate:
+def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
+         ) -> RotorEstimate:
     um = build_user_model(
         pb.rotor, pb.user_model, pb.filter.unknown_inputs,
         corotating=pb.user_model.corotating_bdf,
@@ -323,17 +390,47 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
     n_s = len(layout.sensors)
     n_t = ys.shape[0]
+    tb = TimeBase.uniform(um.rotor.omega, dt, n_t) if timebase is None else timebase
+    if tb.time.shape != (n_t,) or tb.psi.shape != (n_t,) or tb.omega.shape != (n_t,):
+        raise ValueError(f"time base of {tb.time.shape} samples for {n_t} measurement rows")
+    if n_t > 1 and not np.all(np.diff(tb.time) > 0.0):
+        raise ValueError("the sample times must increase strictly")
+    pres = np.ones(n_bl * n_s, dtype=bool) if present is None else np.asarray(present, bool)
+    # the sensors each blade has (a failed gauge is left out of that blade's filter)
+    cols_b = [np.flatnonzero(pres[b * n_s:(b + 1) * n_s]) for b in range(n_bl)]
+    for b, c in enumerate(cols_b):
+        if c.size == 0:
+            raise ValueError(f"blade {b} has none of layout {layout.name!r}'s channels: its "
+                             "inputs cannot be estimated")
     angles = dict(pb.filter.initial_hinge_angles)
-    z0 = initial_state(um, hinge_angles=tuple(angles.get(k, 0.0) for k in um.chain.kinds))
+    z0 = initial_state(um, hinge_angles=tuple(angles.get(k, 0.0) for k in um.chain.kinds),
+                       azimuth=float(tb.psi[0]), omega=float(tb.omega[0]))
     slices = blade_state_slices(um)
-    models = [BladeFilterModel(um, b, layout.sensors, dt, exc) for b in range(n_bl)]
+    models = [BladeFilterModel(um, b, tuple(layout.sensors[j] for j in cols_b[b]), dt, exc,
+                               timebase=tb) for b in range(n_bl)]
     v0, mu0 = um.n_q, um.n_q + um.n_v
     Qd, P0, Rd = _covariances(pb, n_x, n_p, v0, mu0, n_s, layout.sensors)
+    r_all = np.tile(np.asarray(Rd, dtype=float), n_bl)
+    if noise_std is not None:
+        sd = np.asarray(noise_std, dtype=float)
+        r_all = np.where(np.isfinite(sd), pb.filter.r_scale * sd**2, r_all)
+    Rd_b = [np.ascontiguousarray(r_all[b * n_s + cols_b[b]]) for b in range(n_bl)]
     states = [
         FilterState(z0[slices[b]].copy(), np.full(n_p, pb.filter.initial_input), P0.copy())
         for b in range(n_bl)
     ]
-    warnings = _observability_warnings(models[0], states[0], Qd, Rd, layout, pb)
+    warnings = _observability_warnings(models[0], states[0], Qd, Rd_b[0], layout, pb)
+    seen = {(tuple(cols_b[0]), Rd_b[0].tobytes())}
+    for b in range(1, n_bl):
+        key = (tuple(cols_b[b]), Rd_b[b].tobytes())
+        if key in seen:
+            continue
+        seen.add(key)
+        missing = [layout.sensors[j].channel_name(b) for j in range(n_s) if j not in cols_b[b]]
+        what = f" (without {', '.join(missing)})" if missing else ""
+        warnings += [f"blade {b}{what}: {w}" for w in _observability_warnings(
+            models[b], states[b], Qd, Rd_b[b], layout, pb)
+            if w not in warnings]
     dummy = None
     if pb.filter.dummy_measurements:
         # Dummy zero-displacement measurements on the vertical displacement of the input
@@ -360,16 +457,19 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     for b in range(n_bl):
         record(0, b, states[b])
     # Per-blade buffers of the compiled loop (_rotor_kernels.filter_steps).
-    ys_b = [np.ascontiguousarray(ys[:, b * n_s : (b + 1) * n_s], dtype=float)
+    ys_b = [np.ascontiguousarray(ys[:, b * n_s + cols_b[b]], dtype=float)
             for b in range(n_bl)]
-    ypred_b = [np.full((n_t, n_s), np.nan) for _ in range(n_bl)]
-    innov_b = [np.full((n_t, n_s), np.nan) for _ in range(n_bl)]
+    ypred_b = [np.full((n_t, c.size), np.nan) for c in cols_b]
+    innov_b = [np.full((n_t, c.size), np.nan) for c in cols_b]
     nis_b = [np.full(n_t, np.nan) for _ in range(n_bl)]
     P_b = [np.ascontiguousarray(st.P) for st in states]
-    g_eff = um.rotor.gravity * c1_ramp(np.arange(n_t) * dt, exc.gravity_ramp)
+    # the gravity ramp starts at the first sample (a record's start time is arbitrary)
+    g_eff = um.rotor.gravity * c1_ramp(tb.time - tb.time[0], exc.gravity_ramp)
+    tt = np.ascontiguousarray(tb.time, dtype=float)
+    psi_hub = np.ascontiguousarray(tb.psi, dtype=float)
+    om_hub = np.ascontiguousarray(tb.omega, dtype=float)
     dummy_idx = np.asarray([] if dummy is None else dummy, dtype=np.int64)
     Qd = np.ascontiguousarray(Qd, dtype=float)
-    Rd = np.ascontiguousarray(Rd, dtype=float)
 
     def python_step(k: int, b: int) -> None:
         """Step ``k`` of blade ``b`` by the Python path (dropouts; the canonical errors)."""
@@ -377,7 +477,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         st = FilterState(X[k, b].copy(), Pp[k, b].copy(), P_b[b].copy())
         st = predict(st, m, Qd, k)
         st, dg = update(
-            st, ys_b[b][k + 1], m, Rd, k + 1,
+            st, ys_b[b][k + 1], m, Rd_b[b], k + 1,
             dummy_indices=dummy, dummy_std=pb.filter.dummy_std,
         )
         st = FilterState(m.project(st.x), st.p, st.P)
@@ -398,8 +498,9 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
             try:
                 rk.filter_steps(
                     k, k1, ys_b[b], X, Pp, Pdiag, Pin, Pv, ypred_b[b], innov_b[b], nis_b[b],
-                    P_b[b], status, blocks_save, ref_save, b, n_bl, dt, *m._consts[:4],
-                    g_eff, *m._consts[4:], m._tol, m._max_iter, m._blocks, m._ref, Qd, Rd,
+                    P_b[b], status, blocks_save, ref_save, b, n_bl, tt, psi_hub, om_hub,
+                    *m._consts[1:4], g_eff, *m._consts[4:], m._tol, m._max_iter, m._blocks,
+                    m._ref, Qd, Rd_b[b],
                     m._sensor_idx, m._axis, m._rotating, dummy_idx, pb.filter.dummy_std,
                     m.quat_index, vidx,
                 )
@@ -437,7 +538,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
             if failed:
                 # the first failure in the order of the sequential loop (step, then blade)
                 k, b, exc_ = min(failed, key=lambda f: (f[0], f[1]))
-                t_fail = None if exc_.step is None else exc_.step * dt
+                t_fail = None if exc_.step is None else float(tt[min(exc_.step, n_t - 1)])
                 raise exc_.located(time=t_fail, block=b) from exc_.__cause__
             if progress is not None:
                 for k in range(k0, k1):
@@ -446,7 +547,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         if pool is not None:
             pool.shutdown()
     for b in range(n_bl):
-        cols = slice(b * n_s, (b + 1) * n_s)
+        cols = b * n_s + cols_b[b]
         ypred[1:, cols] = ypred_b[b][1:]
         innov[1:, cols] = innov_b[b][1:]
     nis[1:] = 0.0
@@ -454,11 +555,10 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         nis[1:] += nis_b[b][1:]
 
     # Full field from the corrected states (positions and velocities are states).
-    time_ = np.arange(n_t) * dt
     oq = um.n_hinges + 7 * np.arange(n_b)
     pos_f = X[:, :, oq[:, None] + np.arange(3)]
     vel_f = X[:, :, ov[:, None] + np.arange(3)]
-    psi = um.rotor.omega * time_[:, None] + 2 * np.pi * np.arange(n_bl)[None, :] / n_bl
+    psi = tb.psi[:, None] + 2 * np.pi * np.arange(n_bl)[None, :] / n_bl
     c, s_ = np.cos(psi), np.sin(psi)
     Rt = np.zeros((n_t, n_bl, 3, 3))  # R_z(psi)^T
     Rt[..., 0, 0], Rt[..., 0, 1], Rt[..., 1, 0], Rt[..., 1, 1] = c, s_, -s_, c
@@ -491,6 +591,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         warnings=warnings, constraint_residual=worst_constraint,
         newton_iterations_per_step=float(sum(m._ref[2] for m in models)) / n_blade_steps,
         jacobians_per_step=float(sum(m._ref[3] for m in models)) / n_blade_steps,
+        r_diag=np.where(pres, r_all, np.nan), present=pres, timebase=tb,
     )
 
 
@@ -537,7 +638,7 @@ def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
     its independent states (see :func:`tangent_basis`), plus the seed's counting rule."""
     from rotorid.estimation.observability import augmented_jacobians
 
-    n_pos = sum(1 for s in layout.sensors if s.quantity == "position")
+    n_pos = sum(1 for s in model.sensors if s.quantity == "position")
     F_a, H_a = augmented_jacobians(model, state.x, state.p, 0)
     model._lu = None  # the check stepped the model: the filter starts afresh
     T, names = tangent_basis(model, state.x)

@@ -208,22 +208,26 @@ def blade_azimuth(model: UserModel, blade: int, t: float) -> float:
 
 
 def initial_state(
-    model: UserModel, t0: float = 0.0, hinge_angles: tuple[float, ...] | None = None
+    model: UserModel, t0: float = 0.0, hinge_angles: tuple[float, ...] | None = None,
+    azimuth: float | None = None, omega: float | None = None,
 ) -> np.ndarray:
     """Undeformed blades turning rigidly with the hub at ``t0``, shape (n_state,).
 
     Hinge angles (rad, default zero; the same on every blade) and rates zero, body frames
     equal to the pitch-bearing frame, body centres on the undeformed axis, velocities of
     the rigid rotation about the shaft. This is a consistent state of the DAE (zero
-    strain, unit Euler parameters, ``mu = 0``).
+    strain, unit Euler parameters, ``mu = 0``). ``azimuth`` (rad, blade 0) and ``omega``
+    (rad/s) override the config's ``omega t0`` and ``omega`` (a measured hub rotation).
     """
     z = np.zeros(model.n_state)
-    omega = model.rotor.omega
+    omega = model.rotor.omega if omega is None else float(omega)
     a = np.zeros(2)
     if hinge_angles is not None:
         a[: model.n_hinges] = hinge_angles
     for b, sl in enumerate(blade_state_slices(model)):
-        y = np.array([blade_azimuth(model, b, t0), a[0], a[1]])
+        psi_b = (blade_azimuth(model, b, t0) if azimuth is None
+                 else azimuth + 2.0 * np.pi * b / model.n_blades)
+        y = np.array([psi_b, a[0], a[1]])
         pose, _, _ = chain_pose(y, model.chain.params)
         R = _rot(pose[3:])
         zb = z[sl]

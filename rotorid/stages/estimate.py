@@ -3,7 +3,8 @@
 The stage reads only the *measurement* datasets of ``reference.h5`` (``sensors/names``
 and ``sensors/measured``), exactly what a test rig would deliver; the reference's true
 kinematics and loads are never read here. With ``measurements`` it reads a measurement
-CSV instead (:mod:`rotorid.measurements`: your own signals) and needs no reference.
+record instead (CSV or HDF5, :mod:`rotorid.measurements`: your own signals on their own
+time base, with the hub azimuth/speed they carry) and needs no reference.
 """
 
 from __future__ import annotations
@@ -67,9 +68,11 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                    ) -> StageOutcome:
     """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``.
 
-    ``measurements``: a measurement CSV (:func:`rotorid.measurements.read_measurement_csv`)
-    to filter instead of the reference's channels; it is validated before anything runs
-    (:class:`rotorid.measurements.MeasurementError` names every bad column and row).
+    ``measurements``: a measurement record (:func:`rotorid.measurements.read_record`)
+    to filter instead of the reference's channels, at its own sample times and with the
+    hub rotation it carries (:func:`rotorid.measurements.hub_motion`); it is validated
+    before anything runs (:class:`rotorid.measurements.MeasurementError` names every bad
+    column and row).
     """
     lay = ctx.problem.layout(layout)
     if ctx.problem.user_model.bdf_order != 1:
@@ -83,37 +86,60 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         )
     pb = ctx.problem
     names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
-    own: np.ndarray | None = None
+    rec = hub = None
     if measurements is None:
         src = ctx.path(REFERENCE_OUTPUT)
         artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
         role = "reference"
     else:
-        from rotorid.measurements import read_measurement_csv
+        from rotorid.measurements import hub_motion, read_record
 
         src = Path(measurements)
         role = "measurements"
-        own = read_measurement_csv(src, names, pb.simulation.time)  # fails before writing
+        rec = read_record(src, names)  # fails before writing
+        hub = hub_motion(src, rec, rec.time, pb.rotor.omega)
 
     def compute():
-        from rotorid.estimation.rotor_filter import run_rotor_filter
+        from rotorid.estimation.rotor_filter import TimeBase, run_rotor_filter
 
-        ys = read_measurements(src, names) if own is None else own
-        n_steps = pb.simulation.n_steps
-        if ys.shape[0] != n_steps + 1:
-            raise artefacts.ArtefactError(
-                f"{src}: {ys.shape[0]} samples but the config's time grid has {n_steps + 1}; "
-                "rerun `rotorid simulate-reference --force`"
-            )
+        if rec is None:
+            ys = read_measurements(src, names)
+            n_steps = pb.simulation.n_steps
+            if ys.shape[0] != n_steps + 1:
+                raise artefacts.ArtefactError(
+                    f"{src}: {ys.shape[0]} samples but the config's time grid has "
+                    f"{n_steps + 1}; rerun `rotorid simulate-reference --force`"
+                )
+            tb = None
+            extra_warnings: list[str] = []
+        else:
+            assert hub is not None
+            ys = rec.values
+            n_steps = ys.shape[0] - 1
+            tb = TimeBase(rec.time, hub.psi, hub.omega)
+            extra_warnings = [*rec.warnings, *hub.warnings]
         t0 = time.perf_counter()
         with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
-            est = run_rotor_filter(pb, lay, ys, progress=adv)
+            est = run_rotor_filter(
+                pb, lay, ys, progress=adv, timebase=tb,
+                present=None if rec is None else rec.present,
+                noise_std=None if rec is None else rec.std,
+            )
         wall = time.perf_counter() - t0
-        for w in est.warnings:
+        warnings = [*extra_warnings, *est.warnings]
+        for w in warnings:
             ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
-        sim_seconds = n_steps * pb.simulation.dt
+        assert est.timebase is not None and est.r_diag is not None and est.present is not None
+        t_used = est.timebase.time
+        sim_seconds = float(t_used[-1] - t_used[0])
+        r_scale = pb.filter.r_scale
+        noise_std = np.sqrt(est.r_diag / r_scale) if r_scale > 0 else np.full(len(names), np.nan)
         datasets: dict[str, Any] = {
-            "time": (pb.simulation.time, "s"),
+            "time": (t_used, "s"),
+            "hub": {
+                "azimuth": (est.timebase.psi, "rad"),
+                "rotor_speed": (est.timebase.omega, "rad/s"),
+            },
             "x": (est.x, "per component: state_units"),
             "p": (est.p, "N"),
             "input_bodies": (np.array(pb.filter.unknown_inputs, dtype=str), "-"),
@@ -126,6 +152,9 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                 "units": (np.array(["m" if "/position/" in n else "m/s" for n in names],
                                    dtype=str), "-"),
                 "measured": (ys, "m or m/s"),
+                "present": (est.present.astype(np.int8), "1"),
+                "noise_std": (noise_std, "per channel: channels/units"),
+                "r_diag": (est.r_diag, "per channel: channels/units squared"),
                 "predicted": (est.y_pred, "m or m/s"),
                 "estimated": (est.y_post, "m or m/s"),
             },
@@ -148,9 +177,19 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             "nis_mean": float(np.nanmean(est.nis[1:])),
             "newton_iterations_per_step": est.newton_iterations_per_step,
             "jacobians_per_step": est.jacobians_per_step,
-            "n_measurements": len(names),
+            "n_measurements": int(np.count_nonzero(est.present)),
             "measurements_source": str(src),
-            "warnings": list(est.warnings),
+            "time_base": "config grid" if rec is None else "record",
+            "n_samples": int(t_used.size),
+            "t_start": float(t_used[0]),
+            "t_end": float(t_used[-1]),
+            "median_step": float(np.median(np.diff(t_used))) if t_used.size > 1 else 0.0,
+            "azimuth_source": "config" if hub is None else hub.source,
+            "record_format": "reference.h5" if rec is None else rec.format,
+            "noise_std_from_record": [] if rec is None else
+                [n for n, v in zip(names, rec.std, strict=True) if np.isfinite(v)],
+            "absent_channels": [n for n, p in zip(names, est.present, strict=True) if not p],
+            "warnings": warnings,
         }
         return datasets, attrs
 
