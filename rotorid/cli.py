@@ -221,8 +221,9 @@ def simulate_cmd(
 MeasurementsOpt = Annotated[
     Path | None,
     typer.Option("--measurements", "-m",
-                 help="Measurement CSV to filter instead of reference.h5's channels "
-                      "(format: docs/artefacts.md, `rotorid measurements export`)."),
+                 help="Measurement record (CSV or HDF5, its own time base) to filter "
+                      "instead of reference.h5's channels (format: docs/artefacts.md, "
+                      "`rotorid measurements export`)."),
 ]
 
 
@@ -244,7 +245,8 @@ def estimate_cmd(
 
 @measurements_app.command("export")
 def measurements_export(
-    output: Annotated[Path, typer.Argument(help="CSV file to write.")],
+    output: Annotated[Path, typer.Argument(
+        help="File to write: CSV, or the HDF5 record layout if it ends in .h5/.hdf5.")],
     config: ConfigOpt = DEFAULT_CONFIG,
     workdir: WorkdirOpt = None,
     layout: Annotated[
@@ -276,11 +278,17 @@ def measurements_export(
             lay = pb.layout(layout)
             names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
         values = read_measurements(src, names)
-        write_measurement_csv(
-            output, pb.simulation.time, names, values,
-            comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
-                    "SI units (m, m/s), one row per time step, empty = dropped sample",
-        )
+        if output.suffix.lower() in (".h5", ".hdf5"):
+            from rotorid.measurements import write_measurement_h5
+
+            write_measurement_h5(output, pb.simulation.time, names, values)
+        else:
+            write_measurement_csv(
+                output, pb.simulation.time, names, values,
+                comment=f"rotorid {__version__}: measured channels of {src} (config "
+                        f"{config}); SI units (m, m/s), one row per time step, empty = "
+                        "dropped sample",
+            )
         console.print(f"[green]✓[/] wrote {output} ({len(names)} channels, "
                       f"{values.shape[0]} samples)")
 

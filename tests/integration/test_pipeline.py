@@ -333,15 +333,79 @@ def test_report_without_reference_of_a_reference_run_names_the_file(workdir, tmp
 
 def test_bad_measurements_csv_exits_2_and_writes_nothing(tmp_path):
     csv_path = tmp_path / "rig.csv"
-    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n")
+    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n0.001,0,7\n0.002,0\n")
     wd = tmp_path / "never"
     res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
                "--measurements", str(csv_path))
     assert res.exit_code == 2, res.output
     assert "invalid measurements" in res.output
-    assert "blade0/elem4/position/z/fixed" in res.output  # the first missing column
+    assert "stray comma" in res.output  # line 3 has a cell more than the header
     assert "Traceback" not in res.output
     assert not wd.exists() or not any(wd.iterdir())
+    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n0.001,0\n0.002,0\n")
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert res.exit_code == 2 and "blade1" in res.output, res.output  # no channel of blade 1
+    assert not wd.exists() or not any(wd.iterdir())
+
+
+def test_a_record_on_its_own_time_base_with_azimuth_equals_the_reference_estimate(
+        workdir, tmp_path):
+    """The exported channels re-timed (start at t = 100 s) with an `azimuth` column (the
+    reference's hub, re-phased by whole turns), as HDF5 and as CSV with a `std` row equal
+    to the config's noise: the estimate is the one from reference.h5, and the artefact
+    records the sample times, the azimuth source and the noise per channel used."""
+    from rotorid.measurements import read_record, write_measurement_h5
+
+    pb = load_problem(SMOKE)
+    exported = tmp_path / "rig.h5"
+    res = _run("measurements", "export", str(exported), "--config", str(SMOKE), "--workdir",
+               str(workdir), "--layout", "table3")
+    assert res.exit_code == 0, res.output
+    names = [s.channel_name(b) for b in range(pb.rotor.n_blades)
+             for s in pb.layout("table3").sensors]
+    rec = read_record(exported, names)  # the export round trip is exact
+    with h5py.File(workdir / "reference.h5") as f:
+        np.testing.assert_array_equal(rec.values, f["sensors/measured"][()][
+            :, [list(f["sensors/names"].asstr()[()]).index(n) for n in names]])
+    t = pb.simulation.time + 100.0
+    azimuth = np.mod(pb.rotor.omega * pb.simulation.time + 4 * np.pi, 2 * np.pi)
+    rig = tmp_path / "retimed.h5"
+    write_measurement_h5(rig, t, names, rec.values, hub={"azimuth": azimuth})
+    std = [pb.noise.std(n.split("/")[2]) for n in names]
+    csv_rig = tmp_path / "retimed.csv"
+    lines = ["time,azimuth," + ",".join(names), "std,," + ",".join(repr(v) for v in std)]
+    lines += [",".join(repr(float(v)) for v in (t[k], azimuth[k], *rec.values[k]))
+              for k in range(t.size)]
+    csv_rig.write_text("\n".join(lines) + "\n")
+    with h5py.File(workdir / "estimate_table3.h5") as b:
+        p_ref, x_ref = b["p"][()], b["x"][()]
+    for i, path in enumerate((rig, csv_rig)):
+        wd = tmp_path / f"own{i}"
+        res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+                   str(wd), "--measurements", str(path), "--quiet")
+        assert res.exit_code == 0, res.output
+        with h5py.File(wd / "estimate_table3.h5") as a:
+            np.testing.assert_allclose(a["p"][()], p_ref, rtol=0,
+                                       atol=1e-6 * np.abs(p_ref).max())
+            np.testing.assert_allclose(a["x"][()], x_ref, rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(a["time"][()], t)
+            np.testing.assert_allclose(a["hub/azimuth"][()],
+                                       pb.rotor.omega * pb.simulation.time, atol=1e-9)
+            np.testing.assert_allclose(a["channels/noise_std"][()], std, rtol=1e-12)
+            extra = json.loads(a.attrs["extra"])
+            assert extra["azimuth_source"] == "azimuth" and extra["time_base"] == "record"
+            assert extra["t_start"] == 100.0 and extra["n_samples"] == t.size
+            assert extra["record_format"] == ("hdf5" if i == 0 else "csv")
+            assert extra["noise_std_from_record"] == ([] if i == 0 else names)
+    # the measured-only report works on it
+    res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+               str(tmp_path / "own0"), "--quiet")
+    assert res.exit_code == 0, res.output
+    res = _run("report", "--config", str(SMOKE), "--workdir", str(tmp_path / "own0"),
+               "--quiet")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "own0" / "report" / "index.html").is_file()
 
 
 def test_report_never_grades_own_measurements_against_the_reference(workdir, tmp_path):
