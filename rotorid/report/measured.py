@@ -57,6 +57,8 @@ class MeasuredRun:
     nis : ndarray, shape (n_t,)
     lift_radius : ndarray, shape (n_s,), m, or None
     lift, lift_std : ndarray, shape (n_bl, n_s), N/m, or None
+    n_used : int or None
+        Channels the filter used (absent ones left out), None: all of ``channel_names``.
     """
 
     layout: str
@@ -71,6 +73,7 @@ class MeasuredRun:
     lift_radius: np.ndarray | None
     lift: np.ndarray | None
     lift_std: np.ndarray | None
+    n_used: int | None = None
 
 
 def is_measurement_run(workdir: Path, layouts: Sequence[str], schema: int) -> bool:
@@ -121,6 +124,7 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
             measured=np.asarray(d["channels/measured"], dtype=float),
             estimated=np.asarray(d["channels/estimated"], dtype=float),
             nis=np.asarray(d["nis"], dtype=float), lift_radius=lr, lift=lf, lift_std=ls,
+            n_used=prov[path.name].extra.get("n_measurements"),
         )
     return runs, prov
 
@@ -134,7 +138,7 @@ def measured_metrics(runs: dict[str, MeasuredRun], prov: dict[str, Provenance],
     }
     for lay, run in runs.items():
         m["nis_mean"][lay] = float(np.nanmean(run.nis[1:]))
-        m["n_measurements"][lay] = float(len(run.channel_names))
+        m["n_measurements"][lay] = float(_n_used(run))
         extra = prov[estimate_file(lay)].extra
         m["filter_realtime_factor"][lay] = float(extra.get("realtime_factor", float("nan")))
         steady = last_revolution_mean(run.time, run.p, omega)  # (n_bl, n_p)
@@ -165,6 +169,11 @@ def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportSt
                     f"Layout {lay}: normalised innovation squared, one-revolution moving "
                     "mean, against its expected value (the number of measurements)."))
     return out
+
+
+def _n_used(run: MeasuredRun) -> int:
+    """Channels the filter used: the NIS's expected value."""
+    return len(run.channel_names) if run.n_used is None else int(run.n_used)
 
 
 def _sensors(run: MeasuredRun, omega: float, style: ReportStyle, out_dir: Path) -> Path:
@@ -212,7 +221,8 @@ def _lift(run: MeasuredRun, style: ReportStyle, out_dir: Path) -> Path:
 
 def _nis(run: MeasuredRun, omega: float, style: ReportStyle, out_dir: Path) -> Path:
     t, nis = run.time[1:], run.nis[1:]
-    n = max(int(round(2 * np.pi / omega / (t[1] - t[0]))) if t.size > 1 else 1, 1)
+    # a record's steps need not be uniform: the median step sets the window
+    n = max(int(round(2 * np.pi / omega / np.median(np.diff(t)))) if t.size > 1 else 1, 1)
     ok = np.isfinite(nis)
     kernel = np.ones(n)
     num = np.convolve(np.where(ok, nis, 0.0), kernel, mode="same")
@@ -221,8 +231,8 @@ def _nis(run: MeasuredRun, omega: float, style: ReportStyle, out_dir: Path) -> P
     ax.plot(t, nis, ".", ms=1.5, color="0.7", label="NIS per step")
     ax.plot(t, num / np.maximum(den, 1.0), "-", color=style.estimate_color,
             label="moving mean (one revolution)")
-    ax.axhline(len(run.channel_names), color=style.reference_color, ls="--",
-               label=f"expected: {len(run.channel_names)} measurements")
+    ax.axhline(_n_used(run), color=style.reference_color, ls="--",
+               label=f"expected: {_n_used(run)} measurements")
     ax.set_yscale("log")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("NIS [-]")

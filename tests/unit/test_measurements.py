@@ -6,6 +6,8 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from rotorid.measurements import (
     MeasurementError,
@@ -265,3 +267,48 @@ def test_unusable_hub_signals_are_refused(tmp_path):
     p = tmp_path / "gap.csv"
     p.write_text("time,azimuth," + ",".join(NAMES) + "\n0,0,1,1\n1,,1,1\n")
     assert "must be complete" in _problems(p)[0][2]
+
+
+def test_dev_null_is_not_a_regular_file():
+    assert _problems("/dev/null")[0][2] == "not a regular file"
+
+
+_CELL = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr), st.just(""), st.just("nan"),
+    st.text(alphabet="0123456789.e-+_ ab,\"", max_size=6),
+)
+
+
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rows=st.lists(st.lists(_CELL, min_size=1, max_size=5), min_size=0, max_size=8),
+       header=st.sampled_from(["time," + ",".join(NAMES), "time,azimuth," + ",".join(NAMES),
+                               "x,time," + NAMES[1], NAMES[0] + ",time"]))
+def test_any_csv_is_read_or_refused_with_named_problems(tmp_path, rows, header):
+    """Fuzz: whatever the cells, the reader returns a consistent record or raises a
+    MeasurementError (never another exception), and never accepts a row whose cell count
+    differs from the header's."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    buf.write(header + "\n")
+    for r in rows:
+        w.writerow(r)
+    p = tmp_path / "fuzz.csv"
+    p.write_text(buf.getvalue())
+    try:
+        rec = read_record(p, NAMES)
+    except MeasurementError as err:
+        problems = err.problems
+    else:
+        problems = None
+    if problems is not None:
+        assert problems and all(len(x) == 3 for x in problems)
+        return
+    n_head = len(header.split(","))
+    parsed = [c for c in csv.reader(io.StringIO(buf.getvalue())) if any(x.strip() for x in c)]
+    assert all(len(c) == n_head for c in parsed[1:] if not c[0].strip().startswith("#"))
+    assert np.all(np.diff(rec.time) > 0) and np.all(np.isfinite(rec.time))
+    assert not np.isinf(rec.values).any() and rec.present.any()
