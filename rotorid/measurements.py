@@ -540,6 +540,9 @@ def hub_motion(path: str | Path, rec: MeasurementRecord | None, time: np.ndarray
                                            "the azimuth must increase with the rotation "
                                            "(rad, positive about the shaft z axis)")])
         om = speed if speed is not None else np.gradient(psi, t)
+        if rec.once_per_rev is not None:
+            warnings.append("the record has both azimuth and once_per_rev: the azimuth is "
+                            "used, the pulse ignored")
         if speed is not None:
             dev = np.median(np.abs(np.gradient(psi, t) - speed)) / np.median(speed)
             if dev > 0.02:

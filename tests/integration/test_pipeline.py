@@ -422,3 +422,34 @@ def test_report_never_grades_own_measurements_against_the_reference(workdir, tmp
     res = _run("report", "--config", str(SMOKE), "--workdir", str(wd))
     assert res.exit_code == 1, res.output
     assert "estimate_table3.h5" in res.output and "cannot grade" in res.output
+
+
+def test_a_gauge_empty_on_one_blade_is_warned_and_left_out(workdir, tmp_path):
+    """A record whose blade-1 elem4 velocity column is empty from start to end (a failed
+    gauge): the estimate runs, the warning names the channel, and the artefact lists it
+    as absent with blade 0's channel still used."""
+    csv_path = tmp_path / "rig.csv"
+    assert _run("measurements", "export", str(csv_path), "--config", str(SMOKE), "--workdir",
+                str(workdir), "--layout", "table2").exit_code == 0
+    lines = csv_path.read_text().splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("time,"))
+    dead = "blade1/elem4/velocity/z/fixed"
+    j = lines[head].split(",").index(dead)
+    for i in range(head + 1, len(lines)):
+        cells = lines[i].split(",")
+        cells[j] = ""
+        lines[i] = ",".join(cells)
+    csv_path.write_text("\n".join(lines) + "\n")
+    wd = tmp_path / "own"
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert res.exit_code == 0, res.output
+    assert "empty from start to end" in res.output and dead in res.output
+    with h5py.File(wd / "estimate_table2.h5") as f:
+        extra = json.loads(f.attrs["extra"])
+        names = list(f["channels/names"].asstr()[()])
+        present = f["channels/present"][()]
+        innov = f["innovations"][()]
+    assert extra["absent_channels"] == [dead] and extra["n_measurements"] == 7
+    assert present[names.index(dead)] == 0 and present[names.index("blade0/elem4/velocity/z/fixed")]
+    assert np.isnan(innov[:, names.index(dead)]).all()
