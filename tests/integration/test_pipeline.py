@@ -453,3 +453,20 @@ def test_a_gauge_empty_on_one_blade_is_warned_and_left_out(workdir, tmp_path):
     assert extra["absent_channels"] == [dead] and extra["n_measurements"] == 7
     assert present[names.index(dead)] == 0 and present[names.index("blade0/elem4/velocity/z/fixed")]
     assert np.isnan(innov[:, names.index(dead)]).all()
+
+
+def test_bad_hdf5_record_exits_2_names_every_problem_and_writes_nothing(tmp_path):
+    rig = tmp_path / "rig.h5"
+    with h5py.File(rig, "w") as f:
+        f["time"] = np.array([0.0, 0.001, 0.001, 0.003])  # a repeated time
+        f["channels"] = np.zeros((4, 1))
+        f["channel_names"] = np.array(["blade0/elem3/position/z/fixed"],
+                                      dtype=h5py.string_dtype())
+        f["azimuth"] = np.array([0.0, np.nan, 0.01, 0.02])  # a gap in a hub signal
+    wd = tmp_path / "never"
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(rig))
+    assert res.exit_code == 2, res.output
+    assert "increase strictly" in res.output and "must be complete" in res.output
+    assert "Traceback" not in res.output
+    assert not wd.exists() or not any(wd.iterdir())
