@@ -37,6 +37,15 @@ with a missing measurement, and any step the compiled loop cannot complete, are 
 by the Python path (:func:`rotorid.estimation.akf.predict` / ``update`` on
 :class:`BladeFilterModel`), which handles dropouts and raises the canonical errors.
 
+Time base
+---------
+The filter steps on a :class:`TimeBase` ``(t_k, psi_k, Omega_k)``: the config's grid at
+its constant speed, or a measurement record's own sample times with the hub azimuth and
+speed it carries (``rotorid.measurements.hub_motion``). Each step takes its own
+``h = t_{k+1} - t_k``; the root joint follows ``psi_{k+1}``, ``Omega_{k+1}``
+(``docs/filter.md``, "Time base and hub rotation"). A channel absent on a blade is left
+out of that blade's filter; ``R`` may be given per channel.
+
 Constraints
 -----------
 The only position-level constraints are the Euler-parameter norms. The prediction
