@@ -524,7 +524,8 @@ def hub_motion(path: str | Path, rec: MeasurementRecord | None, time: np.ndarray
     t = np.asarray(time, dtype=float)
     if rec is None or (rec.azimuth is None and rec.once_per_rev is None
                        and rec.rotor_speed is None):
-        return HubMotion(omega_config * (t - t[0]), np.full(t.shape, omega_config), "config")
+        om = np.full(t.shape, float(omega_config))
+        return HubMotion(omega_config * (t - t[0]), om, "config", _step_warning(t, om))
     warnings: list[str] = []
     speed = rec.rotor_speed
     if speed is not None and not np.all(speed > 0.0):
@@ -603,7 +604,25 @@ def hub_motion(path: str | Path, rec: MeasurementRecord | None, time: np.ndarray
         warnings.append(f"the record's mean rotor speed {mean:.4g} rad/s differs from the "
                         f"config's {omega_config:.4g} rad/s by "
                         f"{100 * (mean / omega_config - 1):+.0f} %")
+    warnings += _step_warning(t, np.asarray(om, float))
     return HubMotion(np.asarray(psi, float), np.asarray(om, float), source, tuple(warnings))
+
+
+#: Azimuth per filter step above which a warning is given (the paper's: 0.006 rad).
+_MAX_STEP_AZIMUTH = 0.1
+
+
+def _step_warning(t: np.ndarray, om: np.ndarray) -> tuple[str, ...]:
+    """A warning if the record's steps turn the rotor by more than 0.1 rad."""
+    if t.size < 2:
+        return ()
+    turn = np.abs(om[1:]) * np.diff(t)
+    worst = float(turn.max())
+    if worst <= _MAX_STEP_AZIMUTH:
+        return ()
+    return (f"steps of up to {worst:.3g} rad of azimuth (at t = {t[int(np.argmax(turn))]:.6g} "
+            f"s): the filter's BDF1 step damps and lags the blade dynamics at such steps "
+            f"(the seed's 1 ms at 60 rpm is 0.006 rad); resample finer or expect a bias",)
 
 
 def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[str],

@@ -254,6 +254,9 @@ def test_rotor_speed_integrates_and_azimuth_unwraps(tmp_path):
     np.testing.assert_allclose(hub.omega, om, rtol=1e-4)
     const = hub_motion("r", None, t, 2 * np.pi)
     assert const.source == "config" and const.psi[0] == 0.0 and np.all(const.omega == 2 * np.pi)
+    assert const.warnings == ()
+    coarse = hub_motion("r", None, np.linspace(0.0, 2.0, 41), 2 * np.pi)  # 0.31 rad/step
+    assert len(coarse.warnings) == 1 and "0.314 rad of azimuth" in coarse.warnings[0]
 
 
 def test_unusable_hub_signals_are_refused(tmp_path):
