@@ -191,6 +191,32 @@ def read_measurement_csv(path: str | Path, names: Sequence[str],
     return rec.values
 
 
+# ---------------------------------------------------------------------------- units
+
+#: Accepted spellings (spaces removed) of each quantity's SI unit in an HDF5 record.
+_UNITS = {
+    "position": ({"m"}, "m"), "velocity": ({"m/s", "ms-1", "m.s-1"}, "m/s"),
+    "strain": ({"1", "-", "", "m/m"}, "1"),
+    "bending_moment": ({"Nm", "N.m", "N*m"}, "N m"),
+    "acceleration": ({"m/s2", "m/s^2", "ms-2", "m.s-2"}, "m/s2"),
+    "azimuth": ({"rad"}, "rad"), "rotor_speed": ({"rad/s", "rads-1", "rad.s-1"}, "rad/s"),
+    "time": ({"s"}, "s"),
+}
+
+
+def _unit_problem(name: str, unit) -> tuple[str, str, str] | None:
+    """A problem if a declared unit is not the channel's SI unit (None if fine/unknown)."""
+    if isinstance(unit, bytes):
+        unit = unit.decode(errors="replace")
+    quantity = name.split("/")[2] if name.count("/") >= 4 else name
+    if quantity not in _UNITS:
+        return None
+    ok, si = _UNITS[quantity]
+    if str(unit).replace(" ", "") in ok:
+        return None
+    return (f"units of {name}", str(unit), f"records are in SI units: expected {si!r}")
+
+
 # ---------------------------------------------------------------------------- parsers
 # Each parser returns (time, columns, std, where, problems): ``columns`` maps the names
 # found (layout channels and hub signals) to float arrays (n_t,), NaN = empty; ``std``
@@ -314,6 +340,10 @@ def _parse_hdf5(path: Path, names: Sequence[str]):
                 problems.append(("/time", "missing", "a 1-D dataset /time (s) is required"))
                 raise MeasurementError(path, problems)
             n_t = time.shape[0]
+            for key in ("time", *HUB_SIGNALS):
+                if key in f and "units" in f[key].attrs and (
+                        bad := _unit_problem(key, f[key].attrs["units"])):
+                    problems.append(bad)
             for key in HUB_SIGNALS:
                 if key in f:
                     a = vector(f, key, n_t)
@@ -333,6 +363,12 @@ def _parse_hdf5(path: Path, names: Sequence[str]):
                                      "one per column of /channels"))
                 else:
                     cnames = [n.decode() if isinstance(n, bytes) else str(n) for n in cn[()]]
+                    cu = f.get("channel_units")
+                    if isinstance(cu, h5py.Dataset) and cu.ndim == 1 and \
+                            cu.shape[0] == len(cnames):
+                        for nm, u in zip(cnames, cu[()], strict=True):
+                            if nm in names and (bad := _unit_problem(nm, u)):
+                                problems.append(bad)
                     arr = data[()].astype(float)
                     sd = vector(f, "channel_std", len(cnames)) if "channel_std" in f else None
                     seen: dict[str, int] = {}
@@ -352,6 +388,9 @@ def _parse_hdf5(path: Path, names: Sequence[str]):
                         a = vector(f, nm, n_t)
                         if a is not None:
                             columns[nm] = a
+                            if "units" in f[nm].attrs and (
+                                    bad := _unit_problem(nm, f[nm].attrs["units"])):
+                                problems.append(bad)
                             if "std" in f[nm].attrs:
                                 v = float(np.asarray(f[nm].attrs["std"]).ravel()[0])
                                 if not math.isnan(v):
@@ -655,8 +694,9 @@ def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str
                          hub: dict[str, np.ndarray] | None = None) -> None:
     """Write a record in the 2-D HDF5 layout :func:`read_record` reads (atomically).
 
-    ``/time`` (n_t,) s, ``/channels`` (n_t, n_c), ``/channel_names`` (n_c,), optional
-    ``/channel_std`` (n_c,) and hub signals (``azimuth``, ``once_per_rev``,
+    ``/time`` (n_t,) s, ``/channels`` (n_t, n_c), ``/channel_names`` (n_c,),
+    ``/channel_units`` (n_c,) (SI, from the names), optional ``/channel_std`` (n_c,) and
+    hub signals (``azimuth``, ``once_per_rev``,
     ``rotor_speed``) as 1-D datasets; float64, so a round trip is exact.
     """
     import os
@@ -674,6 +714,10 @@ def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str
             f.create_dataset("time", data=np.asarray(time, dtype=float)).attrs["units"] = "s"
             f.create_dataset("channels", data=np.asarray(values, dtype=float))
             f.create_dataset("channel_names", data=np.array(list(names), dtype=h5py.string_dtype()))
+            quantities = [n.split("/")[2] if n.count("/") >= 4 else "" for n in names]
+            if all(q in _UNITS for q in quantities):
+                f.create_dataset("channel_units", data=np.array(
+                    [_UNITS[q][1] for q in quantities], dtype=h5py.string_dtype()))
             if std is not None:
                 f.create_dataset("channel_std", data=np.asarray(std, dtype=float))
             for key, a in (hub or {}).items():

@@ -94,6 +94,23 @@ def test_hdf5_problems_are_named(tmp_path):
     got = {w: r for w, _v, r in _problems(p)}
     assert "of 4 samples" in got["/" + NAMES[0]]
     assert "infinite" in got[f"/{NAMES[1]}[1]"]
+    # declared units must be SI (a record in mm or microstrain is refused, not rescaled)
+    with h5py.File(p, "w") as f:
+        f["time"] = np.arange(4.0)
+        f["time"].attrs["units"] = "s"
+        f[NAMES[0]] = np.zeros(4)
+        f[NAMES[0]].attrs["units"] = "mm"
+        f[NAMES[1]] = np.zeros(4)
+        f[NAMES[1]].attrs["units"] = "m/s"
+    (where, value, reason), = _problems(p)
+    assert where == f"units of {NAMES[0]}" and value == "mm" and "'m'" in reason
+    v = np.zeros((4, 2))
+    write_measurement_h5(p, np.arange(4.0), NAMES, v)
+    with h5py.File(p, "a") as f:
+        assert list(f["channel_units"].asstr()[()]) == ["m", "m/s"]  # written by the export
+        del f["channel_units"]
+        f["channel_units"] = np.array(["m", "m s-1"], dtype=h5py.string_dtype())
+    assert read_record(p, NAMES).present.all()  # "m s-1" is m/s
 
 
 def _csv(tmp_path, text):
