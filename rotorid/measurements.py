@@ -14,10 +14,13 @@ start time, steps need not be uniform), SI units. CSV:
 * ``time`` (s): strictly increasing, finite; the filter steps from sample to sample
   (``h_k = t_{k+1} - t_k``), so the config's ``simulation.dt``/``duration`` describe only
   the simulation, not the record;
-* one column per channel, named ``blade<b>/<location>/<quantity>/<direction>/<frame>``
-  (:meth:`rotorid.spec.SensorSpec.channel_name`), in SI units (m, m/s, ...); other
-  columns are ignored, so one file can serve several layouts. A layout channel missing on
-  a blade (a failed gauge) is absent: that blade's filter has no update from it (a
+* one column per channel, named ``blade<b>/<body>/<quantity>/<direction>/<frame>``
+  (:meth:`rotorid.spec.SensorSpec.channel_name`) for positions (m) and velocities (m/s)
+  in the fixed or the blade's hub-rotating axes as the name says, or
+  ``blade<b>/r<radius>/<quantity>/<direction>/local`` for strain (1), bending moment
+  (N m) and acceleration (specific force, m/s2) at a radial station (``docs/sensors.md``);
+  other columns are ignored, so one file can serve several layouts. A layout channel
+  missing on a blade (a failed gauge) is absent: that blade's filter has no update from it (a
   warning names it). Every blade needs at least one of the layout's channels;
 * optional hub signals (:func:`hub_motion`): ``azimuth`` (rad, blade 0's azimuth, any
   unwrapping), ``once_per_rev`` (a pulse signal, its rising edge at azimuth 0) and/or
