@@ -1,7 +1,19 @@
-"""Rich progress bars for long loops (off with ``--quiet`` and when not on a terminal)."""
+"""The terminal: results on stdout, progress, status and errors on stderr.
+
+:data:`results` (stdout) carries what a command answers: the metrics table, the report
+path, a validation verdict; a script can capture it while the status lines and progress
+bars on :data:`console` (stderr) go to the terminal. ``--quiet`` silences status and
+progress, never results or errors.
+
+Any text that comes from the user (a path, a layout name, a config value) is printed
+through :func:`markup` or as a :class:`rich.text.Text`, never spliced into rich markup
+as is: a work directory called ``runs[/b]`` must print as it is, not crash the line.
+"""
 
 from __future__ import annotations
 
+import re
+import string
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -15,8 +27,48 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.text import Text
 
+#: Status lines, progress bars and errors.
 console = Console(stderr=True)
+#: Results (a command's answer): stdout.
+results = Console(soft_wrap=True)
+
+
+def markup(template: str, *args: object) -> Text:
+    """``template.format(*args)`` as rich text: the template's markup applies, the
+    arguments print exactly as they are.
+
+    ``markup("[green]✓[/] wrote {}", "runs[/b]/x.csv")`` prints the path as it is. The
+    arguments never pass through the markup parser (escaping them is not enough: rich
+    reads a backslash before ``[`` as an escape wherever it stands).
+    """
+    skeleton: list[str] = []
+    values: list[str] = []
+    auto = iter(args)
+    for literal, field, spec, conv in string.Formatter().parse(template):
+        skeleton.append(literal)
+        if field is None:
+            continue
+        value = next(auto) if field == "" else args[int(field)]
+        if conv == "r":
+            value = repr(value)
+        elif conv:
+            value = str(value)
+        values.append(format(value, spec or ""))
+        skeleton.append(f"\x00{len(values) - 1}\x00")
+    rendered = Text.from_markup("".join(skeleton))
+    out = Text()
+    pos = 0
+    for m in re.finditer("\x00([0-9]+)\x00", rendered.plain):
+        out.append_text(rendered[pos : m.start()])
+        value = Text(values[int(m[1])])
+        for span in rendered[m.start() : m.end()].spans:  # the styles around the field
+            value.stylize(span.style, 0, len(value))
+        out.append_text(value)
+        pos = m.end()
+    out.append_text(rendered[pos:])
+    return out
 
 
 def _enabled(quiet: bool) -> bool:
@@ -33,7 +85,7 @@ def progress_bar(description: str, total: int, quiet: bool = False) -> Iterator[
         yield lambda k: None
         return
     with Progress(
-        TextColumn("[bold]{task.description}"),
+        TextColumn("{task.description}", style="bold", markup=False),  # may hold user text
         BarColumn(),
         MofNCompleteColumn(),
         TextColumn("elapsed"),

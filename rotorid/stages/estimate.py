@@ -14,15 +14,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.markup import escape
 
 from rotorid import artefacts
-from rotorid.progress import progress_bar
-from rotorid.stages.base import StageContext, StageOutcome, run_cached
+from rotorid.progress import markup, progress_bar
+from rotorid.stages.base import StageContext, StageOutcome, check_sections, run_cached
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: sealed (SHA-256 user block), Fletcher-32, config_sections
 
 
 def state_unit(name: str) -> str:
@@ -89,7 +88,12 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
     rec = hub = None
     if measurements is None:
         src = ctx.path(REFERENCE_OUTPUT)
-        artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        prov = artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
+        check_sections(
+            ctx, "estimate", src, prov, layout=layout,
+            remedy="rerun `rotorid simulate-reference` (or `rotorid run`) with this config, "
+                   f"or estimate with the config {src.name} was made with",
+        )
         role = "reference"
     else:
         from rotorid.measurements import hub_motion, read_record
@@ -118,17 +122,27 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             n_steps = ys.shape[0] - 1
             tb = TimeBase(rec.time, hub.psi, hub.omega)
             extra_warnings = [*rec.warnings, *hub.warnings]
+        present = None if rec is None else rec.present
+        noise_std_rec = None if rec is None else rec.std
+        # Compile every kernel of the filter (or load it from numba's on-disk cache) on a
+        # two-step run first, so that the timed loop measures filtering alone and the
+        # real-time factor means the same on a first run and on a later one.
+        t0 = time.perf_counter()
+        n_w = min(3, ys.shape[0])
+        tb_w = None if tb is None else TimeBase(tb.time[:n_w], tb.psi[:n_w], tb.omega[:n_w])
+        run_rotor_filter(pb, lay, ys[:n_w], timebase=tb_w, present=present,
+                         noise_std=noise_std_rec)
+        compile_seconds = time.perf_counter() - t0
         t0 = time.perf_counter()
         with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
             est = run_rotor_filter(
                 pb, lay, ys, progress=adv, timebase=tb,
-                present=None if rec is None else rec.present,
-                noise_std=None if rec is None else rec.std,
+                present=present, noise_std=noise_std_rec,
             )
         wall = time.perf_counter() - t0
         warnings = [*extra_warnings, *est.warnings]
         for w in warnings:
-            ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
+            ctx.say(markup("[yellow]warning[/] [{}]: {}", layout, w))
         assert est.timebase is not None and est.r_diag is not None and est.present is not None
         t_used = est.timebase.time
         sim_seconds = float(t_used[-1] - t_used[0])
@@ -172,6 +186,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         attrs = {
             "layout": layout,
             "wall_seconds_filter": wall,
+            "wall_seconds_compile": compile_seconds,
             "steps_per_second": n_steps / wall,
             "realtime_factor": sim_seconds / wall,
             "nis_mean": float(np.nanmean(est.nis[1:])),
