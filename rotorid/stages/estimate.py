@@ -3,7 +3,8 @@
 The stage reads only the *measurement* datasets of ``reference.h5`` (``sensors/names``
 and ``sensors/measured``), exactly what a test rig would deliver; the reference's true
 kinematics and loads are never read here. With ``measurements`` it reads a measurement
-CSV instead (:mod:`rotorid.measurements`: your own signals) and needs no reference.
+record instead (CSV or HDF5, :mod:`rotorid.measurements`: your own signals on their own
+time base, with the hub azimuth/speed they carry) and needs no reference.
 """
 
 from __future__ import annotations
@@ -66,9 +67,11 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                    ) -> StageOutcome:
     """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``.
 
-    ``measurements``: a measurement CSV (:func:`rotorid.measurements.read_measurement_csv`)
-    to filter instead of the reference's channels; it is validated before anything runs
-    (:class:`rotorid.measurements.MeasurementError` names every bad column and row).
+    ``measurements``: a measurement record (:func:`rotorid.measurements.read_record`)
+    to filter instead of the reference's channels, at its own sample times and with the
+    hub rotation it carries (:func:`rotorid.measurements.hub_motion`); it is validated
+    before anything runs (:class:`rotorid.measurements.MeasurementError` names every bad
+    column and row).
     """
     lay = ctx.problem.layout(layout)
     if ctx.problem.user_model.bdf_order != 1:
@@ -82,7 +85,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         )
     pb = ctx.problem
     names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
-    own: np.ndarray | None = None
+    rec = hub = None
     if measurements is None:
         src = ctx.path(REFERENCE_OUTPUT)
         prov = artefacts.read_provenance(src, "simulate-reference", REFERENCE_SCHEMA)
@@ -93,37 +96,64 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         )
         role = "reference"
     else:
-        from rotorid.measurements import read_measurement_csv
+        from rotorid.measurements import hub_motion, read_record
 
         src = Path(measurements)
         role = "measurements"
-        own = read_measurement_csv(src, names, pb.simulation.time)  # fails before writing
+        rec = read_record(src, names)  # fails before writing
+        hub = hub_motion(src, rec, rec.time, pb.rotor.omega)
 
     def compute():
-        from rotorid.estimation.rotor_filter import run_rotor_filter
+        from rotorid.estimation.rotor_filter import TimeBase, run_rotor_filter
 
-        ys = read_measurements(src, names) if own is None else own
-        n_steps = pb.simulation.n_steps
-        if ys.shape[0] != n_steps + 1:
-            raise artefacts.ArtefactError(
-                f"{src}: {ys.shape[0]} samples but the config's time grid has {n_steps + 1}; "
-                "rerun `rotorid simulate-reference --force`"
-            )
+        if rec is None:
+            ys = read_measurements(src, names)
+            n_steps = pb.simulation.n_steps
+            if ys.shape[0] != n_steps + 1:
+                raise artefacts.ArtefactError(
+                    f"{src}: {ys.shape[0]} samples but the config's time grid has "
+                    f"{n_steps + 1}; rerun `rotorid simulate-reference --force`"
+                )
+            tb = None
+            extra_warnings: list[str] = []
+        else:
+            assert hub is not None
+            ys = rec.values
+            n_steps = ys.shape[0] - 1
+            tb = TimeBase(rec.time, hub.psi, hub.omega)
+            extra_warnings = [*rec.warnings, *hub.warnings]
+        present = None if rec is None else rec.present
+        noise_std_rec = None if rec is None else rec.std
         # Compile every kernel of the filter (or load it from numba's on-disk cache) on a
         # two-step run first, so that the timed loop measures filtering alone and the
         # real-time factor means the same on a first run and on a later one.
         t0 = time.perf_counter()
-        run_rotor_filter(pb, lay, ys[: min(3, ys.shape[0])])
+        n_w = min(3, ys.shape[0])
+        tb_w = None if tb is None else TimeBase(tb.time[:n_w], tb.psi[:n_w], tb.omega[:n_w])
+        run_rotor_filter(pb, lay, ys[:n_w], timebase=tb_w, present=present,
+                         noise_std=noise_std_rec)
         compile_seconds = time.perf_counter() - t0
         t0 = time.perf_counter()
         with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
-            est = run_rotor_filter(pb, lay, ys, progress=adv)
+            est = run_rotor_filter(
+                pb, lay, ys, progress=adv, timebase=tb,
+                present=present, noise_std=noise_std_rec,
+            )
         wall = time.perf_counter() - t0
-        for w in est.warnings:
+        warnings = [*extra_warnings, *est.warnings]
+        for w in warnings:
             ctx.say(markup("[yellow]warning[/] [{}]: {}", layout, w))
-        sim_seconds = n_steps * pb.simulation.dt
+        assert est.timebase is not None and est.r_diag is not None and est.present is not None
+        t_used = est.timebase.time
+        sim_seconds = float(t_used[-1] - t_used[0])
+        r_scale = pb.filter.r_scale
+        noise_std = np.sqrt(est.r_diag / r_scale) if r_scale > 0 else np.full(len(names), np.nan)
         datasets: dict[str, Any] = {
-            "time": (pb.simulation.time, "s"),
+            "time": (t_used, "s"),
+            "hub": {
+                "azimuth": (est.timebase.psi, "rad"),
+                "rotor_speed": (est.timebase.omega, "rad/s"),
+            },
             "x": (est.x, "per component: state_units"),
             "p": (est.p, "N"),
             "input_bodies": (np.array(pb.filter.unknown_inputs, dtype=str), "-"),
@@ -136,6 +166,9 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                 "units": (np.array(["m" if "/position/" in n else "m/s" for n in names],
                                    dtype=str), "-"),
                 "measured": (ys, "m or m/s"),
+                "present": (est.present.astype(np.int8), "1"),
+                "noise_std": (noise_std, "per channel: channels/units"),
+                "r_diag": (est.r_diag, "per channel: channels/units squared"),
                 "predicted": (est.y_pred, "m or m/s"),
                 "estimated": (est.y_post, "m or m/s"),
             },
@@ -159,9 +192,19 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             "nis_mean": float(np.nanmean(est.nis[1:])),
             "newton_iterations_per_step": est.newton_iterations_per_step,
             "jacobians_per_step": est.jacobians_per_step,
-            "n_measurements": len(names),
+            "n_measurements": int(np.count_nonzero(est.present)),
             "measurements_source": str(src),
-            "warnings": list(est.warnings),
+            "time_base": "config grid" if rec is None else "record",
+            "n_samples": int(t_used.size),
+            "t_start": float(t_used[0]),
+            "t_end": float(t_used[-1]),
+            "median_step": float(np.median(np.diff(t_used))) if t_used.size > 1 else 0.0,
+            "azimuth_source": "config" if hub is None else hub.source,
+            "record_format": "reference.h5" if rec is None else rec.format,
+            "noise_std_from_record": [] if rec is None else
+                [n for n, v in zip(names, rec.std, strict=True) if np.isfinite(v)],
+            "absent_channels": [n for n, p in zip(names, est.present, strict=True) if not p],
+            "warnings": warnings,
         }
         return datasets, attrs
 
