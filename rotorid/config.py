@@ -931,7 +931,9 @@ STAGE_READS: dict[str, tuple[str, ...]] = {
         "filter",
         "output",
     ),
-    "reconstruct-lift": ("rotor", "blade", "flight", "aero", "lift", "output"),
+    "reconstruct-lift": (
+        "rotor", "blade", "flight", "aero", "lift", "simulation.aero_ramp", "output",
+    ),
     "report": ("report",),
 }
 

@@ -1,10 +1,12 @@
-"""Stage ``report``: figures 6-16, ``metrics.json`` and ``index.html`` from the artefacts.
+"""Stage ``report``: figures, ``metrics.json`` and ``index.html`` from the artefacts.
 
 The report is the one place where estimates meet the reference truth. It is cheap and
 always rebuilt; it never reruns a solver. Before anything is read it checks the
 provenance chain of the work directory (:func:`check_report_provenance`): every artefact
 was made from this config's values of the sections its stage reads, each lift from the
-estimate present and each estimate from the reference present.
+estimate present and each estimate from the reference present. Layouts are reported in
+the config's order (the first two play the seed's Table 2 and Table 3 figures), then any
+other estimate present.
 """
 
 from __future__ import annotations
@@ -16,10 +18,18 @@ from rotorid import artefacts
 from rotorid.progress import markup
 from rotorid.report.build import ReportResult, build_report
 from rotorid.report.figures import ReportStyle
+from rotorid.report.inputs import discover_layouts
+from rotorid.report.planform import planform_from_rotor
 from rotorid.stages import estimate, lift, reference, user_model
 from rotorid.stages.base import StageContext, check_sections
 
 REPORT_DIR = "report"
+
+
+def _layout_order(ctx: StageContext) -> list[str]:
+    found = set(discover_layouts(ctx.workdir))
+    ordered = [lay.name for lay in ctx.problem.layouts if lay.name in found]
+    return ordered + sorted(found - set(ordered))
 
 
 def check_report_provenance(ctx: StageContext, layouts: list[str] | None = None) -> None:
@@ -37,8 +47,6 @@ def check_report_provenance(ctx: StageContext, layouts: list[str] | None = None)
         One line naming the artefact, the differing fields or the stale link, and the
         command that brings it up to date.
     """
-    from rotorid.report.inputs import discover_layouts
-
     wd = ctx.workdir
     lays = list(layouts) if layouts else list(discover_layouts(wd))
     known = set(ctx.config.sensors.layouts)
@@ -101,7 +109,8 @@ def report_stage(ctx: StageContext, layouts: list[str] | None = None) -> ReportR
         config_yaml,
         ReportStyle(**ctx.config.report.model_dump()),
         omega=ctx.problem.rotor.omega,
-        layouts=layouts,
+        layouts=layouts or _layout_order(ctx),
+        planform=planform_from_rotor(ctx.problem.rotor),
     )
     ctx.say(markup("[green]✓[/] report: {} ({} figures) in {:.1f} s", res.index,
                    len(res.figures), time.perf_counter() - t0))

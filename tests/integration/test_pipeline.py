@@ -74,7 +74,8 @@ def test_index_html_references_existing_figures_and_every_metric(workdir):
     parser = _Refs()
     parser.feed((rep / "index.html").read_text())
     figs = [r for r in parser.refs if r.endswith(".png")]
-    assert len(set(figs)) == 11  # each figure is linked and shown
+    # Figs. 6-10, ten per layout (docs/metrics.md), the rotor thrust and inflow
+    assert len(set(figs)) == 5 + 2 * 10 + 1  # each figure is linked and shown
     for r in parser.refs:
         assert (rep / r).exists(), r
     text = " ".join(parser.text)
@@ -102,6 +103,21 @@ def test_seed_qualitative_findings_hold_on_smoke(workdir):
     assert rec["table3"] < rec["table2"]
     for lay in ("table2", "table3"):
         assert rec[lay] < m["lift_direct_rel_error_pct"][lay]
+
+
+def test_reconstructed_thrust_follows_the_aero_ramp(workdir):
+    """Issue 18: the reconstruction applies the config's C1 aero ramp, so its thrust starts
+    from 0 N as the reference's does and follows it through the ramp (smoke: within
+    2 % of the steady thrust at every step; measured 1.65 % worst, table2)."""
+    with h5py.File(workdir / "reference.h5") as g:
+        t_ref = g["aero/thrust"][()]
+    steady = float(t_ref[-1])
+    for lay in ("table2", "table3"):
+        with h5py.File(workdir / f"lift_{lay}.h5") as g:
+            thrust = g["thrust"][()]
+            assert json.loads(g.attrs["extra"])["aero_ramp"] == 1.0
+        assert thrust[0] == 0.0 and t_ref[0] == 0.0
+        assert np.max(np.abs(thrust - t_ref)) < 0.02 * steady, lay
 
 
 def test_exact_reference_kinematics_give_reference_lift(workdir):
@@ -290,8 +306,8 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     res = _run("report", "--config", str(SMOKE), "--workdir", str(wd), "--quiet")
     assert res.exit_code == 0, res.output
     metrics = json.loads((wd / "report" / "metrics.json").read_text())
-    assert set(metrics) == {"nis_mean", "n_measurements", "filter_realtime_factor",
-                            "steady_input_N", "reconstructed_thrust_N"}
+    assert set(metrics) == {"nis_mean", "nis_fraction_in_95pct_bounds", "n_measurements",
+                            "filter_realtime_factor", "steady_input_N", "reconstructed_thrust_N"}
     assert set(metrics["steady_input_N"]) == {"table3/elem3", "table3/elem4"}
     ref = json.loads((workdir / "report" / "metrics.json").read_text())
     with h5py.File(workdir / "estimate_table3.h5") as fh:
@@ -303,7 +319,9 @@ def test_own_measurements_csv_round_trip_equals_reference_estimate(workdir, tmp_
     parser = _Refs()
     parser.feed((wd / "report" / "index.html").read_text())
     images = {r for r in parser.refs if r.endswith(".png")}
-    assert len(images) == 4
+    # layout drawing, sensors, inputs, lift, lift at three stations, thrust and inflow,
+    # hinge angles, NIS, innovations
+    assert len(images) == 9
     for src in images:
         assert (wd / "report" / src).is_file()
     # an unchanged CSV is up to date; an edited one reruns the filter
@@ -333,15 +351,79 @@ def test_report_without_reference_of_a_reference_run_names_the_file(workdir, tmp
 
 def test_bad_measurements_csv_exits_2_and_writes_nothing(tmp_path):
     csv_path = tmp_path / "rig.csv"
-    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n")
+    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n0.001,0,7\n0.002,0\n")
     wd = tmp_path / "never"
     res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
                "--measurements", str(csv_path))
     assert res.exit_code == 2, res.output
     assert "invalid measurements" in res.output
-    assert "blade0/elem4/position/z/fixed" in res.output  # the first missing column
+    assert "stray comma" in res.output  # line 3 has a cell more than the header
     assert "Traceback" not in res.output
     assert not wd.exists() or not any(wd.iterdir())
+    csv_path.write_text("time,blade0/elem3/position/z/fixed\n0,0\n0.001,0\n0.002,0\n")
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert res.exit_code == 2 and "blade1" in res.output, res.output  # no channel of blade 1
+    assert not wd.exists() or not any(wd.iterdir())
+
+
+def test_a_record_on_its_own_time_base_with_azimuth_equals_the_reference_estimate(
+        workdir, tmp_path):
+    """The exported channels re-timed (start at t = 100 s) with an `azimuth` column (the
+    reference's hub, re-phased by whole turns), as HDF5 and as CSV with a `std` row equal
+    to the config's noise: the estimate is the one from reference.h5, and the artefact
+    records the sample times, the azimuth source and the noise per channel used."""
+    from rotorid.measurements import read_record, write_measurement_h5
+
+    pb = load_problem(SMOKE)
+    exported = tmp_path / "rig.h5"
+    res = _run("measurements", "export", str(exported), "--config", str(SMOKE), "--workdir",
+               str(workdir), "--layout", "table3")
+    assert res.exit_code == 0, res.output
+    names = [s.channel_name(b) for b in range(pb.rotor.n_blades)
+             for s in pb.layout("table3").sensors]
+    rec = read_record(exported, names)  # the export round trip is exact
+    with h5py.File(workdir / "reference.h5") as f:
+        np.testing.assert_array_equal(rec.values, f["sensors/measured"][()][
+            :, [list(f["sensors/names"].asstr()[()]).index(n) for n in names]])
+    t = pb.simulation.time + 100.0
+    azimuth = np.mod(pb.rotor.omega * pb.simulation.time + 4 * np.pi, 2 * np.pi)
+    rig = tmp_path / "retimed.h5"
+    write_measurement_h5(rig, t, names, rec.values, hub={"azimuth": azimuth})
+    std = [pb.noise.std(n.split("/")[2]) for n in names]
+    csv_rig = tmp_path / "retimed.csv"
+    lines = ["time,azimuth," + ",".join(names), "std,," + ",".join(repr(v) for v in std)]
+    lines += [",".join(repr(float(v)) for v in (t[k], azimuth[k], *rec.values[k]))
+              for k in range(t.size)]
+    csv_rig.write_text("\n".join(lines) + "\n")
+    with h5py.File(workdir / "estimate_table3.h5") as b:
+        p_ref, x_ref = b["p"][()], b["x"][()]
+    for i, path in enumerate((rig, csv_rig)):
+        wd = tmp_path / f"own{i}"
+        res = _run("estimate", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+                   str(wd), "--measurements", str(path), "--quiet")
+        assert res.exit_code == 0, res.output
+        with h5py.File(wd / "estimate_table3.h5") as a:
+            np.testing.assert_allclose(a["p"][()], p_ref, rtol=0,
+                                       atol=1e-6 * np.abs(p_ref).max())
+            np.testing.assert_allclose(a["x"][()], x_ref, rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(a["time"][()], t)
+            np.testing.assert_allclose(a["hub/azimuth"][()],
+                                       pb.rotor.omega * pb.simulation.time, atol=1e-9)
+            np.testing.assert_allclose(a["channels/noise_std"][()], std, rtol=1e-12)
+            extra = json.loads(a.attrs["extra"])
+            assert extra["azimuth_source"] == "azimuth" and extra["time_base"] == "record"
+            assert extra["t_start"] == 100.0 and extra["n_samples"] == t.size
+            assert extra["record_format"] == ("hdf5" if i == 0 else "csv")
+            assert extra["noise_std_from_record"] == ([] if i == 0 else names)
+    # the measured-only report works on it
+    res = _run("reconstruct-lift", "--layout", "table3", "--config", str(SMOKE), "--workdir",
+               str(tmp_path / "own0"), "--quiet")
+    assert res.exit_code == 0, res.output
+    res = _run("report", "--config", str(SMOKE), "--workdir", str(tmp_path / "own0"),
+               "--quiet")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "own0" / "report" / "index.html").is_file()
 
 
 def test_report_never_grades_own_measurements_against_the_reference(workdir, tmp_path):
@@ -358,3 +440,51 @@ def test_report_never_grades_own_measurements_against_the_reference(workdir, tmp
     res = _run("report", "--config", str(SMOKE), "--workdir", str(wd))
     assert res.exit_code == 1, res.output
     assert "estimate_table3.h5" in res.output and "cannot grade" in res.output
+
+
+def test_a_gauge_empty_on_one_blade_is_warned_and_left_out(workdir, tmp_path):
+    """A record whose blade-1 elem4 velocity column is empty from start to end (a failed
+    gauge): the estimate runs, the warning names the channel, and the artefact lists it
+    as absent with blade 0's channel still used."""
+    csv_path = tmp_path / "rig.csv"
+    assert _run("measurements", "export", str(csv_path), "--config", str(SMOKE), "--workdir",
+                str(workdir), "--layout", "table2").exit_code == 0
+    lines = csv_path.read_text().splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("time,"))
+    dead = "blade1/elem4/velocity/z/fixed"
+    j = lines[head].split(",").index(dead)
+    for i in range(head + 1, len(lines)):
+        cells = lines[i].split(",")
+        cells[j] = ""
+        lines[i] = ",".join(cells)
+    csv_path.write_text("\n".join(lines) + "\n")
+    wd = tmp_path / "own"
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(csv_path))
+    assert res.exit_code == 0, res.output
+    assert "empty from start to end" in res.output and dead in res.output
+    with h5py.File(wd / "estimate_table2.h5") as f:
+        extra = json.loads(f.attrs["extra"])
+        names = list(f["channels/names"].asstr()[()])
+        present = f["channels/present"][()]
+        innov = f["innovations"][()]
+    assert extra["absent_channels"] == [dead] and extra["n_measurements"] == 7
+    assert present[names.index(dead)] == 0 and present[names.index("blade0/elem4/velocity/z/fixed")]
+    assert np.isnan(innov[:, names.index(dead)]).all()
+
+
+def test_bad_hdf5_record_exits_2_names_every_problem_and_writes_nothing(tmp_path):
+    rig = tmp_path / "rig.h5"
+    with h5py.File(rig, "w") as f:
+        f["time"] = np.array([0.0, 0.001, 0.001, 0.003])  # a repeated time
+        f["channels"] = np.zeros((4, 1))
+        f["channel_names"] = np.array(["blade0/elem3/position/z/fixed"],
+                                      dtype=h5py.string_dtype())
+        f["azimuth"] = np.array([0.0, np.nan, 0.01, 0.02])  # a gap in a hub signal
+    wd = tmp_path / "never"
+    res = _run("estimate", "--layout", "table2", "--config", str(SMOKE), "--workdir", str(wd),
+               "--measurements", str(rig))
+    assert res.exit_code == 2, res.output
+    assert "increase strictly" in res.output and "must be complete" in res.output
+    assert "Traceback" not in res.output
+    assert not wd.exists() or not any(wd.iterdir())
