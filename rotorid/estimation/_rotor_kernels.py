@@ -27,6 +27,7 @@ from numba import njit
 
 from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.multibody.jacobian import blade_jacobian
+from rotorid.multibody.sensors import blade_measure
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
 from rotorid.multibody.system import blade_residual_only
 
@@ -578,28 +579,34 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
 
 
 @njit(cache=True, nogil=True)
-def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
+def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real):  # pragma: no cover
     """:func:`rotorid.estimation._kernels.joseph_update` for a sparse ``H``, diagonal ``R``.
 
-    Row ``r`` of ``H`` is ``sum_c hv[r, c] e_{hi[r, c]}^T`` (``hi``, ``hv`` shape (m, 3):
-    the blade's sensors select at most three state components); ``r_diag`` (m,) is the
-    diagonal of ``R``. Same algebra and returns (``P+, dx_a, nis, ok, total, dmin,
-    dmax``); the products with ``H`` cost ``O(n m)`` instead of ``O(n^2 m)``.
+    Row ``r`` of ``H`` is ``sum_{c < cnt[r]} hv[r, c] e_{hi[r, c]}^T`` (``hi``, ``hv`` shape
+    (m, K), padded): a kinematic sensor selects three state components, a strain gauge
+    the coordinates of two or three interface springs, an accelerometer the states of
+    its body and neighbours and the inputs (feed-through). ``r_diag`` (m,) is the diagonal
+    of ``R``. Same algebra and returns (``P+, dx_a, nis, ok, total, dmin, dmax``); the
+    products with ``H`` cost ``O(n K m)`` instead of ``O(n^2 m)``. The sums run over the
+    entries in order from zero, so a three-entry row gives exactly the numbers of the
+    kinematic-only kernel this generalises.
     """
     m = hi.shape[0]
     n_a = P.shape[0]
     Mt = np.empty((m, n_a))  # M^T = H P
     for r in range(m):
         for j in range(n_a):
-            Mt[r, j] = (hv[r, 0] * P[hi[r, 0], j] + hv[r, 1] * P[hi[r, 1], j]) + hv[r, 2] * P[
-                hi[r, 2], j
-            ]
+            acc = 0.0
+            for c in range(cnt[r]):
+                acc += hv[r, c] * P[hi[r, c], j]
+            Mt[r, j] = acc
     S = np.empty((m, m))
     for r in range(m):
         for q in range(m):
-            S[r, q] = (hv[q, 0] * Mt[r, hi[q, 0]] + hv[q, 1] * Mt[r, hi[q, 1]]) + hv[q, 2] * Mt[
-                r, hi[q, 2]
-            ]
+            acc = 0.0
+            for c in range(cnt[q]):
+                acc += hv[q, c] * Mt[r, hi[q, c]]
+            S[r, q] = acc
         S[r, r] += r_diag[r]
     for i in range(m):
         for j in range(i + 1, m):
@@ -658,8 +665,10 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
     V = np.empty((n_a, m))  # W H^T - K R
     for i in range(n_a):
         for q in range(m):
-            V[i, q] = ((hv[q, 0] * W[i, hi[q, 0]] + hv[q, 1] * W[i, hi[q, 1]])
-                       + hv[q, 2] * W[i, hi[q, 2]]) - X[q, i] * r_diag[q]
+            acc = 0.0
+            for c in range(cnt[q]):
+                acc += hv[q, c] * W[i, hi[q, c]]
+            V[i, q] = acc - X[q, i] * r_diag[q]
     W -= np.dot(V, Kt)
     total, dmin, dmax = symmetrise_and_scan(W)
     return W, dxa, nis, True, total, dmin, dmax
@@ -669,7 +678,7 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
 def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status,
                  blocks_save, ref_save, blade, n_blades, h, omega, w, a0, a1, g_eff, nh, mass,
                  inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies,
-                 E, tol, max_iter, blocks, ref, Qd, Rd, idx3, axis, rotating, dummy,
+                 E, tol, max_iter, blocks, ref, Qd, Rd, kinds, sints, sfloats, dummy,
                  dummy_std, quat, vidx):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
@@ -682,7 +691,11 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     ``k``, and ``blocks``/``ref`` are restored to their values at the start of the step,
     so the step can be redone from there; this also holds when a kernel raises. The
     prediction is :func:`blade_step` (from the second step of a call on with its
-    linearised-previous-step Newton predictor) and :func:`propagate_structured`.
+    linearised-previous-step Newton predictor) and :func:`propagate_structured`; the
+    measurement is :func:`rotorid.multibody.sensors.blade_measure` (the layout's
+    :class:`~rotorid.multibody.sensors.SensorTable` ``kinds, sints, sfloats``) at the
+    predicted state and inputs, its rows of ``[H_x, H_p]`` packed sparse for
+    :func:`joseph_update_sparse`.
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
@@ -708,19 +721,20 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     dx = np.empty(n_x)
     dpv = np.empty(n_p)
     # H in the sparse form of joseph_update_sparse; dummy rows select one state
-    hi = np.zeros((m, 3), np.int64)
-    hv = np.zeros((m, 3))
+    K = n_a
+    hi = np.zeros((m, K), np.int64)
+    hv = np.zeros((m, K))
+    cnt = np.zeros(m, np.int64)
     nu = np.empty(m)
     r_diag = np.empty(m)
     for i in range(n_s):
         r_diag[i] = Rd[i]
-        for cc in range(3):
-            hi[i, cc] = idx3[i, cc]
     for i in range(n_d):
-        hi[n_s + i, :] = dummy[i]
+        hi[n_s + i, 0] = dummy[i]
         hv[n_s + i, 0] = 1.0
+        cnt[n_s + i] = 1
         r_diag[n_s + i] = dummy_std**2
-    rows = np.empty((n_s, 3))
+    Hd = np.zeros((n_s, n_a))
     y_pred = np.empty(n_s)
     offset = 2.0 * np.pi * blade / n_blades
     for k in range(k0, k1):
@@ -765,29 +779,31 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
             return
         # -- measurement at t_{k+1} (BladeFilterModel.measure) and update (akf.update)
         psi_m = omega * t_new + offset
-        c, s = np.cos(psi_m), np.sin(psi_m)
+        blade_measure(z, P_body, psi_m, omega, nh, mass, inertia, c_in, c_out, kst, beta,
+                      chain_par, hinge_damp, c_ac, input_bodies, kinds, sints, sfloats,
+                      y_pred, Hd, True)
         for i in range(n_s):
-            rows[i, :] = 0.0
-            if rotating[i]:
-                # row axis[i] of R_z(psi)^T
-                if axis[i] == 0:
-                    rows[i, 0], rows[i, 1] = c, s
-                elif axis[i] == 1:
-                    rows[i, 0], rows[i, 1] = -s, c
-                else:
-                    rows[i, 2] = 1.0
+            cc = 0
+            if kinds[i] == 0:
+                # the three components of the measured vector, zeros included (the
+                # kinematic rows of the original kernel, same sums)
+                for a in range(3):
+                    hi[i, a] = sints[i, 0] + a
+                    hv[i, a] = Hd[i, sints[i, 0] + a]
+                cc = 3
             else:
-                rows[i, axis[i]] = 1.0
-            y_pred[i] = (rows[i, 0] * z[idx3[i, 0]] + rows[i, 1] * z[idx3[i, 1]]) + rows[
-                i, 2
-            ] * z[idx3[i, 2]]
-            for cc in range(3):
-                hv[i, cc] = rows[i, cc]
+                for c in range(n_a):
+                    v_ = Hd[i, c]
+                    if v_ != 0.0:
+                        hi[i, cc] = c
+                        hv[i, cc] = v_
+                        cc += 1
+            cnt[i] = cc
             nu[i] = ys[k + 1, i] - y_pred[i]
         for i in range(n_d):
             nu[n_s + i] = -z[dummy[i]]
-        Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, nu, r_diag,
-                                                                       n_s)
+        Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, cnt, nu,
+                                                                       r_diag, n_s)
         if not ok2:
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save

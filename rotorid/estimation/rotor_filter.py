@@ -62,7 +62,7 @@ from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import MeasureResult, StepResult
 from rotorid.estimation.observability import observability_report
 from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
-from rotorid.multibody.kinematics import hub_matrix
+from rotorid.multibody.sensors import blade_measure, measure_series, sensor_table
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -123,13 +123,14 @@ class BladeFilterModel:
         )
         self._tol = model.spec.newton_tolerance
         self._max_iter = 4 * model.spec.newton_max_iterations
-        oq = nh + 7 * np.arange(n_b)
-        ov = model.n_q + nh + 6 * np.arange(n_b)
-        base = np.array([oq[s.body_index] if s.quantity == "position" else ov[s.body_index]
-                         for s in sensors], dtype=int)
-        self._sensor_idx = base[:, None] + np.arange(3)[None, :]
-        self._axis = np.array([_AXIS[s.direction] for s in sensors], dtype=int)
-        self._rotating = np.array([s.frame == "rotating" for s in sensors], dtype=bool)
+        # the layout as the measurement kernel's table (multibody.sensors.blade_measure)
+        self.table = sensor_table(model, sensors)
+        self._meas_consts = (
+            model.rotor.omega, nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
+            model.c_outer, model.stiffness, model.spec.structural_damping,
+            model.chain.params, model.chain.damping, model.c_ac, self._input_bodies,
+            self.table.kinds, self.table.ints, self.table.floats,
+        )
         self.quat_index = (nh + 7 * np.arange(n_b))[:, None] + 3 + np.arange(4)
 
     @property
@@ -189,19 +190,24 @@ class BladeFilterModel:
         return StepResult(z, F, G)
 
     def measure(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
-        """Sensor predictions with exact Jacobians ``H = [C, D]`` (D = 0).
+        """Sensor predictions with exact Jacobians ``H = [C, D]``.
 
-        Body-centre positions and velocities are states, so ``y`` is a selection of state
-        components, turned onto the hub-rotating axes for ``rotating`` sensors.
+        Body-centre positions and velocities are selections of state components (turned
+        onto the hub-rotating axes for ``rotating`` sensors); strains and bending moments
+        come from the interface springs, accelerations from the DAE's accelerations at
+        ``(x, p)`` (``D != 0``): :func:`rotorid.multibody.sensors.blade_measure`, the
+        kernel the compiled filter loop calls.
         """
         t = k * self.dt
-        Rt = hub_matrix(blade_azimuth(self.um, self.blade, t)).T
-        idx3 = self._sensor_idx  # (n_s, 3) state indices of the measured vector
-        rows = np.where(self._rotating[:, None], Rt[self._axis], np.eye(3)[self._axis])
-        y = np.einsum("sc,sc->s", rows, x[idx3])
-        H = np.zeros((len(self.sensors), self.n_x))
-        np.put_along_axis(H, idx3, rows, axis=1)
-        return MeasureResult(y, H, np.zeros((len(self.sensors), self.n_p)))
+        P_body = np.zeros(self.um.n_bodies)
+        P_body[self._input_bodies] = p
+        n_s = len(self.sensors)
+        y = np.empty(n_s)
+        H = np.zeros((n_s, self.n_x + self.n_p))
+        c = self._meas_consts
+        blade_measure(np.ascontiguousarray(x, dtype=float), P_body,
+                      blade_azimuth(self.um, self.blade, t), *c, y, H, True)
+        return MeasureResult(y, H[:, : self.n_x], H[:, self.n_x :])
 
     # -- constraint projection ---------------------------------------------------------
     def project(self, x: np.ndarray) -> np.ndarray:
@@ -262,12 +268,7 @@ def _covariances(pb: Problem, n_x: int, n_p: int, v0: int, mu0: int, n_y: int, s
     p0[mu0:n_x] = f.p0_position
     p0[n_x:] = f.p0_input
     assert pb.noise is not None
-    std = np.array(
-        [
-            pb.noise.position_std if s.quantity == "position" else pb.noise.velocity_std
-            for s in sensors
-        ]
-    )
+    std = np.array([pb.noise.std(s.quantity) for s in sensors])
     return q, np.diag(p0), f.r_scale * std**2
 
 
@@ -400,7 +401,8 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
                     k, k1, ys_b[b], X, Pp, Pdiag, Pin, Pv, ypred_b[b], innov_b[b], nis_b[b],
                     P_b[b], status, blocks_save, ref_save, b, n_bl, dt, *m._consts[:4],
                     g_eff, *m._consts[4:], m._tol, m._max_iter, m._blocks, m._ref, Qd, Rd,
-                    m._sensor_idx, m._axis, m._rotating, dummy_idx, pb.filter.dummy_std,
+                    m.table.kinds, m.table.ints, m.table.floats, dummy_idx,
+                    pb.filter.dummy_std,
                     m.quat_index, vidx,
                 )
             except Exception:  # a kernel raised at step status[1]: redo it in Python
@@ -473,12 +475,24 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         M[:, :, n_b + i, 3 * i : 3 * i + 3] = Rt[:, :, 2, :]
     vcov = (M @ Pv) @ np.swapaxes(M, -1, -2)
     ypost = np.full((n_t, n_bl * n_s), np.nan)
+    field = {("position", "fixed"): pos_f, ("velocity", "fixed"): vel_f,
+             ("position", "rotating"): pos_r, ("velocity", "rotating"): vel_r}
+    station = [j for j, sen in enumerate(layout.sensors) if not sen.is_kinematic]
     for j, sen in enumerate(layout.sensors):
-        field = {("position", "fixed"): pos_f, ("velocity", "fixed"): vel_f,
-                 ("position", "rotating"): pos_r, ("velocity", "rotating"): vel_r}
+        if not sen.is_kinematic:
+            continue
         vals = field[(sen.quantity, sen.frame)][:, :, sen.body_index, _AXIS[sen.direction]]
         for b in range(n_bl):
             ypost[1:, b * n_s + j] = vals[1:, b]
+    if station:
+        # strains, moments, accelerations of the posterior states and inputs
+        out = np.empty((n_t, n_s))
+        for b in range(n_bl):
+            psi_b = psi[:, b]
+            measure_series(np.ascontiguousarray(X[:, b]), np.ascontiguousarray(Pp[:, b]),
+                           np.ascontiguousarray(psi_b), *models[b]._meas_consts, out)
+            for j in station:
+                ypost[1:, b * n_s + j] = out[1:, j]
     n_blade_steps = n_bl * max(n_t - 1, 1)
     qp = X[:, :, models[0].quat_index]
     worst_constraint = float(np.max(np.abs((qp * qp).sum(-1) - 1.0)))

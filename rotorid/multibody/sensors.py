@@ -305,13 +305,14 @@ def blade_measure(z, P_body, psi, omega, nh, mass, inertia, c_in, c_out, kst, be
             has_bend = True
         elif kinds[i] == 2:
             has_acc = True
-    Mi = np.zeros((N + 1, 2))
-    dMi = np.zeros((N + 1, 2, n))
+    nb_ = N + 1 if has_bend else 1
+    Mi = np.zeros((nb_, 2))
+    dMi = np.zeros((nb_, 2, n if has_bend else 1))
     if has_bend:
         interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, Mi, dMi)
-    r = np.zeros(n)
-    J = np.zeros((n, n))
-    Jp = np.zeros((n, N))
+    r = np.zeros(n if has_acc else 1)
+    J = np.zeros((n, n) if has_acc and want_h else (1, 1))
+    Jp = np.zeros((n, N) if has_acc and want_h else (1, 1))
     if has_acc:
         # residual at vdot = 0 with gravity off: -r_v = forces other than gravity
         blade_residual_only(z, np.zeros(n), psi, omega, 0.0, nh, mass, inertia, c_in, c_out,
@@ -414,3 +415,25 @@ def blade_measure(z, P_body, psi, omega, nh, mass, inertia, c_in, c_out, kst, be
                     elif ax == 2:
                         d += Jp[ov + 4, bj] / inertia[b, 1] * rho
                     H[i, n + jj] = d
+
+
+@njit(cache=True, nogil=True)
+def measure_series(X, Pin, psi, omega, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                   hinge_damp, c_ac, input_bodies, kinds, ints, floats, out):  # pragma: no cover
+    """:func:`blade_measure` (no Jacobians) over a record: ``out[k] = h(X[k], Pin[k])``.
+
+    ``X`` (n_t, n) blade states, ``Pin`` (n_t, n_p) inputs, ``psi`` (n_t,) blade azimuths,
+    ``out`` (n_t, n_s).
+    """
+    N = mass.shape[0]
+    n_s = kinds.shape[0]
+    P_body = np.zeros(N)
+    y = np.empty(n_s)
+    H = np.zeros((1, 1))
+    for k in range(X.shape[0]):
+        for j in range(input_bodies.shape[0]):
+            P_body[input_bodies[j]] = Pin[k, j]
+        blade_measure(X[k], P_body, psi[k], omega, nh, mass, inertia, c_in, c_out, kst, beta,
+                      chain_par, hinge_damp, c_ac, input_bodies, kinds, ints, floats, y, H,
+                      False)
+        out[k] = y

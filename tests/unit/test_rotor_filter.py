@@ -70,25 +70,30 @@ def test_measurement_jacobian_is_exact(problem):
     np.testing.assert_allclose(y_plus - mr.y, 1e-3 * mr.H_x @ d, rtol=1e-10, atol=1e-14)
 
 
+def _layout(pb, layout):
+    return pb.layout(layout) if isinstance(layout, str) else layout
+
+
 def _synthetic_measurements(pb, layout):
     """Measurements of the filter's own model, open loop, with the configured noise."""
     um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs,
                           corotating=pb.user_model.corotating_bdf)
     exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
-    sensors = pb.layout(layout).sensors
+    sensors = _layout(pb, layout).sensors
     rng = np.random.default_rng(7)
     n_t = pb.simulation.n_steps + 1
     cols = []
     for b in range(pb.rotor.n_blades):
         m = BladeFilterModel(um, b, sensors, pb.simulation.dt, exc)
         x = initial_state(um)[blade_state_slices(um)[b]]
-        ys = [m.measure(x, np.zeros(2), 0).y]
+        p_true = np.array([30.0, 60.0])
+        ys = [m.measure(x, p_true, 0).y]
         for k in range(n_t - 1):
-            x = m.step(x, np.array([30.0, 60.0]), k).x_next
-            ys.append(m.measure(x, np.zeros(2), k + 1).y)
+            x = m.step(x, p_true, k).x_next
+            ys.append(m.measure(x, p_true, k + 1).y)
         cols.append(np.array(ys))
     ys = np.hstack(cols)
-    std = np.array([1e-3 if s.quantity == "position" else 1e-2 for s in sensors] * 2)
+    std = np.array([pb.noise.std(s.quantity) for s in sensors] * 2)
     return ys + rng.normal(size=ys.shape) * std
 
 
@@ -123,7 +128,7 @@ def _python_filter(pb, layout, ys):
     um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs,
                           corotating=pb.user_model.corotating_bdf)
     exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
-    sensors = pb.layout(layout).sensors
+    sensors = _layout(pb, layout).sensors
     n_s = len(sensors)
     n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
     Qd, P0, Rd = _covariances(pb, n_x, n_p, um.n_q, um.n_q + um.n_v, n_s, sensors)
@@ -157,6 +162,40 @@ def test_compiled_filter_loop_equals_python_path(problem):
     np.testing.assert_allclose(est.x, x, rtol=0, atol=1e-8 * max(scale.max(), 1.0))
     np.testing.assert_allclose(est.p, p, rtol=1e-7, atol=1e-7 * np.abs(p).max())
     np.testing.assert_allclose(est.P_diag, pdiag, rtol=1e-7, atol=1e-12 * np.abs(pdiag).max())
+
+
+def _feasible_layout(pb):
+    """Strain gauges (flap and lag), a moment bridge and accelerometers (feed-through)."""
+    from rotorid.spec import LayoutSpec, SensorSpec
+
+    r0, L = pb.rotor.root_radius, pb.rotor.blade.length
+    sens = [SensorSpec(None, "strain", "flap", "local", r0 + f * L, 0.03)
+            for f in (0.2, 0.45, 0.7)]
+    sens += [SensorSpec(None, "strain", "lag", "local", r0 + 0.35 * L, 0.03),
+             SensorSpec(None, "bending_moment", "flap", "local", r0 + 0.1 * L),
+             SensorSpec(None, "acceleration", "normal", "local", r0 + 0.8 * L),
+             SensorSpec(None, "acceleration", "chordwise", "local", r0 + 0.95 * L),
+             SensorSpec("elem4", "position", "z", "rotating")]
+    return LayoutSpec("feasible", tuple(sens))
+
+
+def test_compiled_filter_loop_equals_python_path_feasible_sensors(problem):
+    """Strains, moments and accelerations (dense rows, feed-through): the compiled loop's
+    sparse-row update and the Python path's dense ``akf.update`` give the same estimates."""
+    layout = _feasible_layout(problem)
+    ys = _synthetic_measurements(problem, layout)
+    est = run_rotor_filter(problem, layout, ys)
+    x, p, pdiag = _python_filter(problem, layout, ys)
+    scale = np.abs(x).max(axis=(0, 1))
+    np.testing.assert_allclose(est.x, x, rtol=0, atol=1e-8 * max(scale.max(), 1.0))
+    np.testing.assert_allclose(est.p, p, rtol=1e-7, atol=1e-7 * np.abs(p).max())
+    np.testing.assert_allclose(est.P_diag, pdiag, rtol=1e-7, atol=1e-12 * np.abs(pdiag).max())
+    # the posterior sensor values are the measurement function of the posterior
+    m, _ = _blade_model(problem)
+    m = BladeFilterModel(m.um, 0, layout.sensors, problem.simulation.dt, m.exc)
+    k = 37
+    np.testing.assert_allclose(est.y_post[k, :len(layout.sensors)],
+                               m.measure(est.x[k, 0], est.p[k, 0], k).y, rtol=1e-12)
 
 
 def _stepped_model(pb, n_steps=5):

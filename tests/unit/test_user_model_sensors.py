@@ -4,8 +4,6 @@ centripetal acceleration of a rigidly turning blade and the feed-through of the 
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
