@@ -26,8 +26,11 @@ flap`` is positive for tip-up bending (``-M_y`` of the beam's positive-face resu
 ``bending_moment lag`` positive for bending towards the leading edge (``+M_z``). A strain
 gauge sits on the surface the moment compresses when positive (the upper surface,
 ``+z``, for flap; the leading edge side, ``+y``, for lag, at ``gauge_offset`` ``d`` from the
-neutral axis): ``strain = -d M / EI(s)``. The elastic part of the spring only (the
-stiffness-proportional damping moment ``beta K eps_dot`` is not strain).
+neutral axis) and also reads the axial strain: ``strain = N / EA(s) - d M / EI(s)``
+(``docs/sensors.md``), with the axial force ``N = K_0 eps_t,x`` of the interface
+springs interpolated like the moment but with a finite slope at the tip (the centrifugal
+load). The elastic part of the spring only (the stiffness-proportional damping
+``beta K eps_dot`` is not strain).
 
 Accelerometers
 --------------
@@ -82,14 +85,16 @@ class SensorTable:
     ----------
     kinds : ndarray of int, shape (n_s,)
         ``KIND_KINEMATIC``, ``KIND_BENDING`` (strain or moment) or ``KIND_ACCEL``.
-    ints : ndarray of int, shape (n_s, 4)
-        Kinematic: ``[state index of the measured vector, axis, rotating, 0]``;
-        bending: ``[interface i0, i1, i2, component]`` (interface ``N`` = the tip, zero
-        moment; component 0 flap, 1 lag); accel: ``[body, local axis, 0, 0]``.
-    floats : ndarray, shape (n_s, 4)
-        Bending: ``[w0, w1, w2, scale]`` (``y = scale sum_k w_k M_{i_k}``; scale 1 for a
-        moment, ``-d/EI`` for a strain); accel: ``[rho (m, spanwise offset from the body
-        centre), 0, 0, 0]``.
+    ints : ndarray of int, shape (n_s, 8)
+        Kinematic: ``[state index of the measured vector, axis, rotating, position]``;
+        bending: ``[interface i0, i1, i2, component, axial interfaces a0, a1, a2, 0]``
+        (interface ``N`` = the tip, zero moment; component 0 flap, 1 lag); accel:
+        ``[body, local axis, 0, ...]``.
+    floats : ndarray, shape (n_s, 8)
+        Bending: ``[w0, w1, w2, scale, wa0, wa1, wa2, 1/EA]``: ``y = scale sum_k w_k
+        M_{i_k} + (1/EA) sum_k wa_k N_{a_k}`` (scale 1 and 1/EA = 0 for a moment,
+        ``-d/EI`` for a strain: ``eps = eps_xx - d M / EI``); accel: ``[rho (m, spanwise
+        offset from the body centre), 0, ...]``.
     """
 
     kinds: np.ndarray
@@ -107,8 +112,15 @@ class SensorTable:
         return int(np.sum(kin_pos | (self.kinds == KIND_BENDING)))
 
 
-def station_weights(model: UserModel, s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Interfaces and weights of the bending moment at span ``s`` (m from the root).
+def station_weights(
+    model: UserModel, s: float, zero_tip_slope: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Interfaces and weights of a section resultant at span ``s`` (m from the root).
+
+    ``zero_tip_slope``: the resultant and its slope vanish at the free tip (bending
+    moment: no shear there); False for the axial force, which vanishes at the tip with a
+    finite slope (the centrifugal load), interpolated on the outer body by the parabola
+    through the last two interfaces and the tip.
 
     Returns
     -------
@@ -125,9 +137,10 @@ def station_weights(model: UserModel, s: float) -> tuple[np.ndarray, np.ndarray]
         raise ValueError(f"span position {s} m outside the blade 0..{L} m")
     i = int(np.clip(np.searchsorted(b.s_end, s), 0, N - 1))
     nodes = np.append(b.s_start, L)  # interface positions, tip last
-    if i == N - 1:
+    if i == N - 1 and (zero_tip_slope or N == 1):
         l_last = L - float(b.s_start[-1])
         return np.array([N - 1, N, N]), np.array([((L - s) / l_last) ** 2, 0.0, 0.0])
+    i = min(i, N - 2)
     idx = np.array([i, i + 1, i + 2])
     sk = nodes[idx]
     w = np.empty(3)
@@ -155,8 +168,8 @@ def sensor_table(model: UserModel, sensors: tuple[SensorSpec, ...]) -> SensorTab
     L = float(um.bodies.s_end[-1])
     n_s = len(sensors)
     kinds = np.zeros(n_s, dtype=np.int64)
-    ints = np.zeros((n_s, 4), dtype=np.int64)
-    floats = np.zeros((n_s, 4))
+    ints = np.zeros((n_s, 8), dtype=np.int64)
+    floats = np.zeros((n_s, 8))
     for j, sen in enumerate(sensors):
         name = sen.channel_name(0).removeprefix("blade0/")
         if sen.quantity in ("position", "velocity"):
@@ -168,7 +181,7 @@ def sensor_table(model: UserModel, sensors: tuple[SensorSpec, ...]) -> SensorTab
                 raise ValueError(f"sensor {name}: {sen.quantity} needs direction x|y|z in "
                                  "frame fixed|rotating")
             kinds[j] = KIND_KINEMATIC
-            ints[j] = [base, _AXIS[sen.direction], int(sen.frame == "rotating"),
+            ints[j, :4] = [base, _AXIS[sen.direction], int(sen.frame == "rotating"),
                        int(sen.quantity == "position")]
             continue
         if sen.radius is None:
@@ -185,21 +198,26 @@ def sensor_table(model: UserModel, sensors: tuple[SensorSpec, ...]) -> SensorTab
             idx, w = station_weights(um, s)
             comp = 0 if sen.direction == "flap" else 1
             scale = 1.0
+            kinds[j] = KIND_BENDING
+            ints[j, :4] = [idx[0], idx[1], idx[2], comp]
             if sen.quantity == "strain":
                 ei = um.rotor.blade.at("EIyy" if comp == 0 else "EIzz", s)
                 if sen.gauge_offset is None:
                     raise ValueError(f"sensor {name}: strain needs a gauge_offset")
                 scale = -float(sen.gauge_offset) / float(ei)
-            kinds[j] = KIND_BENDING
-            ints[j] = [idx[0], idx[1], idx[2], comp]
-            floats[j] = [w[0], w[1], w[2], scale]
+                # + the axial strain N / EA of the same gauge
+                ia, wa = station_weights(um, s, zero_tip_slope=False)
+                ints[j, 4:7] = ia
+                floats[j, 4:7] = wa
+                floats[j, 7] = 1.0 / float(um.rotor.blade.at("EA", s))
+            floats[j, :4] = [w[0], w[1], w[2], scale]
         elif sen.quantity == "acceleration":
             if sen.direction not in _LOCAL_AXIS:
                 raise ValueError(f"sensor {name}: direction must be spanwise, chordwise or "
                                  "normal")
             b = int(np.clip(np.searchsorted(um.bodies.s_end, s), 0, N - 1))
             kinds[j] = KIND_ACCEL
-            ints[j] = [b, _LOCAL_AXIS[sen.direction], 0, 0]
+            ints[j, :2] = [b, _LOCAL_AXIS[sen.direction]]
             floats[j, 0] = s - float(um.bodies.s_cm[b])
         else:
             raise ValueError(f"sensor {name}: quantity {sen.quantity!r} is not supported by "
@@ -219,16 +237,16 @@ def interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, M, dM):  # pragma
         Blade azimuth (the hub side of the root element).
     nh, c_in, c_out, kst, chain_par
         Model arrays (see :func:`rotorid.multibody.system.blade_residual`).
-    M : ndarray, shape (N + 1, 2)
-        Out: ``[flap, lag]`` moment (N m) of interface ``i`` (0: root element); row ``N``
-        (the tip) is zero.
-    dM : ndarray, shape (N + 1, 2, n)
+    M : ndarray, shape (N + 1, 3)
+        Out: ``[flap, lag]`` moment (N m) and axial force (N, tension positive) of
+        interface ``i`` (0: root element); row ``N`` (the tip) is zero.
+    dM : ndarray, shape (N + 1, 3, n)
         Out: ``dM/dz``.
 
     Notes
     -----
     ``flap = -K_4 eps_r,y``, ``lag = K_5 eps_r,z`` with ``eps_r = 2 vec(conj(p_A) p_B)``
-    (module notes for the signs).
+    (module notes for the signs), ``N = K_0 eps_t,x``.
     """
     N = c_in.shape[0]
     M[:, :] = 0.0
@@ -243,9 +261,10 @@ def interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, M, dM):  # pragma
     jc = np.empty((7, 3))
     chain_pose_into(y, chain_par, pose, jc, np.empty((7, 3, 3)), np.empty(126), False)
     inner_strain_grad(pose, z[nh : nh + 7], np.zeros(3), c_in[0], s, G14)
-    sign = (-1.0, 1.0)
-    for c in range(2):
-        row = 4 + c
+    sign = (-1.0, 1.0, 1.0)
+    rows = (4, 5, 0)
+    for c in range(3):
+        row = rows[c]
         f = sign[c] * kst[0, row]
         M[0, c] = f * s[row]
         for h in range(nh):
@@ -259,8 +278,8 @@ def interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, M, dM):  # pragma
         oa = nh + 7 * (j - 1)
         G14[:, :] = 0.0
         inner_strain_grad(z[oa : oa + 7], z[oa + 7 : oa + 14], c_out[j - 1], c_in[j], s, G14)
-        for c in range(2):
-            row = 4 + c
+        for c in range(3):
+            row = rows[c]
             f = sign[c] * kst[j, row]
             M[j, c] = f * s[row]
             for a in range(14):
@@ -306,8 +325,8 @@ def blade_measure(z, P_body, psi, omega, nh, mass, inertia, c_in, c_out, kst, be
         elif kinds[i] == 2:
             has_acc = True
     nb_ = N + 1 if has_bend else 1
-    Mi = np.zeros((nb_, 2))
-    dMi = np.zeros((nb_, 2, n if has_bend else 1))
+    Mi = np.zeros((nb_, 3))
+    dMi = np.zeros((nb_, 3, n if has_bend else 1))
     if has_bend:
         interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, Mi, dMi)
     r = np.zeros(n if has_acc else 1)
@@ -358,7 +377,17 @@ def blade_measure(z, P_body, psi, omega, nh, mass, inertia, c_in, c_out, kst, be
                     if want_h:
                         for c in range(n):
                             H[i, c] += sc * w * dMi[ints[i, a], comp, c]
-            y[i] = sc * acc
+            acc *= sc
+            ea_inv = floats[i, 7]
+            if ea_inv != 0.0:
+                for a in range(3):
+                    w = floats[i, 4 + a]
+                    if w != 0.0:
+                        acc += ea_inv * w * Mi[ints[i, 4 + a], 2]
+                        if want_h:
+                            for c in range(n):
+                                H[i, c] += ea_inv * w * dMi[ints[i, 4 + a], 2, c]
+            y[i] = acc
         else:
             b = ints[i, 0]
             ax = ints[i, 1]

@@ -134,7 +134,8 @@ def test_static_cantilever_moment_is_exact_at_any_station():
 def test_steadily_turning_blade_accelerometer_reads_centripetal():
     """Blade turning steadily at omega (gravity off, axial transient settled, co-rotating
     BDF so that nothing drags it): the spanwise specific force is -omega^2 r (towards the
-    hub, the centripetal acceleration of the station), chordwise and normal ~0."""
+    hub, the centripetal acceleration of the station), chordwise and normal ~0; a flap
+    gauge reads the axial strain of the centrifugal tension only."""
     from rotorid.estimation.rotor_filter import BladeFilterModel
 
     pb = load_problem(ROOT / "configs" / "smoke.yaml")
@@ -144,6 +145,7 @@ def test_steadily_turning_blade_accelerometer_reads_centripetal():
     radii = np.array([0.3, 0.6, 0.9]) * pb.rotor.radius
     sensors = tuple(SensorSpec(None, "acceleration", d, "local", r)
                     for r in radii for d in ("spanwise", "chordwise", "normal"))
+    sensors += tuple(SensorSpec(None, "strain", "flap", "local", r, 0.03) for r in radii)
     table = sensor_table(um, sensors)
     m = BladeFilterModel(um, 0, pb.layout("table3").sensors, 1e-3,
                          Excitation(gravity_ramp=0.0, gravity=False, aero=None))
@@ -152,7 +154,13 @@ def test_steadily_turning_blade_accelerometer_reads_centripetal():
     for k in range(n):
         z = m.step(z, np.zeros(2), k).x_next
     y, _ = _measure(um, table, z, np.zeros(2), om * n * 1e-3, want_h=False)
-    y = y.reshape(3, 3)
+    eps = y[9:]
+    y = y[:9].reshape(3, 3)
+    # the gauges read the centrifugal axial strain m' omega^2 (R^2 - r^2) / (2 EA)
+    bl = pb.rotor.blade
+    R = pb.rotor.radius
+    np.testing.assert_allclose(
+        eps, bl.mass_per_length[0] * om**2 * (R**2 - radii**2) / (2 * bl.EA[0]), rtol=1e-3)
     # stretch of the blade under its own centrifugal load ~ 1e-5 of r: tolerance 1e-4
     np.testing.assert_allclose(y[:, 0], -om**2 * radii, rtol=1e-4)
     np.testing.assert_allclose(y[:, 1:], 0.0, atol=1e-4 * om**2 * radii.max())
