@@ -13,7 +13,7 @@ See ``docs/reference_model.md``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -34,11 +34,20 @@ from rotorid.reference.frames import (
     tait_bryan_xyz_to_matrix,
     to_rotating,
 )
+from rotorid.reference.mesh import BladeMesh, blade_mesh, sensor_stations
 from rotorid.reference.solve import solve_with_step_loads
 from rotorid.signals import last_revolution_mean
-from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec, SimulationSpec, c1_ramp
+from rotorid.spec import (
+    AeroSpec,
+    LayoutSpec,
+    ReferenceSpec,
+    RotorSpec,
+    SimulationSpec,
+    c1_ramp,
+)
 
-__all__ = ["ReferenceResult", "simulate_reference", "LoadCase", "NodeStates"]
+__all__ = ["ReferenceResult", "simulate_reference", "LoadCase", "NodeStates",
+           "StaticSections", "solve_static_sections", "reference_mesh"]
 
 LoadCase = Literal["gravity", "aero"]
 Progress = Callable[[int], None] | None
@@ -65,6 +74,13 @@ class ReferenceResult:
         ``psi_b(t) = omega t + 2 pi b / n_b``.
     position, velocity : ndarray, shape (n + 1, n_b, n_nodes, 3), m and m/s
         Node (beam axis) positions and absolute velocities, fixed frame.
+    acceleration : ndarray, shape (n + 1, n_b, n_nodes, 3), m/s^2
+        Node accelerations, fixed frame: the generalized-alpha integrator's, which satisfy
+        the equations of motion at each grid time (never differences of positions); at
+        ``t = 0`` Exudyn's consistent initial accelerations.
+    gravity : ndarray, shape (n + 1, 3), m/s^2
+        The gravitational acceleration applied at each grid time, ``-g c1(t) e_z`` (the
+        ramped gravity the accelerometers' specific force is relative to).
     position_rotating, velocity_rotating : ndarray, shape (n + 1, n_b, n_nodes, 3)
         The same vectors in components along the blade's hub-rotating axes (i1, i2, i3).
         The velocity is the absolute (inertial) velocity, not the rate of the rotating
@@ -72,6 +88,17 @@ class ReferenceResult:
     rotation : ndarray, shape (n + 1, n_b, n_nodes, 3, 3)
         Section frames (columns x span, y chord to the leading edge, z normal; fixed
         components).
+    gauge_s : ndarray, shape (n_g,), m
+        Gauge stations of the layouts the mesh was built for (element midpoints).
+    element_s : ndarray, shape (n_nodes - 1,), m
+        Beam element midpoints, where Exudyn's section resultants below are evaluated.
+    axial_strain : ndarray, shape (n + 1, n_b, n_nodes - 1)
+        Axial strain ``eps_xx`` of each element (Exudyn ``StrainLocal[0]``).
+    curvature : ndarray, shape (n + 1, n_b, n_nodes - 1, 3), 1/m
+        ``[kappa_x (twist), kappa_y, kappa_z]`` of each element (``CurvatureLocal``).
+    section_moment : ndarray, shape (n + 1, n_b, n_nodes - 1, 3), N m
+        ``[GJ kappa_x, EI_y kappa_y, EI_z kappa_z]`` (``TorqueLocal``): the moment the
+        outboard part of the blade exerts on the inboard part, section axes.
     hinge_kinds : tuple of str
         ``RotorSpec.hinges`` kinds, in that order.
     hinge_angles : ndarray, shape (n + 1, n_b, n_hinges), rad
@@ -101,9 +128,16 @@ class ReferenceResult:
     azimuth: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
+    acceleration: np.ndarray
+    gravity: np.ndarray
     position_rotating: np.ndarray
     velocity_rotating: np.ndarray
     rotation: np.ndarray
+    gauge_s: np.ndarray
+    element_s: np.ndarray
+    axial_strain: np.ndarray
+    curvature: np.ndarray
+    section_moment: np.ndarray
     hinge_kinds: tuple[str, ...]
     hinge_angles: np.ndarray
     station_s: np.ndarray
@@ -156,6 +190,62 @@ class NodeStates:
             rot = tait_bryan_xyz_to_matrix(par)
         return pos, rot, v[..., self.index[:, :3]]
 
+    def acceleration(self, a: np.ndarray) -> np.ndarray:
+        """Node accelerations (..., n, 3) from ODE2 accelerations (position coordinates)."""
+        return a[..., self.index[:, :3]]
+
+
+#: Exudyn outputs of every beam element, read at its midpoint (``localPosition`` 0).
+_SECTION_OUTPUTS = ("StrainLocal", "CurvatureLocal", "TorqueLocal")
+
+
+def reference_mesh(rotor: RotorSpec, reference: ReferenceSpec,
+                   layouts: Sequence[LayoutSpec] = ()) -> BladeMesh:
+    """The beam mesh of every blade, adapted to the station sensors of ``layouts``.
+
+    See :mod:`rotorid.reference.mesh`: gauges at element midpoints, accelerometers at nodes;
+    the uniform ``nodes_per_blade`` mesh when the layouts have only kinematic sensors.
+    """
+    gauges, accels = sensor_stations(layouts, rotor.root_radius)
+    return blade_mesh(rotor.blade.length, reference.nodes_per_blade, gauges, accels,
+                      rotor.root_radius)
+
+
+def _add_section_sensors(mbs, blades) -> list[list[list[int]]]:
+    """Exudyn sensors (stored internally) of every element's midpoint resultants.
+
+    Returns ``[blade][output][element]`` sensor numbers, outputs as in ``_SECTION_OUTPUTS``.
+    """
+    exudyn = chain.import_exudyn()
+    ii = exudyn.itemInterface
+    return [[[mbs.AddSensor(ii.SensorBody(
+        bodyNumber=beam, localPosition=[0.0, 0.0, 0.0], storeInternal=True, writeToFile=False,
+        outputVariableType=getattr(exudyn.OutputVariableType, name)))
+        for beam in bl.beams] for name in _SECTION_OUTPUTS] for bl in blades]
+
+
+def _section_history(mbs, sensors, time: np.ndarray):
+    """``(axial_strain, curvature, moment)`` histories from :func:`_add_section_sensors`.
+
+    Shapes (n_t, n_b, n_el), (n_t, n_b, n_el, 3), (n_t, n_b, n_el, 3).
+    """
+    out = []
+    for k in range(len(_SECTION_OUTPUTS)):
+        per_blade = []
+        for blade in sensors:
+            rows = []
+            for sensor in blade[k]:
+                d = np.asarray(mbs.GetSensorStoredData(sensor))
+                # one sample per grid time, t = 0 included (sensors.writePeriod = dt)
+                if d.shape[0] != time.shape[0] or not np.allclose(d[:, 0], time, atol=1e-9):
+                    raise RuntimeError("Exudyn's section sensors are not on the simulation "
+                                       f"grid ({d.shape[0]} samples, {time.shape[0]} expected)")
+                rows.append(d[:, 1:])
+            per_blade.append(np.stack(rows, axis=1))
+        out.append(np.stack(per_blade, axis=1))
+    strain, curvature, moment = out
+    return strain[..., 0], curvature, moment
+
 
 def _section(blade, s0: float, s1: float):
     """Exudyn BeamSection with the element mean of the tabulated properties."""
@@ -184,13 +274,18 @@ class _Blade:
     psi0: float
 
 
-def _build(mbs, rotor: RotorSpec, reference: ReferenceSpec, hinge_rates):
-    """Hub, hinges and beam blades; returns the hub frame and the blades."""
+def _build(mbs, rotor: RotorSpec, reference: ReferenceSpec, hinge_rates,
+           node_s: np.ndarray | None = None):
+    """Hub, hinges and beam blades; returns the hub frame, the blades and the node spans.
+
+    ``node_s`` (m from the blade root) defaults to ``nodes_per_blade`` uniform nodes.
+    """
     exudyn = chain.import_exudyn()
     ii = exudyn.itemInterface
     hub, hub_body = chain.add_hub(mbs, rotor.omega)
-    n_nodes = reference.nodes_per_blade
-    node_s = np.linspace(0.0, rotor.blade.length, n_nodes)
+    if node_s is None:
+        node_s = np.linspace(0.0, rotor.blade.length, reference.nodes_per_blade)
+    n_nodes = len(node_s)
     blades = []
     for b in range(rotor.n_blades):
         psi0 = 2.0 * np.pi * b / rotor.n_blades
@@ -268,6 +363,7 @@ def simulate_reference(
     progress: Progress = None,
     bodies_per_blade: int = 4,
     hinge_rates: dict[str, float] | None = None,
+    layouts: Sequence[LayoutSpec] = (),
 ) -> ReferenceResult:
     """Run the Exudyn beam reference model.
 
@@ -288,6 +384,10 @@ def simulate_reference(
         ``N_b`` of the user model, for :attr:`ReferenceResult.body_lift`.
     hinge_rates : dict, optional
         Initial hinge rates (rad/s) by kind, e.g. ``{"flap": 0.01}`` (verification runs).
+    layouts : sequence of LayoutSpec, optional
+        Sensor layouts the mesh is adapted to (:func:`reference_mesh`): each strain or
+        bending-moment station becomes an element midpoint and each accelerometer station
+        a node. Without station sensors the mesh is ``nodes_per_blade`` uniform nodes.
 
     Returns
     -------
@@ -309,8 +409,10 @@ def simulate_reference(
     ii = exudyn.itemInterface
     sc = exudyn.SystemContainer()
     mbs = sc.AddSystem()
-    hub, blades, node_s = _build(mbs, rotor, reference, hinge_rates)
+    mesh = reference_mesh(rotor, reference, layouts)
+    hub, blades, node_s = _build(mbs, rotor, reference, hinge_rates, mesh.node_s)
     n_nodes = len(node_s)
+    section_sensors = _add_section_sensors(mbs, blades)
 
     gravity_loads = []
     for bl in blades:
@@ -375,7 +477,7 @@ def simulate_reference(
     def aero_forces(k: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return consistent_nodal_forces(stations, aero_step(k, q, v).force, n_nodes)
 
-    q_hist, v_hist, wall = solve_with_step_loads(
+    q_hist, v_hist, a_hist, wall = solve_with_step_loads(
         mbs, _settings(exudyn, reference, sim), rotor, sim, gravity_loads, aero_loads,
         aero_forces, progress, "reference model",
     )
@@ -384,6 +486,10 @@ def simulate_reference(
     pos, rot, vel = beam_states.evaluate(q_hist, v_hist)
     shape = (n + 1, rotor.n_blades, n_nodes)
     pos, vel, rot = pos.reshape(shape + (3,)), vel.reshape(shape + (3,)), rot.reshape(shape + (3, 3))
+    acc = beam_states.acceleration(a_hist).reshape(shape + (3,))
+    gravity = np.zeros((n + 1, 3))
+    gravity[:, 2] = -rotor.gravity * c1_ramp(time, sim.gravity_ramp)
+    axial_strain, curvature, section_moment = _section_history(mbs, section_sensors, time)
     psi = rotor.omega * time[:, None] + 2.0 * np.pi * np.arange(rotor.n_blades) / rotor.n_blades
     hinge = _hinge_angles(rotor, blades, hub_states, blade_states, q_hist, v_hist)
     return ReferenceResult(
@@ -394,9 +500,16 @@ def simulate_reference(
         azimuth=psi,
         position=pos,
         velocity=vel,
+        acceleration=acc,
+        gravity=gravity,
         position_rotating=to_rotating(pos, psi),
         velocity_rotating=to_rotating(vel, psi),
         rotation=rot,
+        gauge_s=mesh.gauge_s,
+        element_s=mesh.element_s,
+        axial_strain=axial_strain,
+        curvature=curvature,
+        section_moment=section_moment,
         hinge_kinds=tuple(h.kind for h in rotor.hinges),
         hinge_angles=hinge,
         station_s=stations.s,
@@ -413,6 +526,104 @@ def simulate_reference(
         wall_time=wall,
     )
 
+
+
+@dataclass(frozen=True)
+class StaticSections:
+    """Static equilibrium of the beam blades (:func:`solve_static_sections`).
+
+    Attributes
+    ----------
+    node_s : ndarray, shape (n_nodes,), m
+    position : ndarray, shape (n_b, n_nodes, 3), m
+        Node positions, fixed frame.
+    rotation : ndarray, shape (n_b, n_nodes, 3, 3)
+        Section frames.
+    element_s : ndarray, shape (n_nodes - 1,), m
+    axial_strain : ndarray, shape (n_b, n_nodes - 1)
+    curvature : ndarray, shape (n_b, n_nodes - 1, 3), 1/m
+    section_moment : ndarray, shape (n_b, n_nodes - 1, 3), N m
+        As in :class:`ReferenceResult`.
+    """
+
+    node_s: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    element_s: np.ndarray
+    axial_strain: np.ndarray
+    curvature: np.ndarray
+    section_moment: np.ndarray
+
+
+def solve_static_sections(
+    rotor: RotorSpec,
+    reference: ReferenceSpec,
+    layouts: Sequence[LayoutSpec] = (),
+    tip_force: np.ndarray | None = None,
+    gravity: bool = True,
+) -> StaticSections:
+    """Static equilibrium of the non-rotating beam blades and their section resultants.
+
+    An oracle check of the beam setup and of the gauges: with a clamped root and
+    ``omega = 0``, a cantilever under gravity or a tip force.
+
+    Parameters
+    ----------
+    rotor : RotorSpec
+        ``omega`` must be 0.
+    reference : ReferenceSpec
+    layouts : sequence of LayoutSpec, optional
+        The mesh is adapted to their station sensors (:func:`reference_mesh`).
+    tip_force : ndarray, shape (3,), N, optional
+        A dead force on every blade's tip node, fixed frame.
+    gravity : bool
+        Apply full gravity ``-g e_z``.
+
+    Returns
+    -------
+    StaticSections
+    """
+    if rotor.omega != 0.0:
+        raise ValueError("the static reference solution needs omega = 0")
+    exudyn = chain.import_exudyn()
+    ii = exudyn.itemInterface
+    mbs = exudyn.SystemContainer().AddSystem()
+    mesh = reference_mesh(rotor, reference, layouts)
+    hub, blades, node_s = _build(mbs, rotor, reference, None, mesh.node_s)
+    for bl in blades:
+        if gravity:
+            for beam in bl.beams:
+                m = mbs.AddMarker(ii.MarkerBodyMass(bodyNumber=beam))
+                mbs.AddLoad(ii.LoadMassProportional(markerNumber=m,
+                                                    loadVector=[0.0, 0.0, -rotor.gravity]))
+        if tip_force is not None:
+            m = mbs.AddMarker(ii.MarkerNodePosition(nodeNumber=bl.nodes[-1].node))
+            mbs.AddLoad(ii.LoadForceVector(markerNumber=m,
+                                           loadVector=[float(f) for f in tip_force]))
+    mbs.Assemble()
+    s = exudyn.SimulationSettings()
+    s.solution.file.write = False
+    s.staticSolver.verboseMode = 0
+    s.staticSolver.newton.relativeTolerance = 1e-7  # 1e-10 stagnates with EA ~ 1e9 N
+    s.linearSolver.solverType = exudyn.LinearSolverType.EigenSparse
+    if mbs.SolveStatic(s) is False:
+        raise RuntimeError("Exudyn's static solver failed on the reference model")
+    states = NodeStates.build(mbs, [f for bl in blades for f in bl.nodes])
+    q = np.asarray(mbs.systemData.GetODE2Coordinates())
+    pos, rot, _ = states.evaluate(q, np.zeros_like(q))
+    values = [np.array([[mbs.GetObjectOutputBody(beam, getattr(exudyn.OutputVariableType, name),
+                                                 localPosition=[0.0, 0.0, 0.0])
+                         for beam in bl.beams] for bl in blades]) for name in _SECTION_OUTPUTS]
+    n_b = rotor.n_blades
+    return StaticSections(
+        node_s=node_s,
+        position=pos.reshape(n_b, len(node_s), 3),
+        rotation=rot.reshape(n_b, len(node_s), 3, 3),
+        element_s=mesh.element_s,
+        axial_strain=values[0][..., 0],
+        curvature=values[1],
+        section_moment=values[2],
+    )
 
 
 def solve_static_reference(rotor: RotorSpec, reference: ReferenceSpec) -> np.ndarray:
@@ -432,26 +643,4 @@ def solve_static_reference(rotor: RotorSpec, reference: ReferenceSpec) -> np.nda
     ndarray, shape (n_blades, nodes_per_blade, 3), m
         Node positions, fixed frame.
     """
-    if rotor.omega != 0.0:
-        raise ValueError("the static reference solution needs omega = 0")
-    exudyn = chain.import_exudyn()
-    ii = exudyn.itemInterface
-    mbs = exudyn.SystemContainer().AddSystem()
-    hub, blades, node_s = _build(mbs, rotor, reference, None)
-    for bl in blades:
-        for beam in bl.beams:
-            m = mbs.AddMarker(ii.MarkerBodyMass(bodyNumber=beam))
-            mbs.AddLoad(ii.LoadMassProportional(markerNumber=m,
-                                                loadVector=[0.0, 0.0, -rotor.gravity]))
-    mbs.Assemble()
-    s = exudyn.SimulationSettings()
-    s.solution.file.write = False
-    s.staticSolver.verboseMode = 0
-    s.staticSolver.newton.relativeTolerance = 1e-7  # 1e-10 stagnates with EA ~ 1e9 N
-    s.linearSolver.solverType = exudyn.LinearSolverType.EigenSparse
-    if mbs.SolveStatic(s) is False:
-        raise RuntimeError("Exudyn's static solver failed on the reference model")
-    states = NodeStates.build(mbs, [f for bl in blades for f in bl.nodes])
-    q = np.asarray(mbs.systemData.GetODE2Coordinates())
-    pos, _, _ = states.evaluate(q, np.zeros_like(q))
-    return pos.reshape(rotor.n_blades, len(node_s), 3)
+    return solve_static_sections(rotor, reference).position

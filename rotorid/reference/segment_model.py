@@ -276,7 +276,7 @@ def simulate_segment_reference(
         lift[k], drag[k], thrust[k], lam_hist[k] = st.lift, st.drag, st.thrust, st.lambda_i
         return st
 
-    q_hist, v_hist, wall = solve_with_step_loads(
+    q_hist, v_hist, _, wall = solve_with_step_loads(
         mbs, _settings(exudyn, ReferenceSpec(spectral_radius=spectral_radius), sim), rotor,
         sim, gravity_loads, aero_loads, lambda k, q, v: aero_step(k, q, v).force, progress,
         "segment model",

@@ -31,7 +31,7 @@ def solve_with_step_loads(
     aero_forces: AeroForces | None,
     progress: Callable[[int], None] | None,
     what: str,
-) -> tuple[np.ndarray, np.ndarray, float]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Run ``mbs.SolveDynamic`` and return the coordinate history.
 
     Parameters
@@ -49,26 +49,29 @@ def solve_with_step_loads(
 
     Returns
     -------
-    q_hist, v_hist : ndarray, shape (n_steps + 1, n_ode2)
-        ODE2 coordinates and velocities at every grid time.
+    q_hist, v_hist, a_hist : ndarray, shape (n_steps + 1, n_ode2)
+        ODE2 coordinates, velocities and accelerations at every grid time. The
+        accelerations are the integrator's, which satisfy the equations of motion at the
+        end of each step (not differences of positions); at ``t = 0`` they are Exudyn's
+        consistent initial accelerations (``computeInitialAccelerations``).
     wall : float, s
         Wall time of Exudyn's solve.
     """
     n = sim.n_steps
     n_q = mbs.systemData.ODE2Size()
-    q_hist, v_hist = np.zeros((n + 1, n_q)), np.zeros((n + 1, n_q))
+    q_hist, v_hist, a_hist = (np.zeros((n + 1, n_q)) for _ in range(3))
 
     def pre_step(mbs_, t: float) -> bool:
         # Exudyn passes the END time t_{k+1} of the step; the state is the one at t_k.
         k = int(round(t / sim.dt)) - 1
         q = np.asarray(mbs_.systemData.GetODE2Coordinates())
         v = np.asarray(mbs_.systemData.GetODE2Coordinates_t())
-        q_hist[k], v_hist[k] = q, v
+        a = np.asarray(mbs_.systemData.GetODE2Coordinates_tt())
+        q_hist[k], v_hist[k], a_hist[k] = q, v, a
         g = [0.0, 0.0, -rotor.gravity * float(c1_ramp(t, sim.gravity_ramp))]
         for load in gravity_loads:
             mbs_.SetLoadParameter(load, "loadVector", g)
         if aero_loads and aero_forces is not None:
-            a = np.asarray(mbs_.systemData.GetODE2Coordinates_tt())
             h = sim.dt
             forces = aero_forces(k + 1, q + h * v + 0.5 * h * h * a, v + h * a)
             for b, row in enumerate(aero_loads):
@@ -79,9 +82,17 @@ def solve_with_step_loads(
         return True
 
     mbs.SetPreStepUserFunction(pre_step)
+    # The loads at t = 0 (zero under the ramps' c1(0) = 0), so that Exudyn's initial
+    # accelerations balance the same equations as every later step.
+    g0 = [0.0, 0.0, -rotor.gravity * float(c1_ramp(0.0, sim.gravity_ramp))]
+    for load in gravity_loads:
+        mbs.SetLoadParameter(load, "loadVector", g0)
     if aero_loads and aero_forces is not None:
-        aero_forces(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
-                    np.asarray(mbs.systemData.GetODE2Coordinates_t()))
+        forces = aero_forces(0, np.asarray(mbs.systemData.GetODE2Coordinates()),
+                             np.asarray(mbs.systemData.GetODE2Coordinates_t()))
+        for b, row in enumerate(aero_loads):
+            for i, load in enumerate(row):
+                mbs.SetLoadParameter(load, "loadVector", forces[b, i].tolist())
     t0 = _time.perf_counter()
     ok = mbs.SolveDynamic(settings)
     wall = _time.perf_counter() - t0
@@ -89,6 +100,7 @@ def solve_with_step_loads(
         raise RuntimeError(f"Exudyn's generalized-alpha solver failed on the {what}")
     q_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates())
     v_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates_t())
+    a_hist[n] = np.asarray(mbs.systemData.GetODE2Coordinates_tt())
     if progress is not None:
         progress(n)
-    return q_hist, v_hist, wall
+    return q_hist, v_hist, a_hist, wall

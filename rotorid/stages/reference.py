@@ -9,7 +9,7 @@ import numpy as np
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 OUTPUT = "reference.h5"
 
 
@@ -27,6 +27,15 @@ def _case_datasets(res: Any, s_bodies: np.ndarray, omega: float) -> dict[str, An
             "velocity_fixed": (res.velocity, "m/s"),
             "position_rotating": (res.position_rotating, "m"),
             "velocity_rotating": (res.velocity_rotating, "m/s"),
+            "acceleration_fixed": (res.acceleration, "m/s2"),
+        },
+        "gravity": (res.gravity, "m/s2"),
+        "elements": {
+            "span": (res.element_s, "m"),
+            "radius": (res.node_radius[0] - res.node_s[0] + res.element_s, "m"),
+            "axial_strain": (res.axial_strain, "1"),
+            "curvature": (res.curvature, "1/m"),
+            "section_moment": (res.section_moment, "N m"),
         },
         "hinge_angles": (res.hinge_angles, "rad"),
         "hinge_names": (np.array(res.hinge_kinds, dtype=str), "-"),
@@ -63,21 +72,22 @@ def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
         for case in ("gravity", "aero"):
             with progress_bar(f"reference [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
                 results[case] = simulate_reference(
-                    rotor, pb.aero, pb.reference, pb.simulation, case, adv, bodies_per_blade=nb
+                    rotor, pb.aero, pb.reference, pb.simulation, case, adv, bodies_per_blade=nb,
+                    layouts=pb.layouts,
                 )
             datasets[case] = _case_datasets(results[case], s_bodies, rotor.omega)
         assert pb.noise is not None
         rng = np.random.default_rng(pb.noise.seed)
         channels = sample_sensors(results["aero"], pb.layouts, nb, pb.noise, rng)
         names = list(channels)
+        units = {s.channel_name(b): s.units for lay in pb.layouts for s in lay.sensors
+                 for b in range(rotor.n_blades)}
         datasets["sensors"] = {
             "names": (np.array(names, dtype=str), "-"),
-            "true": (np.stack([channels[n][0] for n in names], axis=1), "m or m/s"),
-            "measured": (np.stack([channels[n][1] for n in names], axis=1), "m or m/s"),
-            "units": (
-                np.array(["m" if "/position/" in n else "m/s" for n in names], dtype=str),
-                "-",
-            ),
+            "true": (np.stack([channels[n][0] for n in names], axis=1), "see sensors/units"),
+            "measured": (np.stack([channels[n][1] for n in names], axis=1),
+                         "see sensors/units"),
+            "units": (np.array([units[n] for n in names], dtype=str), "-"),
         }
         attrs = {
             "noise_seed": pb.noise.seed,
