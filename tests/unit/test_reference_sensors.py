@@ -89,3 +89,160 @@ def test_sensor_on_missing_body_is_rejected():
     bad = LayoutSpec("bad", (SensorSpec("elem5", "position", "z"),))
     with pytest.raises(ValueError, match="elem5"):
         sample_sensors(_fake_result(), [bad], 4, NOISE, np.random.default_rng(0))
+
+
+# --- station sensors (strain, bending moment, acceleration) -------------------------------
+
+ROOT = 0.5
+
+
+def _station_result(n_t=2001):
+    """A fake reference with the fields station sensors read: a 7 m blade at azimuth 0
+    whose sections are pitched by 0.1 rad, nodes at the body-centre mesh plus 3.5 m."""
+    from rotorid.reference.frames import rot_x
+
+    res = _fake_result()
+    t = np.linspace(0.0, 1.0, n_t)
+    node_s = np.array([0.0, 1.75, 3.4, 3.6, 5.25, 7.0])
+    elem_s = 0.5 * (node_s[:-1] + node_s[1:])
+    n_n, n_e = node_s.size, elem_s.size
+    rot = np.broadcast_to(rot_x(0.1), (n_t, N_B, n_n, 3, 3)).copy()
+    acc = np.zeros((n_t, N_B, n_n, 3))
+    acc[..., 0] = -(ROOT + node_s) * (1.0 + t[:, None, None])  # radial, growing in time
+    acc[..., 2] = 0.3 * t[:, None, None]
+    grav = np.zeros((n_t, 3))
+    grav[:, 2] = -9.81
+    curv = np.zeros((n_t, N_B, n_e, 3))
+    curv[..., 1] = -1e-3 * elem_s * (1.0 + t[:, None, None])
+    curv[..., 2] = 2e-4 * (1.0 + np.arange(N_B))[None, :, None]
+    moment = curv * np.array([1.0, 4e5, 1.6e6])
+    for name, value in (("node_s", node_s), ("node_radius", ROOT + node_s), ("rotation", rot),
+                        ("acceleration", acc), ("gravity", grav), ("element_s", elem_s),
+                        ("axial_strain", np.full((n_t, N_B, n_e), 2e-5)), ("curvature", curv),
+                        ("section_moment", moment)):
+        setattr(res, name, value)
+    res.position = res.position[:n_t, :, [0, 1, 1, 2, 3, 4]]  # one node more, same time base
+    for k in ("velocity", "position_rotating", "velocity_rotating"):
+        setattr(res, k, getattr(res, k)[:n_t, :, [0, 1, 1, 2, 3, 4]])
+    return res, t
+
+
+def _st(quantity, direction, s, offset=None):
+    return SensorSpec(None, quantity, direction, "local", radius=ROOT + s, gauge_offset=offset)
+
+
+def test_station_signals_follow_the_sign_conventions():
+    res, t = _station_result()
+    lay = LayoutSpec("s", (_st("strain", "flap", 3.5, 0.05), _st("strain", "lag", 3.5, 0.1),
+                           _st("bending_moment", "flap", 3.5), _st("bending_moment", "lag", 3.5),
+                           _st("acceleration", "spanwise", 1.75),
+                           _st("acceleration", "normal", 1.75),
+                           _st("acceleration", "chordwise", 2.575)))
+    out = sample_sensors(res, [lay], 4, NOISE, np.random.default_rng(0))
+    kappa_y = -1e-3 * 3.5 * (1.0 + t)
+    for b in range(N_B):
+        kappa_z = 2e-4 * (1.0 + b)
+        # upper-surface flap gauge: eps_xx + e kappa_y; leading-edge lag gauge: eps_xx - e kappa_z
+        np.testing.assert_allclose(out[f"blade{b}/r4/strain/flap/local"][0],
+                                   2e-5 + 0.05 * kappa_y, rtol=1e-12)
+        np.testing.assert_allclose(out[f"blade{b}/r4/strain/lag/local"][0],
+                                   2e-5 - 0.1 * kappa_z, rtol=1e-12)
+        # flap moment -M_y (tip up positive), lag moment +M_z (tip forward positive)
+        np.testing.assert_allclose(out[f"blade{b}/r4/bending_moment/flap/local"][0],
+                                   -4e5 * kappa_y, rtol=1e-12)
+        np.testing.assert_allclose(out[f"blade{b}/r4/bending_moment/lag/local"][0],
+                                   1.6e6 * kappa_z, rtol=1e-12)
+        # accelerometer at a node: R^T (a - g) in the pitched section axes
+        c, s = np.cos(0.1), np.sin(0.1)
+        a_z = 0.3 * t + 9.81
+        np.testing.assert_allclose(out[f"blade{b}/r2.25/acceleration/spanwise/local"][0],
+                                   -(ROOT + 1.75) * (1.0 + t), rtol=1e-12)
+        np.testing.assert_allclose(out[f"blade{b}/r2.25/acceleration/normal/local"][0],
+                                   c * a_z, rtol=1e-12)
+        # between nodes: the linear interpolation of the nodal accelerations
+        np.testing.assert_allclose(out[f"blade{b}/r3.075/acceleration/chordwise/local"][0],
+                                   s * a_z, rtol=1e-12)
+
+
+def test_station_noise_uses_the_quantity_std():
+    res, _ = _station_result(20001)
+    noise = NoiseSpec(position_std=1e-3, velocity_std=1e-2, seed=7, strain_std=3e-6,
+                      moment_std=20.0, acceleration_std=0.7)
+    lay = LayoutSpec("s", (_st("strain", "flap", 3.5, 0.05), _st("bending_moment", "lag", 3.5),
+                           _st("acceleration", "normal", 1.75)))
+    out = sample_sensors(res, [lay], 4, noise, np.random.default_rng(2))
+    for name, (true, meas) in out.items():
+        quantity = name.split("/")[2]
+        # 20001 samples: relative standard error of the sample std 0.5 %, 5 sigma
+        np.testing.assert_allclose((meas - true).std(), noise.std(quantity), rtol=0.025, atol=0.0)
+
+
+def test_kinematic_noise_is_bit_identical_when_station_sensors_are_added():
+    res, _ = _station_result()
+    kin = LayoutSpec("k", LAYOUT.sensors)
+    mixed = LayoutSpec("m", (_st("strain", "flap", 3.5, 0.05), *LAYOUT.sensors,
+                             _st("acceleration", "normal", 1.75)))
+    rng = np.random.default_rng(NOISE.seed)
+    alone = sample_sensors(res, [kin], 4, NOISE, np.random.default_rng(NOISE.seed))
+    both = sample_sensors(res, [mixed], 4, NOISE, np.random.default_rng(NOISE.seed))
+    # today's rule, written out: one draw per channel in layout, sensor, blade order
+    for s in LAYOUT.sensors:
+        std = NOISE.position_std if s.quantity == "position" else NOISE.velocity_std
+        for b in range(N_B):
+            name = s.channel_name(b)
+            expected = alone[name][0] + rng.normal(0.0, std, size=alone[name][0].shape)
+            np.testing.assert_array_equal(alone[name][1], expected)
+            np.testing.assert_array_equal(both[name][1], alone[name][1])
+    assert list(both)[:2] == ["blade0/r4/strain/flap/local", "blade1/r4/strain/flap/local"]
+
+
+def test_gauge_off_the_element_midpoints_is_rejected():
+    res, _ = _station_result()
+    lay = LayoutSpec("s", (_st("strain", "flap", 3.0, 0.05),))
+    with pytest.raises(ValueError, match=r"no element centred on the strain station at radius 3\.5"):
+        sample_sensors(res, [lay], 4, NOISE, np.random.default_rng(0))
+
+
+# --- the reference mesh -----------------------------------------------------------------
+
+
+def test_mesh_without_station_sensors_is_the_uniform_one():
+    from rotorid.reference.mesh import blade_mesh
+
+    for n in (2, 5, 9, 17):
+        mesh = blade_mesh(6.988, n)
+        np.testing.assert_array_equal(mesh.node_s, np.linspace(0.0, 6.988, n))
+
+
+def test_mesh_puts_gauges_at_element_midpoints_and_accelerometers_on_nodes():
+    from rotorid.reference.mesh import GAUGE_HALF_LENGTH, blade_mesh
+
+    L, n = 7.0, 5
+    h = L / (n - 1)
+    gauges = [0.05, 1.4, 2.8, 2.9, 4.2, 5.6, 6.9]
+    accels = [2.8, 3.5, 4.25, 7.0]
+    mesh = blade_mesh(L, n, gauges, accels)
+    mid = mesh.element_s
+    np.testing.assert_allclose(mid[mesh.gauge_element], gauges, rtol=0.0, atol=1e-12)
+    lengths = np.diff(mesh.node_s)
+    assert np.all(lengths[mesh.gauge_element] <= 2.0 * GAUGE_HALF_LENGTH * h + 1e-12)
+    assert np.all(lengths <= h + 1e-12) and np.all(lengths > 0.0)
+    assert mesh.node_s[0] == 0.0 and mesh.node_s[-1] == L
+    for a in (3.5, 4.25, 7.0):  # not at a gauge: a node
+        assert np.min(np.abs(mesh.node_s - a)) < 1e-12
+    # at a gauge station (2.8): the gauge element's midpoint, no node there
+    assert np.min(np.abs(mesh.node_s - 2.8)) > 0.01
+
+
+@pytest.mark.parametrize(("gauges", "accels", "match"), [
+    ([0.0], [], "radius 0.4 m is too close to the blade root"),
+    ([7.0], [], "radius 7.4 m is too close"),
+    ([3.0, 3.001], [], "radius 3.4 m is too close"),
+    ([3.0], [3.002], "radius 3.4 m is too close"),
+    ([7.5], [], "off the blade"),
+])
+def test_mesh_rejects_unresolvable_stations(gauges, accels, match):
+    from rotorid.reference.mesh import blade_mesh
+
+    with pytest.raises(ValueError, match=match):
+        blade_mesh(7.0, 5, gauges, accels, root_radius=0.4)

@@ -1,0 +1,188 @@
+"""Strain, bending moment and acceleration of the Exudyn reference against closed forms."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rotorid.config import load_problem, repo_root
+from rotorid.reference.sensors import (
+    flap_lag_moment,
+    gauge_strain,
+    interpolate_along_span,
+    sample_sensors,
+    specific_force,
+)
+from rotorid.spec import LayoutSpec, NoiseSpec, ReferenceSpec, SensorSpec, SimulationSpec
+
+pytestmark = pytest.mark.exudyn
+pytest.importorskip("exudyn")
+
+from rotorid.reference.exudyn_model import (  # noqa: E402
+    simulate_reference,
+    solve_static_sections,
+)
+from rotorid.reference.mesh import GAUGE_HALF_LENGTH  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_problem(repo_root() / "configs" / "paper.yaml")
+
+
+def _uniform(blade, **values):
+    return dataclasses.replace(blade, **{k: np.full_like(blade.EA, v) for k, v in values.items()})
+
+
+def _cantilever(paper, **scale):
+    """One non-rotating clamped blade at zero pitch, uniform, EIzz = 4 EIyy."""
+    blade = paper.rotor.blade
+    props = {k: float(getattr(blade, k)[0]) for k in
+             ("mass_per_length", "EA", "GAy", "GAz", "GJ", "EIyy", "chord")}
+    props["EIzz"] = 4.0 * props["EIyy"]
+    for k, f in scale.items():
+        props[k] *= f
+    blade = _uniform(blade, **props)
+    return dataclasses.replace(paper.rotor, n_blades=1, hinges=(), omega=0.0, collective=0.0,
+                               blade=blade)
+
+
+def _gauges(rotor, spans, quantity, direction, offset=None):
+    return tuple(SensorSpec(None, quantity, direction, "local", radius=rotor.root_radius + s,
+                            gauge_offset=offset) for s in spans)
+
+
+def test_static_cantilever_root_strain_and_moment_under_tip_loads(paper):
+    rotor = _cantilever(paper)
+    L, e = rotor.blade.length, 0.05
+    spans = (0.02, 0.5 * L, 0.9 * L)  # 0.02 m: a gauge at the root
+    sensors = (_gauges(rotor, spans, "strain", "flap", e) + _gauges(rotor, spans, "strain", "lag", e)
+               + _gauges(rotor, spans, "bending_moment", "flap")
+               + _gauges(rotor, spans, "bending_moment", "lag"))
+    layout = LayoutSpec("g", sensors)
+    eiyy, eizz = float(rotor.blade.EIyy[0]), float(rotor.blade.EIzz[0])
+    F = 50.0  # N: tip deflection L / 600, linear regime
+    for force, direction, ei in (([0.0, 0.0, F], "flap", eiyy), ([0.0, F, 0.0], "lag", eizz)):
+        st = solve_static_sections(rotor, paper.reference, [layout], np.array(force), False)
+        k = [int(np.argmin(np.abs(st.element_s - s))) for s in spans]
+        np.testing.assert_allclose(st.element_s[k], spans, rtol=0.0, atol=1e-12)
+        moment = flap_lag_moment(st.section_moment[0, k], direction)
+        strain = gauge_strain(st.axial_strain[0, k], st.curvature[0, k], direction, e)
+        # An upward (leading) tip force bends the tip up (forward): positive flap (lag)
+        # moment M = F (L - s), which compresses the upper surface (leading-edge side):
+        # eps = -e M / EI. 1e-3: Euler-Bernoulli oracle; shear and the geometric
+        # nonlinearity of a deflection of L / 600 are far smaller, and a two-node element's
+        # moment is exact at its midpoint for a linear moment.
+        expected = F * (L - np.array(spans))
+        np.testing.assert_allclose(moment, expected, rtol=1e-3, atol=0.0)
+        np.testing.assert_allclose(strain, -e * expected / ei, rtol=1e-3, atol=1e-12)
+        other = "lag" if direction == "flap" else "flap"
+        assert np.all(np.abs(flap_lag_moment(st.section_moment[0, k], other)) < 1e-6 * F * L)
+
+
+def test_static_moment_equals_the_moment_of_the_outboard_weight(paper):
+    # Gravity on the clamped blade: the moment at s is that of the outboard weight,
+    # -w (L - s)^2 / 2 (tip bent down: negative flap moment). A two-node element carries
+    # the mean of its nodal moments, off the midpoint value by w l^2 / 8 for an element of
+    # length l: the gauge elements (l = h / 8) are within that bound, the base elements
+    # (l = h) of the uniform mesh are not.
+    rotor = _cantilever(paper)
+    L = rotor.blade.length
+    w = float(rotor.blade.mass_per_length[0]) * rotor.gravity
+    spans = (0.1 * L, 0.35 * L, 0.6 * L, 0.85 * L)
+    layout = LayoutSpec("g", _gauges(rotor, spans, "bending_moment", "flap"))
+    st = solve_static_sections(rotor, paper.reference, [layout])
+    k = [int(np.argmin(np.abs(st.element_s - s))) for s in spans]
+    moment = flap_lag_moment(st.section_moment[0, k], "flap")
+    expected = -w * (L - np.array(spans)) ** 2 / 2.0
+    h = L / (paper.reference.nodes_per_blade - 1)
+    bound = w * (2.0 * GAUGE_HALF_LENGTH * h) ** 2 / 8.0
+    # 1e-3 relative on top of the element bound: geometric nonlinearity of the L/80 droop
+    np.testing.assert_allclose(moment, expected, rtol=1e-3, atol=1.05 * bound)
+    base = solve_static_sections(rotor, paper.reference)
+    m_base = flap_lag_moment(base.section_moment[0], "flap")
+    assert np.all(np.abs(m_base + w * (L - base.element_s) ** 2 / 2.0) > 5.0 * bound)
+
+
+def test_rigidly_spinning_blade_reads_minus_omega_squared_r_and_plus_g(paper):
+    # A clamped, very stiff blade turning at Omega under gravity: every point moves on its
+    # circle, a = -Omega^2 r e_r, so the specific force f = R^T (a - g) reads -Omega^2 r
+    # spanwise, 0 chordwise and +g along the normal (level blade). Spectral radius 0
+    # annihilates the stiff blade's axial start-up transient (about 2.5 kHz) within a few
+    # steps; gravity ramps in over 0.1 s, slowly for its 66 Hz first bending mode.
+    rotor = _cantilever(paper, EA=1e3, GAy=1e3, GAz=1e3, GJ=1e3, EIyy=1e3)
+    rotor = dataclasses.replace(rotor, omega=paper.rotor.omega)
+    R0, L = rotor.root_radius, rotor.blade.length
+    spans = np.array([0.0, 0.3 * L, 0.55 * L, 0.8 * L, L])
+    accels = tuple(SensorSpec(None, "acceleration", d, "local", radius=R0 + s)
+                   for s in spans for d in ("spanwise", "chordwise", "normal"))
+    # a gauge at 0.55 L too: that accelerometer sits inside a gauge element, between nodes
+    gauge = SensorSpec(None, "strain", "flap", "local", radius=R0 + 0.55 * L, gauge_offset=0.05)
+    layout = LayoutSpec("a", (*accels, gauge))
+    sim = SimulationSpec(dt=1e-3, duration=0.25, gravity_ramp=0.1, aero_ramp=0.0)
+    ref = ReferenceSpec(spectral_radius=0.0)
+    res = simulate_reference(rotor, paper.aero, ref, sim, "gravity", layouts=[layout])
+    assert not np.any(np.isclose(res.node_s, 0.55 * L, rtol=0.0, atol=1e-6))
+    out = sample_sensors(res, [layout], 4, NoiseSpec(1e-3, 1e-3, 0), np.random.default_rng(0))
+    late = res.time > 0.1
+    omega, g = rotor.omega, rotor.gravity
+    for s in spans:
+        name = f"blade0/r{R0 + s:.6g}/acceleration/{{}}/local"
+        span, chord, normal = (out[name.format(d)][0][late]
+                               for d in ("spanwise", "chordwise", "normal"))
+        # 2e-3 of Omega^2 R: the remaining elastic stretch and droop of the stiff blade
+        # (1e-5 of r) and the integrator's 1e-3 residual start-up oscillation
+        tol = 2e-3 * omega**2 * rotor.radius
+        np.testing.assert_allclose(span, -omega**2 * (R0 + s), rtol=0.0, atol=tol)
+        np.testing.assert_allclose(chord, 0.0, rtol=0.0, atol=tol)
+        np.testing.assert_allclose(normal, g, rtol=0.0, atol=2e-2 * g)
+
+
+def test_specific_force_is_rotated_acceleration_minus_gravity():
+    rng = np.random.default_rng(4)
+    a, g = rng.normal(size=(5, 3)), np.array([0.0, 0.0, -9.81])
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    rot = np.broadcast_to(q, (5, 3, 3))
+    np.testing.assert_allclose(specific_force(a, g, rot), (a - g) @ q, rtol=1e-14, atol=1e-14)
+    # a level blade at rest reads +g along its normal
+    np.testing.assert_allclose(specific_force(np.zeros(3), g, np.eye(3)), [0.0, 0.0, 9.81])
+
+
+def test_moment_equals_the_moment_of_the_outboard_loads_on_a_turning_blade(paper):
+    # D'Alembert: at every instant the section moment at s balances the moment about the
+    # station of the outboard blade's gravity and inertial forces m (g - a), integrated
+    # from the reference's own nodal positions and accelerations (the centrifugal part
+    # dominates: this checks the accelerations as much as the moments). Flap, lag and
+    # gravity are all in play during and after the 0.5 s ramp.
+    rotor = dataclasses.replace(paper.rotor, n_blades=1)
+    R0, L = rotor.root_radius, rotor.blade.length
+    spans = np.array([0.25 * L, 0.6 * L])
+    layout = LayoutSpec("m", tuple(SensorSpec(None, "bending_moment", d, "local", radius=R0 + s)
+                                   for s in spans for d in ("flap", "lag")))
+    sim = SimulationSpec(dt=1e-3, duration=1.0, gravity_ramp=0.5, aero_ramp=0.5)
+    res = simulate_reference(rotor, paper.aero, paper.reference, sim, "gravity",
+                             layouts=[layout])
+    x, wq = np.polynomial.legendre.leggauss(4)
+    k_t = np.searchsorted(res.time, [0.6, 0.8, 1.0])
+    for s in spans:
+        pieces = np.unique(np.concatenate([[s], res.node_s[res.node_s > s]]))
+        a_, b_ = pieces[:-1, None], pieces[1:, None]
+        q_s = (0.5 * (a_ + b_) + 0.5 * (b_ - a_) * x).ravel()
+        q_w = (0.5 * (b_ - a_) * wq).ravel()
+        m = rotor.blade.at("mass_per_length", q_s)
+        for k in k_t:
+            p = interpolate_along_span(res.position[k:k + 1], res.node_s, q_s)[0, 0]
+            acc = interpolate_along_span(res.acceleration[k:k + 1], res.node_s, q_s)[0, 0]
+            p_g = interpolate_along_span(res.position[k:k + 1], res.node_s, np.array([s]))[0, 0]
+            f = (m * q_w)[:, None] * (res.gravity[k] - acc)
+            m_ext = np.cross(p - p_g, f).sum(axis=0)
+            e = int(np.argmin(np.abs(res.element_s - s)))
+            rot = res.rotation[k, 0, e]  # close to the section frame at s (short element)
+            flap = flap_lag_moment(res.section_moment[k, 0, e], "flap")
+            lag = flap_lag_moment(res.section_moment[k, 0, e], "lag")
+            # 1 N m (0.3 % of the 320 N m peak): the gauge element's mean-of-nodes moment
+            # (w l^2 / 8 = 0.7 N m) and the sections' rotary inertia, left out above
+            np.testing.assert_allclose([flap, lag], [-m_ext @ rot[:, 1], m_ext @ rot[:, 2]],
+                                       rtol=0.0, atol=1.0)
