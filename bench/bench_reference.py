@@ -7,6 +7,7 @@ Usage::
     python bench/bench_reference.py --nodes         # steady tip vs beam nodes (5, 9, 17)
     python bench/bench_reference.py --dt            # steady state at dt and dt / 2
     python bench/bench_reference.py --segment       # also time the finite-segment model
+    python bench/bench_reference.py --sensors       # mesh adapted to gauges and accelerometers
 
 Prints figures only; nothing is asserted and nothing is written.
 """
@@ -21,6 +22,22 @@ import numpy as np
 from rotorid.config import load_problem, repo_root
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.segment_model import simulate_segment_reference
+from rotorid.spec import LayoutSpec, SensorSpec
+
+#: Radial stations (r/R) of the issue-12 example layout: flap gauges, lag gauges, normal and
+#: chordwise accelerometers.
+FLAP_GAUGES, LAG_GAUGES, ACCELEROMETERS = (0.2, 0.4, 0.6, 0.8), (0.3, 0.6), (0.7, 0.9)
+
+
+def gauges_accel_layout(radius: float) -> LayoutSpec:
+    """Flap strain at 4 stations, lag strain at 2, normal and chordwise accelerometers at 2."""
+    sensors = [SensorSpec(None, "strain", "flap", "local", radius=f * radius, gauge_offset=0.03)
+               for f in FLAP_GAUGES]
+    sensors += [SensorSpec(None, "strain", "lag", "local", radius=f * radius, gauge_offset=0.03)
+                for f in LAG_GAUGES]
+    sensors += [SensorSpec(None, "acceleration", d, "local", radius=f * radius)
+                for f in ACCELEROMETERS for d in ("normal", "chordwise")]
+    return LayoutSpec("gauges_accel", tuple(sensors))
 
 
 def _last_rev(res, omega):
@@ -41,6 +58,8 @@ def main() -> None:
     ap.add_argument("--nodes", action="store_true", help="node convergence 5, 9, 17")
     ap.add_argument("--dt", action="store_true", help="time-step convergence dt, dt/2")
     ap.add_argument("--segment", action="store_true", help="time the finite-segment model")
+    ap.add_argument("--sensors", action="store_true",
+                    help="steady state on the mesh adapted to the gauges_accel example layout")
     args = ap.parse_args()
 
     p = load_problem(args.config)
@@ -67,6 +86,15 @@ def main() -> None:
                   f" m, lag/flap "
                   f"{np.array2string(seg.hinge_angles[last, 0, :2].mean(axis=0), precision=5)}"
                   f" rad, T {seg.thrust[last].mean():.2f} N")
+    if args.sensors:
+        layout = gauges_accel_layout(p.rotor.radius)
+        for case in ("gravity", "aero"):
+            res = simulate_reference(p.rotor, p.aero, p.reference, sim, case, layouts=[layout])
+            tip, hinges, thrust, lam = _steady(res, omega)
+            print(f"sensor mesh ({res.node_s.size} nodes) {case:8s} wall {res.wall_time:7.2f} s; "
+                  f"steady tip {np.array2string(tip, precision=6)} m, lag/flap "
+                  f"{np.array2string(hinges[:2], precision=6)} rad, T {thrust:.3f} N, "
+                  f"lambda_i {lam:.6f}")
     if args.nodes:
         for case in ("gravity", "aero"):
             for n in (5, 9, 17):

@@ -276,10 +276,14 @@ def measurements_export(
             lay = pb.layout(layout)
             names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
         values = read_measurements(src, names)
+        units = {s.channel_name(b): s.units for lay in pb.layouts for s in lay.sensors
+                 for b in range(pb.rotor.n_blades)}
         write_measurement_csv(
             output, pb.simulation.time, names, values,
             comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
-                    "SI units (m, m/s), one row per time step, empty = dropped sample",
+                    "SI units (m, m/s, strain 1, N m, m/s2), one row per time step, "
+                    "empty = dropped sample\nunits: "
+                    + ",".join(["s", *(units.get(n, "?") for n in names)]),
         )
         console.print(f"[green]✓[/] wrote {output} ({len(names)} channels, "
                       f"{values.shape[0]} samples)")
