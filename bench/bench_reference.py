@@ -8,6 +8,7 @@ Usage::
     python bench/bench_reference.py --dt            # steady state at dt and dt / 2
     python bench/bench_reference.py --segment       # also time the finite-segment model
     python bench/bench_reference.py --sensors       # mesh adapted to gauges and accelerometers
+    python bench/bench_reference.py --transient     # start-up transient seen by accelerometers
 
 Prints figures only; nothing is asserted and nothing is written.
 """
@@ -51,6 +52,23 @@ def _steady(res, omega):
     return tip, hinges, res.thrust[last].mean(), res.lambda_i[last].mean()
 
 
+def _transient(p) -> None:
+    """Spread of the tip's specific force about its window mean after the sudden spin-up."""
+    from rotorid.reference.sensors import station_signal
+
+    rotor = dataclasses.replace(p.rotor, n_blades=1)
+    sim = dataclasses.replace(p.simulation, duration=3.0)
+    res = simulate_reference(rotor, p.aero, p.reference, sim, "gravity")
+    print(f"one blade, gravity case, {sim.duration:g} s, tip accelerometer (std in window, m/s2)")
+    for d in ("spanwise", "chordwise", "normal"):
+        f = station_signal(res, SensorSpec(None, "acceleration", d, "local",
+                                           radius=rotor.radius))[:, 0]
+        spread = [f[(res.time >= t0) & (res.time < t0 + 0.1)].std()
+                  for t0 in (0.1, 0.5, 1.0, 2.0, 2.9)]
+        print(f"  {d:9s} t0 = 0.1, 0.5, 1.0, 2.0, 2.9 s: "
+              + ", ".join(f"{s:.3g}" for s in spread))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(repo_root() / "configs" / "paper.yaml"))
@@ -60,6 +78,8 @@ def main() -> None:
     ap.add_argument("--segment", action="store_true", help="time the finite-segment model")
     ap.add_argument("--sensors", action="store_true",
                     help="steady state on the mesh adapted to the gauges_accel example layout")
+    ap.add_argument("--transient", action="store_true",
+                    help="tip accelerometers of one blade, gravity case, 3 s: spread per window")
     args = ap.parse_args()
 
     p = load_problem(args.config)
@@ -86,6 +106,9 @@ def main() -> None:
                   f" m, lag/flap "
                   f"{np.array2string(seg.hinge_angles[last, 0, :2].mean(axis=0), precision=5)}"
                   f" rad, T {seg.thrust[last].mean():.2f} N")
+    if args.transient:
+        _transient(p)
+        return
     if args.sensors:
         layout = gauges_accel_layout(p.rotor.radius)
         for case in ("gravity", "aero"):

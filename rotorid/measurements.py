@@ -13,8 +13,10 @@ A measurement file is a CSV table, one row per time step of the config's grid
 * ``time`` (s) must be the config's grid (to a thousandth of a step);
 * one column per channel the layout needs, named ``blade<b>/<body>/<quantity>/<direction>/
   <frame>`` (:meth:`rotorid.spec.SensorSpec.channel_name`), positions in m, velocities in
-  m/s, in the fixed or the blade's hub-rotating axes as the name says; other columns are
-  ignored, so one file can serve several layouts;
+  m/s, in the fixed or the blade's hub-rotating axes as the name says, or
+  ``blade<b>/r<radius>/<quantity>/<direction>/local`` for strain (1), bending moment
+  (N m) and acceleration (specific force, m/s2) at a radial station (``docs/sensors.md``);
+  other columns are ignored, so one file can serve several layouts;
 * an empty cell or ``nan`` is a dropped sample (the filter skips that channel's update);
   every row has as many cells as the header (a short row is an error);
 * UTF-8 (a byte-order mark is accepted), comma-separated; lines starting with ``#`` and
