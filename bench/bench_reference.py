@@ -83,6 +83,9 @@ def main() -> None:
     args = ap.parse_args()
 
     p = load_problem(args.config)
+    if args.transient:
+        _transient(p)
+        return
     sim = dataclasses.replace(p.simulation, duration=args.duration)
     omega = p.rotor.omega
     print(f"case {args.config}: {p.rotor.n_blades} blades, {p.reference.nodes_per_blade} nodes, "
@@ -106,9 +109,6 @@ def main() -> None:
                   f" m, lag/flap "
                   f"{np.array2string(seg.hinge_angles[last, 0, :2].mean(axis=0), precision=5)}"
                   f" rad, T {seg.thrust[last].mean():.2f} N")
-    if args.transient:
-        _transient(p)
-        return
     if args.sensors:
         layout = gauges_accel_layout(p.rotor.radius)
         for case in ("gravity", "aero"):

@@ -186,3 +186,24 @@ def test_moment_equals_the_moment_of_the_outboard_loads_on_a_turning_blade(paper
             # (w l^2 / 8 = 0.7 N m) and the sections' rotary inertia, left out above
             np.testing.assert_allclose([flap, lag], [-m_ext @ rot[:, 1], m_ext @ rot[:, 2]],
                                        rtol=0.0, atol=1.0)
+
+
+def test_first_acceleration_sample_is_the_consistent_initial_one(paper):
+    # Gravity switched on at t = 0 on the unstressed, non-rotating cantilever: at that
+    # instant nothing holds the blade up yet, so away from the clamp it falls freely and a
+    # normal accelerometer reads f = a - g = 0, not the +g a zero placeholder would give.
+    # The consistent mass couples each node to its neighbours, so the clamp's influence
+    # decays by about (2 - sqrt 3) = 0.27 per element: 27 % of g at the first free node,
+    # 2 % at 0.75 L and 1 % at the tip of the 5-node blade.
+    rotor = _cantilever(paper)
+    L, R0 = rotor.blade.length, rotor.root_radius
+    layout = LayoutSpec("a", tuple(SensorSpec(None, "acceleration", "normal", "local",
+                                              radius=R0 + f * L) for f in (0.75, 1.0)))
+    sim = SimulationSpec(dt=1e-3, duration=0.01, gravity_ramp=0.0, aero_ramp=0.0)
+    res = simulate_reference(rotor, paper.aero, paper.reference, sim, "gravity",
+                             layouts=[layout])
+    out = sample_sensors(res, [layout], 4, NoiseSpec(1e-3, 1e-3, 0), np.random.default_rng(0))
+    for f in (0.75, 1.0):
+        normal = out[f"blade0/r{R0 + f * L:.6g}/acceleration/normal/local"][0]
+        np.testing.assert_allclose(normal[0], 0.0, rtol=0.0, atol=0.03 * rotor.gravity)
+    np.testing.assert_allclose(res.gravity[0], [0.0, 0.0, -rotor.gravity], rtol=0.0, atol=0.0)
