@@ -207,3 +207,34 @@ def test_first_acceleration_sample_is_the_consistent_initial_one(paper):
         normal = out[f"blade0/r{R0 + f * L:.6g}/acceleration/normal/local"][0]
         np.testing.assert_allclose(normal[0], 0.0, rtol=0.0, atol=0.03 * rotor.gravity)
     np.testing.assert_allclose(res.gravity[0], [0.0, 0.0, -rotor.gravity], rtol=0.0, atol=0.0)
+
+
+def test_node_accelerations_are_exudyns_own_sensor_output(paper):
+    # The reference reads the integrator's ODE2 accelerations each step; they must be what
+    # Exudyn's SensorNode(Acceleration) reports for the same nodes at every grid time.
+    import exudyn
+
+    from rotorid.reference.exudyn_model import NodeStates, _build, _settings
+    from rotorid.reference.solve import solve_with_step_loads
+
+    rotor = dataclasses.replace(paper.rotor, n_blades=1)
+    sim = SimulationSpec(dt=1e-3, duration=0.05, gravity_ramp=0.02, aero_ramp=0.02)
+    mbs = exudyn.SystemContainer().AddSystem()
+    ii = exudyn.itemInterface
+    _, blades, _ = _build(mbs, rotor, paper.reference, None)
+    loads = [mbs.AddLoad(ii.LoadMassProportional(
+        markerNumber=mbs.AddMarker(ii.MarkerBodyMass(bodyNumber=beam)), loadVector=[0.0] * 3))
+        for beam in blades[0].beams]
+    sensors = [mbs.AddSensor(ii.SensorNode(nodeNumber=f.node, storeInternal=True,
+                                           outputVariableType=exudyn.OutputVariableType.Acceleration))
+               for f in blades[0].nodes]
+    mbs.Assemble()
+    states = NodeStates.build(mbs, blades[0].nodes)
+    _, _, a_hist, _ = solve_with_step_loads(mbs, _settings(exudyn, paper.reference, sim), rotor,
+                                            sim, loads, [], None, None, "test")
+    mine = states.acceleration(a_hist)
+    for i, sensor in enumerate(sensors):
+        d = np.asarray(mbs.GetSensorStoredData(sensor))
+        np.testing.assert_allclose(d[:, 0], sim.time, rtol=0.0, atol=1e-12)
+        np.testing.assert_array_equal(mine[:, i], d[:, 1:])
+    assert np.abs(mine[1:, -1, :2]).max() > 100.0  # the tip is pulled inwards: not all zeros
