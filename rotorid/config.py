@@ -442,6 +442,7 @@ class Config(_Section):
                         s.body,
                         f"no such body: the user model has elem1 ... elem{nb}",
                     )
+        self._check_reference_stations(root)
         for i, b in enumerate(self.filter.unknown_inputs):
             if int(b[4:]) > nb:
                 raise _FieldError(
@@ -464,6 +465,25 @@ class Config(_Section):
                     "must lie strictly between -90 and 90 deg",
                 )
         return self
+
+    def _check_reference_stations(self, root: float) -> None:
+        """Station sensors the reference's beam mesh can resolve (docs/sensors.md)."""
+        from rotorid.reference.mesh import StationError, blade_mesh
+
+        where, gauges, accels = [], [], []
+        for name, sensors in self.sensors.layouts.items():
+            for i, s in enumerate(sensors):
+                if s.radius is not None:
+                    where.append((name, i, s.radius - root))
+                    (accels if s.quantity == "acceleration" else gauges).append(s.radius - root)
+        try:
+            blade_mesh(self.blade.length, self.reference_model.nodes_per_blade, gauges, accels,
+                       root)
+        except StationError as err:
+            span, reason = err.span, str(err)
+            name, i, _ = min(where, key=lambda w: abs(w[2] - span))
+            raise _FieldError(("sensors", "layouts", name, i, "radius"), root + span,
+                              reason) from None
 
 
 class _FieldError(ValueError):

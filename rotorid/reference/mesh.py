@@ -27,7 +27,7 @@ import numpy as np
 
 from rotorid.spec import LayoutSpec
 
-__all__ = ["GAUGE_HALF_LENGTH", "BladeMesh", "blade_mesh", "sensor_stations"]
+__all__ = ["GAUGE_HALF_LENGTH", "BladeMesh", "StationError", "blade_mesh", "sensor_stations"]
 
 #: Half-length of a gauge element, as a fraction of the base element length ``h``. A
 #: two-node element carries the mean of its two nodal moments, which differs from the
@@ -42,6 +42,14 @@ MIN_GAUGE_LENGTH = 2e-3
 
 #: Two stations closer than this fraction of the blade length are the same station.
 _SAME = 1e-9
+
+
+class StationError(ValueError):
+    """A sensor station the beam mesh cannot resolve; ``span`` is its span position, m."""
+
+    def __init__(self, span: float, message: str):
+        self.span = span
+        super().__init__(message)
 
 
 @dataclass(frozen=True)
@@ -125,7 +133,7 @@ def blade_mesh(length: float, nodes_per_blade: int, gauge_s=(), accelerometer_s=
 
     Raises
     ------
-    ValueError
+    StationError
         A gauge station off the blade, at its very root or tip, or two gauge stations too
         close to be resolved by separate elements (less than ``MIN_GAUGE_LENGTH L``).
     """
@@ -136,8 +144,9 @@ def blade_mesh(length: float, nodes_per_blade: int, gauge_s=(), accelerometer_s=
     for kind, values in (("gauge", gauges), ("accelerometer", accels)):
         bad = values[(values < -tol) | (values > length + tol)]
         if bad.size:
-            raise ValueError(f"a {kind} at radius {root_radius + bad[0]:.6g} m is off the "
-                             f"blade (root {root_radius:.6g} m, tip {root_radius + length:.6g} m)")
+            raise StationError(float(bad[0]), f"a {kind} at radius {root_radius + bad[0]:.6g} m "
+                               f"is off the blade (root {root_radius:.6g} m, tip "
+                               f"{root_radius + length:.6g} m)")
     accels = np.clip(accels, 0.0, length)
     # accelerometers at a gauge station sit at its gauge element's midpoint, not on a node
     node_accels = np.array([a for a in accels if not np.any(np.abs(gauges - a) <= tol)])
@@ -150,8 +159,8 @@ def blade_mesh(length: float, nodes_per_blade: int, gauge_s=(), accelerometer_s=
         if node_accels.size:
             d = min(d, float(np.min(np.abs(node_accels - g))))
         if 2.0 * d < MIN_GAUGE_LENGTH * length:
-            raise ValueError(
-                f"a strain or bending-moment station at radius {root_radius + g:.6g} m is too "
+            raise StationError(
+                float(g), f"a strain or bending-moment station at radius {root_radius + g:.6g} m is too "
                 f"close to the blade root, the tip or another station: the beam reference "
                 f"reads section loads at element midpoints and needs an element of at least "
                 f"{MIN_GAUGE_LENGTH * length:.3g} m centred on it")

@@ -246,3 +246,24 @@ def test_mesh_rejects_unresolvable_stations(gauges, accels, match):
 
     with pytest.raises(ValueError, match=match):
         blade_mesh(7.0, 5, gauges, accels, root_radius=0.4)
+
+
+@pytest.mark.parametrize(("radius", "reason"), [
+    (0.432, "too close to the blade root"),  # a gauge at the very pitch bearing
+    (7.42, "too close to the blade root, the tip"),
+])
+def test_config_rejects_a_gauge_the_reference_cannot_resolve(paper_dict, radius, reason):
+    from rotorid.config import ConfigError, parse_config
+
+    paper_dict["sensors"]["layouts"]["gauges"] = [
+        {"quantity": "strain", "direction": "flap", "radius": 2.0},
+        {"quantity": "bending_moment", "direction": "lag", "radius": radius},
+    ]
+    with pytest.raises(ConfigError) as exc:
+        parse_config(paper_dict)
+    problems = {loc: (value, why) for loc, value, why in exc.value.problems}
+    assert "sensors.layouts.gauges.1.radius" in problems, problems
+    assert reason in problems["sensors.layouts.gauges.1.radius"][1]
+    # 2 cm outboard of the bearing is a valid root gauge
+    paper_dict["sensors"]["layouts"]["gauges"][1]["radius"] = 0.452
+    parse_config(paper_dict)
