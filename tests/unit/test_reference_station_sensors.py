@@ -155,7 +155,8 @@ def test_moment_equals_the_moment_of_the_outboard_loads_on_a_turning_blade(paper
     # station of the outboard blade's gravity and inertial forces m (g - a), integrated
     # from the reference's own nodal positions and accelerations (the centrifugal part
     # dominates: this checks the accelerations as much as the moments). Flap, lag and
-    # gravity are all in play during and after the 0.5 s ramp.
+    # gravity are all in play during and after the 0.5 s ramp. The axial force balances
+    # the same loads along the span.
     rotor = dataclasses.replace(paper.rotor, n_blades=1)
     R0, L = rotor.root_radius, rotor.blade.length
     spans = np.array([0.25 * L, 0.6 * L])
@@ -186,6 +187,12 @@ def test_moment_equals_the_moment_of_the_outboard_loads_on_a_turning_blade(paper
             # (w l^2 / 8 = 0.7 N m) and the sections' rotary inertia, left out above
             np.testing.assert_allclose([flap, lag], [-m_ext @ rot[:, 1], m_ext @ rot[:, 2]],
                                        rtol=0.0, atol=1.0)
+            # the gauges' axial strain: EA eps_xx is the outboard (mostly centrifugal)
+            # tension, which the axial start-up vibration makes vary by 7 % here; 3e-4:
+            # 1 N of 12 kN between the consistent mass and this quadrature
+            n_ext = f.sum(axis=0) @ rot[:, 0]
+            np.testing.assert_allclose(res.axial_strain[k, 0, e] * rotor.blade.at("EA", s),
+                                       n_ext, rtol=3e-4, atol=0.0)
 
 
 def test_first_acceleration_sample_is_the_consistent_initial_one(paper):
