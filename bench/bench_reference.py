@@ -7,6 +7,8 @@ Usage::
     python bench/bench_reference.py --nodes         # steady tip vs beam nodes (5, 9, 17)
     python bench/bench_reference.py --dt            # steady state at dt and dt / 2
     python bench/bench_reference.py --segment       # also time the finite-segment model
+    python bench/bench_reference.py --sensors       # mesh adapted to gauges and accelerometers
+    python bench/bench_reference.py --transient     # start-up transient seen by accelerometers
 
 Prints figures only; nothing is asserted and nothing is written.
 """
@@ -21,6 +23,22 @@ import numpy as np
 from rotorid.config import load_problem, repo_root
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.segment_model import simulate_segment_reference
+from rotorid.spec import LayoutSpec, SensorSpec
+
+#: Radial stations (r/R) of the issue-12 example layout: flap gauges, lag gauges, normal and
+#: chordwise accelerometers.
+FLAP_GAUGES, LAG_GAUGES, ACCELEROMETERS = (0.2, 0.4, 0.6, 0.8), (0.3, 0.6), (0.7, 0.9)
+
+
+def gauges_accel_layout(radius: float) -> LayoutSpec:
+    """Flap strain at 4 stations, lag strain at 2, normal and chordwise accelerometers at 2."""
+    sensors = [SensorSpec(None, "strain", "flap", "local", radius=f * radius, gauge_offset=0.03)
+               for f in FLAP_GAUGES]
+    sensors += [SensorSpec(None, "strain", "lag", "local", radius=f * radius, gauge_offset=0.03)
+                for f in LAG_GAUGES]
+    sensors += [SensorSpec(None, "acceleration", d, "local", radius=f * radius)
+                for f in ACCELEROMETERS for d in ("normal", "chordwise")]
+    return LayoutSpec("gauges_accel", tuple(sensors))
 
 
 def _last_rev(res, omega):
@@ -34,6 +52,23 @@ def _steady(res, omega):
     return tip, hinges, res.thrust[last].mean(), res.lambda_i[last].mean()
 
 
+def _transient(p) -> None:
+    """Spread of the tip's specific force about its window mean after the sudden spin-up."""
+    from rotorid.reference.sensors import station_signal
+
+    rotor = dataclasses.replace(p.rotor, n_blades=1)
+    sim = dataclasses.replace(p.simulation, duration=3.0)
+    res = simulate_reference(rotor, p.aero, p.reference, sim, "gravity")
+    print(f"one blade, gravity case, {sim.duration:g} s, tip accelerometer (std in window, m/s2)")
+    for d in ("spanwise", "chordwise", "normal"):
+        f = station_signal(res, SensorSpec(None, "acceleration", d, "local",
+                                           radius=rotor.radius))[:, 0]
+        spread = [f[(res.time >= t0) & (res.time < t0 + 0.1)].std()
+                  for t0 in (0.1, 0.5, 1.0, 2.0, 2.9)]
+        print(f"  {d:9s} t0 = 0.1, 0.5, 1.0, 2.0, 2.9 s: "
+              + ", ".join(f"{s:.3g}" for s in spread))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(repo_root() / "configs" / "paper.yaml"))
@@ -41,9 +76,16 @@ def main() -> None:
     ap.add_argument("--nodes", action="store_true", help="node convergence 5, 9, 17")
     ap.add_argument("--dt", action="store_true", help="time-step convergence dt, dt/2")
     ap.add_argument("--segment", action="store_true", help="time the finite-segment model")
+    ap.add_argument("--sensors", action="store_true",
+                    help="steady state on the mesh adapted to the gauges_accel example layout")
+    ap.add_argument("--transient", action="store_true",
+                    help="tip accelerometers of one blade, gravity case, 3 s: spread per window")
     args = ap.parse_args()
 
     p = load_problem(args.config)
+    if args.transient:
+        _transient(p)
+        return
     sim = dataclasses.replace(p.simulation, duration=args.duration)
     omega = p.rotor.omega
     print(f"case {args.config}: {p.rotor.n_blades} blades, {p.reference.nodes_per_blade} nodes, "
@@ -67,6 +109,15 @@ def main() -> None:
                   f" m, lag/flap "
                   f"{np.array2string(seg.hinge_angles[last, 0, :2].mean(axis=0), precision=5)}"
                   f" rad, T {seg.thrust[last].mean():.2f} N")
+    if args.sensors:
+        layout = gauges_accel_layout(p.rotor.radius)
+        for case in ("gravity", "aero"):
+            res = simulate_reference(p.rotor, p.aero, p.reference, sim, case, layouts=[layout])
+            tip, hinges, thrust, lam = _steady(res, omega)
+            print(f"sensor mesh ({res.node_s.size} nodes) {case:8s} wall {res.wall_time:7.2f} s; "
+                  f"steady tip {np.array2string(tip, precision=6)} m, lag/flap "
+                  f"{np.array2string(hinges[:2], precision=6)} rad, T {thrust:.3f} N, "
+                  f"lambda_i {lam:.6f}")
     if args.nodes:
         for case in ("gravity", "aero"):
             for n in (5, 9, 17):
