@@ -367,8 +367,11 @@ class FilterConfig(_Section):
         "every blade (unlisted hinges start at 0; lag positive = lead, flap positive = tip "
         "up); the blades start straight along the hinged chain, turning rigidly.",
     )
-    dummy_measurements: bool = Field(
-        default=False, description="Zero-displacement dummy measurements (Naets 2015)."
+    dummy_measurements: bool | list[str] = Field(
+        default=False,
+        description="Zero-displacement dummy measurements (Naets 2015): true for every "
+        "layout, or the names of the layouts that get them (e.g. [accel]: acceleration-only "
+        "layouts drift without them, docs/filter.md).",
     )
     dummy_std: float = Field(default=1e-2, gt=0, description="Dummy measurement std, m.")
 
@@ -443,6 +446,15 @@ class Config(_Section):
                         f"no such body: the user model has elem1 ... elem{nb}",
                     )
         self._check_reference_stations(root)
+        dummy = self.filter.dummy_measurements
+        if isinstance(dummy, list):
+            for i, name in enumerate(dummy):
+                if name not in self.sensors.layouts:
+                    raise _FieldError(
+                        ("filter", "dummy_measurements", i), name,
+                        "no such layout in sensors.layouts (known: "
+                        + ", ".join(self.sensors.layouts) + ")",
+                    )
         for i, b in enumerate(self.filter.unknown_inputs):
             if int(b[4:]) > nb:
                 raise _FieldError(
@@ -762,7 +774,8 @@ def to_problem(config: Config) -> spec.Problem:
             initial_hinge_angles=tuple(
                 (k, math.radians(v)) for k, v in f.initial_hinge_angles_deg.items()
             ),
-            dummy_measurements=f.dummy_measurements,
+            dummy_measurements=(f.dummy_measurements if isinstance(f.dummy_measurements, bool)
+                                else tuple(f.dummy_measurements)),
             dummy_std=f.dummy_std,
         ),
         lift=spec.LiftSpec(n_stations=c.lift.n_stations),

@@ -416,8 +416,9 @@ class FilterSpec:
     initial_hinge_angles : tuple of (str, float)
         Initial hinge angles of the filter state, ``(kind, rad)`` pairs, the same on every
         blade; hinges not listed start at zero.
-    dummy_measurements : bool
-        Add zero-displacement dummy measurements (Naets et al. 2015).
+    dummy_measurements : bool or tuple of str
+        Add zero-displacement dummy measurements (Naets et al. 2015): to every layout
+        (True) or to the named layouts only (see :meth:`dummy_for`).
     dummy_std : float, m
     """
 
@@ -431,8 +432,13 @@ class FilterSpec:
     p0_input: float = 1e4
     initial_input: float = 0.0
     initial_hinge_angles: tuple[tuple[str, float], ...] = ()
-    dummy_measurements: bool = False
+    dummy_measurements: bool | tuple[str, ...] = False
     dummy_std: float = 1e-2
+
+    def dummy_for(self, layout: str) -> bool:
+        """True if layout ``layout`` gets the dummy measurements."""
+        d = self.dummy_measurements
+        return d if isinstance(d, bool) else layout in d
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,9 @@ class ObservabilityReport:
     n_inputs: int
     n_position_sensors: int | None
     warnings: tuple[str, ...]
+    #: Per requested target quantity (``targets`` of :func:`observability_report`), the
+    #: fraction of its scaled direction in the poorly observable subspace, 0..1.
+    target_weak_energy: tuple[tuple[str, float], ...] = ()
 
     @property
     def observable(self) -> bool:
@@ -151,7 +154,9 @@ def position_sensor_rule(n_position_sensors: int, n_inputs: int) -> list[str]:
     return []
 
 
-def _null_energy(mat: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, int]:
+def _null_energy(mat: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Singular values, per-coordinate weak energy and the weak right singular vectors
+    (rows, an orthonormal basis of the poorly observable subspace)."""
     n = mat.shape[1]
     _, s, vt = np.linalg.svd(mat, full_matrices=True)
     s_full = np.zeros(n)
@@ -159,7 +164,16 @@ def _null_energy(mat: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, 
     smax = s_full[0] if n else 0.0
     weak = s_full <= rtol * smax
     energy = np.sum(vt[weak] ** 2, axis=0) if weak.any() else np.zeros(n)
-    return s_full, energy, int(np.sum(~weak))
+    return s_full, energy, vt[weak]
+
+
+def _weak_fraction(basis: np.ndarray, c: np.ndarray) -> float:
+    """Fraction of the functional ``c`` (scaled coordinates) in the span of ``basis``."""
+    nrm = float(c @ c)
+    if nrm == 0.0 or basis.shape[0] == 0:
+        return 0.0
+    proj = basis @ c
+    return float(proj @ proj) / nrm
 
 
 def observability_report(
@@ -176,6 +190,7 @@ def observability_report(
     weak_rtol: float = 1e-6,
     weak_fraction: float = 0.1,
     n_position_sensors: int | None = None,
+    targets: Sequence[tuple[str, np.ndarray]] = (),
 ) -> ObservabilityReport:
     """Observability of the augmented system and the position-sensor rule.
 
@@ -204,6 +219,12 @@ def observability_report(
         in the poorly observable subspace.
     n_position_sensors : int, optional
         Number of position-level sensors, for the counting rule.
+    targets : sequence of (str, ndarray (n_a,))
+        Linear functionals ``c^T x_a`` the user needs (an input, a hinge angle, a tip
+        deflection...), in model units. Each gets the fraction of its scaled direction
+        ``diag(scale) c`` in the poorly observable subspace (union of both tests); a
+        functional is estimable exactly when that fraction is 0, whatever happens to the
+        individual states.
 
     Returns
     -------
@@ -233,13 +254,13 @@ def observability_report(
             H_s = np.linalg.solve(np.linalg.cholesky(R), H_s)
 
     O = observability_matrix(F_s, H_s, horizon=horizon, stride=stride)
-    s, energy_o, _ = _null_energy(O, weak_rtol)
+    s, energy_o, weak_o = _null_energy(O, weak_rtol)
     smax = s[0] if s.size else 0.0
     rank = int(np.sum(s > rtol * smax))
     cond = float(smax / s[-1]) if s.size and s[-1] > 0 else float("inf")
 
     pbh = np.vstack((F_s - np.eye(n_a), H_s))
-    _, energy_pbh, _ = _null_energy(pbh, weak_rtol)
+    _, energy_pbh, weak_pbh = _null_energy(pbh, weak_rtol)
     s_pbh = np.linalg.svd(pbh, compute_uv=False)
     pbh_rank = int(np.sum(s_pbh > rtol * s_pbh[0])) if s_pbh.size else 0
 
@@ -266,7 +287,12 @@ def observability_report(
     if n_position_sensors is not None:
         warnings += position_sensor_rule(n_position_sensors, n_p)
 
+    target_energy = tuple(
+        (name, max(_weak_fraction(weak_o, scale * c), _weak_fraction(weak_pbh, scale * c)))
+        for name, c in targets
+    )
     return ObservabilityReport(
+        target_weak_energy=target_energy,
         names=tuple(names),
         rank=rank,
         singular_values=s,
@@ -298,3 +324,93 @@ def model_observability_report(
     """
     F_a, H_a = augmented_jacobians(model, x, p, k)
     return observability_report(F_a, H_a, n_p=model.n_p, **kwargs)
+
+
+@dataclass(frozen=True)
+class ModalObservability:
+    """Result of :func:`modal_observability`.
+
+    Attributes
+    ----------
+    eigenvalues : ndarray, shape (n_slow,), complex
+        Eigenvalues of the scaled ``F_a`` whose modes live at least ``min_life`` steps.
+    information : ndarray, shape (n_slow,)
+        Evidence about each slow mode over its lifetime: ``|R^{-1/2} H v|^2 L`` for the
+        mode ``v`` normalised to one prior standard deviation and its lifetime ``L``
+        (steps, at most ``window``). Below 1 a one-sigma excursion of the mode is hidden
+        in the noise: the mode is poorly observable.
+    target_weak_energy : tuple of (str, float)
+        Per target functional, the fraction of its modal participation (slow modes,
+        squared) on poorly observable modes, 0..1.
+    """
+
+    eigenvalues: np.ndarray
+    information: np.ndarray
+    target_weak_energy: tuple[tuple[str, float], ...]
+
+
+def modal_observability(
+    F_a: np.ndarray,
+    H_a: np.ndarray,
+    targets: Sequence[tuple[str, np.ndarray]],
+    *,
+    state_scale: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    window: int = 1000,
+    min_life: float = 10.0,
+) -> ModalObservability:
+    """Which of the user's target quantities ride on modes the sensors cannot see.
+
+    A Kalman filter needs detectability, not observability: a mode that decays within a
+    few steps (the stiff axial and shear modes of the segment model, damped by BDF) is
+    harmless however poorly it is measured. Each mode ``v`` of the scaled ``F_a`` that
+    lives at least ``min_life`` steps (``L = min(1 / (1 - |lambda|), window)``; the
+    random-walk inputs and other ``|lambda| >= 1`` modes get ``window``) is scored by the
+    evidence ``|R^{-1/2} H v|^2 L`` a one-prior-sigma excursion leaves in the sensors
+    over its lifetime (PBH per eigenvalue, weighted by noise and time). A target
+    functional ``c`` (model units, e.g. an input, a tip deflection) is then split over
+    the modes, ``c^T v_k``, and its weak energy is the share on modes with evidence
+    below 1.
+
+    Parameters
+    ----------
+    F_a : ndarray, shape (n_a, n_a)
+    H_a : ndarray, shape (n_y, n_a)
+    targets : sequence of (str, ndarray (n_a,))
+    state_scale : ndarray, shape (n_a,), optional
+        Prior standard deviation of each state (model units).
+    R : ndarray, shape (n_y,), optional
+        Measurement noise variances.
+    window : int
+        Longest lifetime counted, steps (e.g. one second of samples).
+    min_life : float
+        Modes living fewer steps are ignored.
+
+    Returns
+    -------
+    ModalObservability
+    """
+    F_a = np.asarray(F_a, dtype=float)
+    H_a = np.asarray(H_a, dtype=float)
+    n_a = F_a.shape[0]
+    scale = np.ones(n_a) if state_scale is None else np.asarray(state_scale, dtype=float)
+    F_s = F_a * scale[None, :] / scale[:, None]
+    H_s = H_a * scale[None, :]
+    if R is not None:
+        H_s = H_s / np.sqrt(np.asarray(R, dtype=float))[:, None]
+    lam, V = np.linalg.eig(F_s)
+    V = V / np.linalg.norm(V, axis=0, keepdims=True)
+    mod = np.abs(lam)
+    with np.errstate(divide="ignore"):
+        life = np.where(mod < 1.0, 1.0 / np.maximum(1.0 - mod, 1e-300), np.inf)
+    life = np.minimum(life, float(window))
+    slow = life >= min_life
+    info = np.sum(np.abs(H_s @ V[:, slow]) ** 2, axis=0) * life[slow]
+    weak = info < 1.0
+    # modal coordinates of a functional: c^T x = sum_k (c^T v_k) m_k
+    out = []
+    for name, c in targets:
+        a = np.abs((scale * np.asarray(c, dtype=float)) @ V[:, slow]) ** 2
+        tot = float(a.sum())
+        out.append((name, float(a[weak].sum()) / tot if tot > 0 else 0.0))
+    return ModalObservability(lam[slow], info, tuple(out))

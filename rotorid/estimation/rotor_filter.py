@@ -60,7 +60,7 @@ from rotorid.estimation._rotor_kernels import blade_step, full_step_jacobians
 from rotorid.estimation.akf import FilterState, check_covariance, predict, update
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import MeasureResult, StepResult
-from rotorid.estimation.observability import observability_report
+from rotorid.estimation.observability import modal_observability, observability_report
 from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
 from rotorid.multibody.sensors import blade_measure, measure_series, sensor_table
 from rotorid.multibody.system import (
@@ -252,6 +252,7 @@ class RotorEstimate:
     state_names: list[str]
     warnings: list[str]
     constraint_residual: float
+    observability: ObservabilitySummary | None = None
     #: Mean modified-Newton iterations and exact Jacobian evaluations per blade step.
     newton_iterations_per_step: float = float("nan")
     jacobians_per_step: float = float("nan")
@@ -334,12 +335,13 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         FilterState(z0[slices[b]].copy(), np.full(n_p, pb.filter.initial_input), P0.copy())
         for b in range(n_bl)
     ]
-    warnings = _observability_warnings(models[0], states[0], Qd, Rd, layout, pb)
     dummy = None
-    if pb.filter.dummy_measurements:
+    if pb.filter.dummy_for(layout.name):
         # Dummy zero-displacement measurements on the vertical displacement of the input
         # bodies relative to the rigid rotor plane (Naets et al. 2015).
         dummy = [um.q_index(i) + 2 for i in um.input_bodies]
+    obs = _observability_warnings(models[0], states[0], Qd, Rd, layout, pb, dummy)
+    warnings = obs.warnings
 
     X = np.empty((n_t, n_bl, n_x))
     Pp = np.empty((n_t, n_bl, n_p))
@@ -502,7 +504,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         position_fixed=pos_f, velocity_fixed=vel_f, position_rotating=pos_r,
         velocity_rotating=vel_r, velocity_cov_rotating=vcov,
         state_names=models[0].state_names() + [f"p.{b}" for b in pb.filter.unknown_inputs],
-        warnings=warnings, constraint_residual=worst_constraint,
+        warnings=warnings, constraint_residual=worst_constraint, observability=obs,
         newton_iterations_per_step=float(sum(m._ref[2] for m in models)) / n_blade_steps,
         jacobians_per_step=float(sum(m._ref[3] for m in models)) / n_blade_steps,
     )
@@ -546,14 +548,100 @@ def tangent_basis(model: BladeFilterModel, x: np.ndarray) -> tuple[np.ndarray, l
     return np.stack(cols, axis=1), names
 
 
-def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
+@dataclass(frozen=True)
+class ObservabilitySummary:
+    """The estimate stage's observability findings (``observability/`` in the artefact).
+
+    Attributes
+    ----------
+    warnings : list of str
+        What the user should act on (printed by the stage).
+    state_names : list of str
+        Independent augmented states (:func:`tangent_basis` + inputs).
+    weak_energy : ndarray, shape (n_min,)
+        Per state, the fraction in the poorly observable subspace (0..1).
+    target_names : list of str
+        The quantities the user asked for: inputs, hinge angles, tip deflection, the
+        body velocities the lift reconstruction uses.
+    target_weak_energy : ndarray, shape (n_targets,)
+    rank : int
+        Of the scaled observability matrix (stride 20 steps).
+    """
+
+    warnings: list[str]
+    state_names: list[str]
+    weak_energy: np.ndarray
+    target_names: list[str]
+    target_weak_energy: np.ndarray
+    rank: int
+
+
+def _targets(model: BladeFilterModel, x: np.ndarray, input_names) -> list[tuple[str, np.ndarray]]:
+    """Functionals ``c`` (n_a,) of what the user needs from the filter, at state ``x``.
+
+    Unknown inputs, hinge angles, tip deflection (hub-rotating in-plane ``i2`` and
+    out-of-plane ``i3``) and the out-of-plane velocity ``v_i3`` of every body (the lift
+    reconstruction's angle of attack, :mod:`rotorid.lift`). The in-plane ``v_i2`` is left
+    out: it is the prescribed ``Omega r`` to within its prior (1 cm/s against ~40 m/s,
+    < 0.1 % of the lift), and the lag angle covers its elastic part.
+    """
+    um = model.um
+    n_x, n_p = model.n_x, model.n_p
+    n_a = n_x + n_p
+    out: list[tuple[str, np.ndarray]] = []
+    for j, name in enumerate(input_names):
+        c = np.zeros(n_a)
+        c[n_x + j] = 1.0
+        out.append((f"input p.{name}", c))
+    for h, kind in enumerate(um.chain.kinds):
+        c = np.zeros(n_a)
+        c[h] = 1.0
+        out.append((f"{kind} hinge angle", c))
+    from rotorid.multibody.quaternion import rotation_matrix_derivatives
+
+    psi = blade_azimuth(um, model.blade, 0.0)
+    Rt = np.array([[np.cos(psi), np.sin(psi), 0.0], [-np.sin(psi), np.cos(psi), 0.0],
+                   [0.0, 0.0, 1.0]])
+    last = um.n_bodies - 1
+    o = um.q_index(last)
+    dR = rotation_matrix_derivatives(np.ascontiguousarray(x[o + 3 : o + 7]))
+    for row, label in ((2, "out of plane"), (1, "in plane")):
+        c = np.zeros(n_a)
+        c[o : o + 3] = Rt[row]
+        for k in range(4):
+            c[o + 3 + k] = Rt[row] @ (dR[k] @ um.c_outer[last])
+        out.append((f"tip deflection {label}", c))
+    for i in range(um.n_bodies):
+        ov = um.n_q + um.v_index(i)
+        c = np.zeros(n_a)
+        c[ov : ov + 3] = Rt[2]
+        out.append((f"elem{i + 1} velocity i3 (lift)", c))
+    return out
+
+
+def _observability_warnings(model, state, Qd, Rd, layout, pb, dummy=None) -> ObservabilitySummary:
     """Observability of the linearised augmented blade system at the initial state, on
-    its independent states (see :func:`tangent_basis`), plus the seed's counting rule."""
+    its independent states (see :func:`tangent_basis`), plus the seed's counting rule.
+
+    The warnings speak about what the user asked for (:func:`_targets`): a target is
+    poorly observable when more than 10 % of its scaled direction lies in the poorly
+    observable subspace. Individual states that are poorly observable but do not
+    affect any target (axial stretch of the stiff interface springs, the Euler-parameter
+    directions of spin about the span...) are listed in the artefact, not printed.
+    """
     from rotorid.estimation.observability import augmented_jacobians
 
-    n_pos = sum(1 for s in layout.sensors if s.quantity == "position")
+    n_dummy = 0 if dummy is None else len(dummy)
+    n_pos = model.table.n_position_level + n_dummy
     F_a, H_a = augmented_jacobians(model, state.x, state.p, 0)
     model._lu = None  # the check stepped the model: the filter starts afresh
+    R = np.asarray(Rd, dtype=float)
+    if n_dummy:
+        # the dummy zero-displacement rows are measurements for the filter too
+        Hd = np.zeros((n_dummy, H_a.shape[1]))
+        Hd[np.arange(n_dummy), dummy] = 1.0
+        H_a = np.vstack((H_a, Hd))
+        R = np.concatenate((R, np.full(n_dummy, pb.filter.dummy_std**2)))
     T, names = tangent_basis(model, state.x)
     n_x, n_p = model.n_x, model.n_p
     Ta = np.zeros((n_x + n_p, T.shape[1] + n_p))
@@ -564,22 +652,39 @@ def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
     H_min = H_a @ Ta
     scale = np.sqrt(np.abs(Ta_pinv @ np.diagonal(state.P)))
     scale[scale == 0] = 1.0
+    targets = [(nm, Ta.T @ c) for nm, c in _targets(model, state.x, pb.filter.unknown_inputs)]
+    all_names = names + [f"p.{b}" for b in pb.filter.unknown_inputs]
     rep = observability_report(
-        F_min, H_min, n_p=n_p,
-        names=names + [f"p.{b}" for b in pb.filter.unknown_inputs],
-        state_scale=scale, R=Rd, stride=20, n_position_sensors=n_pos,
+        F_min, H_min, n_p=n_p, names=all_names, state_scale=scale, R=R, stride=20,
+        n_position_sensors=n_pos, targets=targets,
     )
-    out = [w for w in rep.warnings if "observable" not in w]  # the counting rule
-    weak = list(rep.poorly_observable)
-    if weak:
-        inputs = [n for n in weak if n.startswith("p.")]
-        shown = ", ".join(inputs + [n for n in weak if not n.startswith("p.")][:6])
-        more = len(weak) - min(len(weak), len(inputs) + 6)
-        out.append(
-            f"{len(weak)} of {len(names) + n_p} independent augmented states are poorly "
-            f"observable (rank {rep.rank}, stride 20 steps): {shown}"
-            + (f" and {more} more" if more > 0 else "")
-            + ("; the unknown inputs are observable" if not inputs else
-               "; UNKNOWN INPUTS AMONG THEM: their estimates are unreliable")
-        )
-    return out
+    # modes that die out within 0.1 s are detectable whatever the sensors (their error
+    # decays); evidence is counted over at most one second
+    modal = modal_observability(F_min, H_min, targets, state_scale=scale, R=R,
+                                window=int(round(1.0 / pb.simulation.dt)),
+                                min_life=0.1 / pb.simulation.dt)
+    out = [w for w in rep.warnings if "observable" not in w and "identifiable" not in w]
+    weak_t = [(nm, e) for nm, e in modal.target_weak_energy if e > 0.1]
+    if weak_t:
+        groups: dict[str, list[str]] = {}
+        for nm, e in weak_t:
+            key = ("inputs" if nm.startswith("input") else "lift" if "(lift)" in nm
+                   else "other")
+            groups.setdefault(key, []).append(f"{nm} ({100 * e:.0f} % unobservable)")
+        advice = []
+        if "inputs" in groups or "lift" in groups:
+            advice.append("their estimates follow the prior and the process noise, not the "
+                          "sensors: add position-level sensors (strain gauges or "
+                          "displacements) on the bodies carrying the inputs, at least one "
+                          "per unknown input")
+        else:
+            advice.append("the inputs and the lift are unaffected")
+        listed = "; ".join(v for k in ("inputs", "lift", "other") for v in groups.get(k, []))
+        out.append(f"poorly observable from layout {layout.name!r}: {listed}; "
+                   + "; ".join(advice) + " (per-state list: observability/ in the artefact)")
+    return ObservabilitySummary(
+        warnings=out, state_names=all_names, weak_energy=np.asarray(rep.weak_energy),
+        target_names=[nm for nm, _ in modal.target_weak_energy],
+        target_weak_energy=np.array([e for _, e in modal.target_weak_energy]),
+        rank=rep.rank,
+    )

@@ -21,7 +21,7 @@ from rotorid.stages.base import StageContext, StageOutcome, run_cached
 from rotorid.stages.reference import OUTPUT as REFERENCE_OUTPUT
 from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: observability/ group, per-channel units (issue 12)
 
 
 def state_unit(name: str) -> str:
@@ -112,6 +112,7 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         for w in est.warnings:
             ctx.say(f"[yellow]warning[/] {escape(f'[{layout}]')}: {escape(w)}")
         sim_seconds = n_steps * pb.simulation.dt
+        units = [sen.units for _ in range(pb.rotor.n_blades) for sen in lay.sensors]
         datasets: dict[str, Any] = {
             "time": (pb.simulation.time, "s"),
             "x": (est.x, "per component: state_units"),
@@ -123,13 +124,12 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             "P_input": (est.P_input, "N^2"),
             "channels": {
                 "names": (np.array(names, dtype=str), "-"),
-                "units": (np.array(["m" if "/position/" in n else "m/s" for n in names],
-                                   dtype=str), "-"),
-                "measured": (ys, "m or m/s"),
-                "predicted": (est.y_pred, "m or m/s"),
-                "estimated": (est.y_post, "m or m/s"),
+                "units": (np.array(units, dtype=str), "-"),
+                "measured": (ys, "per channel: channels/units"),
+                "predicted": (est.y_pred, "per channel: channels/units"),
+                "estimated": (est.y_post, "per channel: channels/units"),
             },
-            "innovations": (est.innovations, "m or m/s"),
+            "innovations": (est.innovations, "per channel: channels/units"),
             "nis": (est.nis, "-"),
             "bodies": {
                 "radius": (est.body_radius, "m"),
@@ -140,6 +140,15 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
                 "velocity_cov_rotating": (est.velocity_cov_rotating, "m^2/s^2"),
             },
         }
+        obs = est.observability
+        if obs is not None:
+            # the full per-state list behind the printed warnings (docs/filter.md)
+            datasets["observability"] = {
+                "state_names": (np.array(obs.state_names, dtype=str), "-"),
+                "weak_energy": (obs.weak_energy, "1"),
+                "target_names": (np.array(obs.target_names, dtype=str), "-"),
+                "target_weak_energy": (obs.target_weak_energy, "1"),
+            }
         attrs = {
             "layout": layout,
             "wall_seconds_filter": wall,
