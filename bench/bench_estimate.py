@@ -1,7 +1,8 @@
 """Rotor filter throughput on the paper case (seed Tables 1 and 3), at the config's dt.
 
-Plain script: prints a table, asserts nothing. Run ``.venv/bin/python bench/bench_estimate.py
-[--duration 2.0] [--layout table3]``. The measurements come from a short Exudyn reference
+Plain script: prints a table per layout, asserts nothing. Run
+``.venv/bin/python bench/bench_estimate.py [--duration 2.0] [--layout table3 gauges_accel]``
+(strain gauges and accelerometers: dense measurement rows, input feed-through). The measurements come from a short Exudyn reference
 run of the same config (its time is not counted). Also prints FilterPy's linear
 ``predict`` + ``update`` per step at the same state and measurement sizes, the cost of the
 filter algebra alone. The rotor filter runs one thread per blade when there are several
@@ -58,8 +59,8 @@ def _set_affinity(cpus: set[int]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--config", default="configs/paper.yaml")
-    ap.add_argument("--layout", default="table3")
+    ap.add_argument("--config", default="configs/paper_corotating.yaml")
+    ap.add_argument("--layout", nargs="+", default=["table3", "gauges_accel"])
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per setting (median)")
     args = ap.parse_args()
@@ -70,10 +71,15 @@ def main() -> None:
         aero_ramp=min(pb.simulation.aero_ramp, args.duration / 2),
     )
     pb = dataclasses.replace(pb, simulation=sim)
-    lay = pb.layout(args.layout)
+    lays = [pb.layout(name) for name in args.layout]
     ref = simulate_reference(pb.rotor, pb.aero, pb.reference, sim, "aero",
-                             bodies_per_blade=pb.user_model.bodies_per_blade)
+                             bodies_per_blade=pb.user_model.bodies_per_blade, layouts=lays)
     assert pb.noise is not None
+    for lay in lays:
+        _bench_layout(pb, sim, lay, ref, args)
+
+
+def _bench_layout(pb, sim, lay, ref, args) -> None:
     ch = sample_sensors(ref, [lay], pb.user_model.bodies_per_blade, pb.noise,
                         np.random.default_rng(pb.noise.seed))
     names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
@@ -94,7 +100,7 @@ def main() -> None:
     n_x = est.x.shape[2]
     n_p = est.p.shape[2]
     fp = filterpy_step_seconds(n_x + n_p, len(lay.sensors))
-    table = Table(title=f"rotor filter, {args.config}, layout {args.layout}, dt = {sim.dt} s, "
+    table = Table(title=f"rotor filter, {args.config}, layout {lay.name}, dt = {sim.dt} s, "
                         f"{args.duration} s (median of {args.repeat})")
     table.add_column("quantity")
     table.add_column("value", justify="right")

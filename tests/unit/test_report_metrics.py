@@ -215,8 +215,10 @@ def test_missing_and_outdated_artefacts_are_clear_errors(tmp_path):
     (tmp_path / "lift_table3.h5").unlink()
     with pytest.raises(ArtefactError, match=r"lift_table3\.h5: missing.*reconstruct-lift --layout table3"):
         load_inputs(tmp_path)
-    with pytest.raises(ArtefactError, match="schema version 1"):
-        load_inputs(tmp_path, layouts=["table2"], schema_versions={**SCHEMA_VERSIONS, "estimate": 2})
+    sv = SCHEMA_VERSIONS["estimate"]
+    with pytest.raises(ArtefactError, match=f"schema version {sv}"):
+        load_inputs(tmp_path, layouts=["table2"],
+                    schema_versions={**SCHEMA_VERSIONS, "estimate": sv + 1})
     (tmp_path / "user_model.h5").unlink()
     with pytest.raises(ArtefactError, match="rotorid simulate-user-model"):
         load_inputs(tmp_path, layouts=["table2"])
