@@ -27,7 +27,7 @@ from numba import njit
 
 from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.multibody.jacobian import blade_jacobian
-from rotorid.multibody.sensors import blade_measure
+from rotorid.multibody.sensors import measure_with_dynamics
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
 from rotorid.multibody.system import blade_residual_only
 
@@ -215,11 +215,12 @@ def solve_newton(blocks, r, out):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                    beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E,
-                   blocks, r):  # pragma: no cover
+                   blocks, r, keep, J_keep):  # pragma: no cover
     """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``, factorised into ``blocks``.
 
-    Writes the residual into ``r`` (n,). Returns ``dr/dP`` of the bodies, shape (n, N),
-    and False if ``J_new`` is singular.
+    Writes the residual into ``r`` (n,), and with ``keep`` the plain ``dr/dz`` into
+    ``J_keep`` (n, n) (the accelerometers' Jacobian). Returns ``dr/dP`` of the bodies,
+    shape (n, N), and False if ``J_new`` is singular.
     """
     N = mass.shape[0]
     n = zb.shape[0]
@@ -230,6 +231,8 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
     blade_residual_only(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                         beta, chain_par, hinge_damp, P_body, c_ac, np.zeros((N, 3)),
                         np.zeros(3), False, r)
+    if keep:
+        J_keep[:, :] = J
     for i in range(n):
         J[i, i] += (a0 / h) * E[i]
     if w != 0.0:
@@ -250,7 +253,7 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
 def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, inertia,
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
-               z_prev):  # pragma: no cover
+               z_prev, keep, J_keep, Jp_keep, zdot_keep):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -281,6 +284,11 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     dx : (n,) ``G(-omega h) x - x_prev``; dp : (n_p,) ``p - p_prev``; dg : m/s^2, the
         change of ``g_eff``; z_prev : (n,) the previous step's converged state (all only
         read with ``use_pred``)
+    keep : bool
+        Also return the step's exact ``dr/dz`` (``J_keep`` (n, n), the one that gives F
+        and G), ``dr/dP`` (``Jp_keep`` (n, N)) and the converged BDF rate (``zdot_keep``
+        (n,)): what the accelerometers need (:func:`rotorid.multibody.sensors.
+        measure_with_dynamics`).
 
     Returns
     -------
@@ -341,7 +349,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, blocks, r)
+                                  h, w, E, blocks, r, keep, J_keep)
         if not good:
             return False
         ref[0] = psi
@@ -382,7 +390,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             ref[3] += 1.0
             Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                       c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
-                                      a0, h, w, E, blocks, r)
+                                      a0, h, w, E, blocks, r, keep, J_keep)
             if not good:
                 ref[1] = 0.0
                 return False
@@ -414,11 +422,14 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, blocks, r)
+                                  h, w, E, blocks, r, keep, J_keep)
         if not good:
             ref[1] = 0.0
             return False
         ref[0] = psi
+    if keep:
+        Jp_keep[:, :] = Jp
+        _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot_keep)
     Sinv = blocks[3]
     Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
     row = np.empty(n)
@@ -736,6 +747,15 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         r_diag[n_s + i] = dummy_std**2
     Hd = np.zeros((n_s, n_a))
     y_pred = np.empty(n_s)
+    keep = False
+    for i in range(n_s):
+        if kinds[i] == 2:
+            keep = True
+    nk = n_x if keep else 1
+    J_keep = np.zeros((nk, nk))
+    Jp_keep = np.zeros((nk, N))
+    zdot_keep = np.zeros(nk)
+    r_acc = np.zeros(nk)
     offset = 2.0 * np.pi * blade / n_blades
     for k in range(k0, k1):
         status[1] = k
@@ -758,7 +778,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         ok = blade_step(x, P_body, t_new, h, omega * t_new + offset, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev)
+                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
+                        keep, J_keep, Jp_keep, zdot_keep)
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -779,9 +800,19 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
             return
         # -- measurement at t_{k+1} (BladeFilterModel.measure) and update (akf.update)
         psi_m = omega * t_new + offset
-        blade_measure(z, P_body, psi_m, omega, nh, mass, inertia, c_in, c_out, kst, beta,
-                      chain_par, hinge_damp, c_ac, input_bodies, kinds, sints, sfloats,
-                      y_pred, Hd, True)
+        if keep:
+            # the converged step's residual vanishes: the forces other than gravity are
+            # E (zdot + g e_z) on the body rows (multibody.sensors.measure_with_dynamics)
+            nq = nh + 7 * N
+            for b in range(N):
+                ov = nq + nh + 6 * b
+                for a in range(3):
+                    r_acc[ov + a] = -mass[b] * zdot_keep[ov + a]
+                    r_acc[ov + 3 + a] = -inertia[b, a] * zdot_keep[ov + 3 + a]
+                r_acc[ov + 2] -= mass[b] * g_eff[k + 1]
+        measure_with_dynamics(z, psi_m, nh, mass, inertia, c_in, c_out, kst, chain_par,
+                              input_bodies, kinds, sints, sfloats, r_acc, J_keep, Jp_keep,
+                              y_pred, Hd, True)
         for i in range(n_s):
             cc = 0
             if kinds[i] == 0:

@@ -178,7 +178,8 @@ class BladeFilterModel:
             np.ascontiguousarray(x, dtype=float), P_body, t_new, h,
             blade_azimuth(um, self.blade, t_new), g_eff, *self._consts, self._tol,
             self._max_iter, self._blocks, self._ref, z, Phi, Gb, np.zeros(m), False,
-            np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n),
+            np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n), False, np.zeros((1, 1)),
+            np.zeros((1, 1)), np.zeros(1),
         )
         if not ok:
             raise FilterDiverged(f"user-model Newton did not converge (blade {self.blade})", step=k)

@@ -313,22 +313,10 @@ def blade_measure(z, P_body, psi, omega, nh, mass, inertia, c_in, c_out, kst, be
     """
     n = z.shape[0]
     N = mass.shape[0]
-    n_s = kinds.shape[0]
-    n_p = input_bodies.shape[0]
-    if want_h:
-        H[:, :] = 0.0
-    has_bend = False
     has_acc = False
-    for i in range(n_s):
-        if kinds[i] == 1:
-            has_bend = True
-        elif kinds[i] == 2:
+    for i in range(kinds.shape[0]):
+        if kinds[i] == 2:
             has_acc = True
-    nb_ = N + 1 if has_bend else 1
-    Mi = np.zeros((nb_, 3))
-    dMi = np.zeros((nb_, 3, n if has_bend else 1))
-    if has_bend:
-        interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, Mi, dMi)
     r = np.zeros(n if has_acc else 1)
     J = np.zeros((n, n) if has_acc and want_h else (1, 1))
     Jp = np.zeros((n, N) if has_acc and want_h else (1, 1))
@@ -340,6 +328,39 @@ def blade_measure(z, P_body, psi, omega, nh, mass, inertia, c_in, c_out, kst, be
         if want_h:
             blade_jacobian(z, np.zeros(n), psi, omega, nh, mass, inertia, c_in, c_out, kst,
                            beta, chain_par, hinge_damp, P_body, c_ac, J, Jp)
+    measure_with_dynamics(z, psi, nh, mass, inertia, c_in, c_out, kst, chain_par,
+                          input_bodies, kinds, ints, floats, r, J, Jp, y, H, want_h)
+
+
+@njit(cache=True, nogil=True)
+def measure_with_dynamics(z, psi, nh, mass, inertia, c_in, c_out, kst, chain_par,
+                          input_bodies, kinds, ints, floats, r, J, Jp, y, H,
+                          want_h):  # pragma: no cover
+    """:func:`blade_measure` with the dynamics supplied: ``r`` (n,) the residual at
+    ``vdot = 0`` with gravity off (only its body dynamic rows are read), ``J`` (n, n)
+    and ``Jp`` (n, N) its exact ``dr/dz`` and ``dr/dP`` (read only for accelerometers
+    and ``want_h``).
+
+    The compiled filter loop passes the Jacobian of its step and ``r = -E (zdot + g
+    e_z)`` from the converged BDF rate (at a converged step the residual vanishes, so
+    the DAE's acceleration is the BDF's, to the Newton tolerance): no extra model
+    evaluation.
+    """
+    n = z.shape[0]
+    N = mass.shape[0]
+    n_s = kinds.shape[0]
+    n_p = input_bodies.shape[0]
+    if want_h:
+        H[:, :] = 0.0
+    has_bend = False
+    for i in range(n_s):
+        if kinds[i] == 1:
+            has_bend = True
+    nb_ = N + 1 if has_bend else 1
+    Mi = np.zeros((nb_, 3))
+    dMi = np.zeros((nb_, 3, n if has_bend else 1))
+    if has_bend:
+        interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, Mi, dMi)
     cps, sps = np.cos(psi), np.sin(psi)
     nq = nh + 7 * N
     for i in range(n_s):
