@@ -156,3 +156,16 @@ def test_distribution_must_end_at_blade_length(paper_dict):
     paper_dict["blade"]["distribution"] = {"span": [0.0, 5.0], "EA": [1e8, 1e8]}
     locs = [p[0] for p in _problems(paper_dict)]
     assert "blade" in locs
+
+
+def test_dummy_measurements_per_layout(paper_dict):
+    """filter.dummy_measurements: true/false for every layout or a list of layout names;
+    an unknown name is refused naming the field and the known layouts."""
+    p = to_problem(parse_config(paper_dict))
+    assert p.filter.dummy_for("accel") and not p.filter.dummy_for("table3")
+    paper_dict["filter"]["dummy_measurements"] = True
+    assert to_problem(parse_config(paper_dict)).filter.dummy_for("table3")
+    paper_dict["filter"]["dummy_measurements"] = ["table3", "acel"]
+    probs = _problems(paper_dict)
+    assert any(f == "filter.dummy_measurements.1" and "acel" in v and "accel" in r
+               for f, v, r in probs), probs
