@@ -37,6 +37,13 @@ with a missing measurement, and any step the compiled loop cannot complete, are 
 by the Python path (:func:`rotorid.estimation.akf.predict` / ``update`` on
 :class:`BladeFilterModel`), which handles dropouts and raises the canonical errors.
 
+Measurements
+------------
+Every sensor kind (body-centre positions and velocities, strain and bending moment at a
+station, accelerometers with their input feed-through) is predicted by one kernel,
+:func:`rotorid.multibody.sensors.blade_measure`, with exact ``H = [C, D]``; the compiled
+loop packs its rows sparse for the Joseph update (``docs/filter.md``).
+
 Constraints
 -----------
 The only position-level constraints are the Euler-parameter norms. The prediction
@@ -85,7 +92,8 @@ class BladeFilterModel:
         Built with the filter's input bodies.
     blade : int
     sensors : tuple of SensorSpec
-        The layout's sensors (all on this blade).
+        The layout's sensors (replicated on this blade): any of position, velocity,
+        strain, bending_moment, acceleration (:mod:`rotorid.multibody.sensors`).
     dt : float, s
     exc : Excitation
         Gravity ramp; no aerodynamics.
