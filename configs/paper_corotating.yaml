@@ -111,7 +111,7 @@ filter:
   initial_input: 0.0
   initial_hinge_angles_deg: {}   # by hinge kind, deg, e.g. {flap: -1.7, lag: -1.8}
   dummy_measurements: [accel]   # acceleration-only layouts drift without them (docs/filter.md)
-  dummy_std: 0.5           # m: loose, only against the drift (the blade cones ~0.2 m)
+  dummy_std: 0.02          # m: elastic offset of elem3/elem4 from the hinged chord line (docs/results.md)
 
 lift:
   n_stations: 50

@@ -689,7 +689,7 @@ def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real):  # pragma: no cove
 def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status,
                  blocks_save, ref_save, blade, n_blades, h, omega, w, a0, a1, g_eff, nh, mass,
                  inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies,
-                 E, tol, max_iter, blocks, ref, Qd, Rd, kinds, sints, sfloats, dummy,
+                 E, tol, max_iter, blocks, ref, Qd, Rd, kinds, sints, sfloats,
                  dummy_std, quat, vidx):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
@@ -713,7 +713,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     n_p = n_a - n_x
     N = mass.shape[0]
     n_s = ys.shape[1]
-    n_d = dummy.shape[0]
+    n_d = kinds.shape[0] - n_s  # the table's rows beyond the channels: dummies
     m = n_s + n_d
     x = X[k0, blade].copy()
     p = Pp[k0, blade].copy()
@@ -731,7 +731,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     z_prev = np.empty(n_x)
     dx = np.empty(n_x)
     dpv = np.empty(n_p)
-    # H in the sparse form of joseph_update_sparse; dummy rows select one state
+    # H in the sparse form of joseph_update_sparse; the dummy rows are pseudo-sensors
+    # of the table (multibody.sensors.dummy_table) measured as 0
     K = n_a
     hi = np.zeros((m, K), np.int64)
     hv = np.zeros((m, K))
@@ -741,12 +742,9 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     for i in range(n_s):
         r_diag[i] = Rd[i]
     for i in range(n_d):
-        hi[n_s + i, 0] = dummy[i]
-        hv[n_s + i, 0] = 1.0
-        cnt[n_s + i] = 1
         r_diag[n_s + i] = dummy_std**2
-    Hd = np.zeros((n_s, n_a))
-    y_pred = np.empty(n_s)
+    Hd = np.zeros((m, n_a))
+    y_pred = np.empty(m)
     keep = False
     for i in range(n_s):
         if kinds[i] == 2:
@@ -813,7 +811,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         measure_with_dynamics(z, psi_m, nh, mass, inertia, c_in, c_out, kst, chain_par,
                               input_bodies, kinds, sints, sfloats, r_acc, J_keep, Jp_keep,
                               y_pred, Hd, True)
-        for i in range(n_s):
+        for i in range(m):
             cc = 0
             if kinds[i] == 0:
                 # the three components of the measured vector, zeros included (the
@@ -830,9 +828,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
                         hv[i, cc] = v_
                         cc += 1
             cnt[i] = cc
-            nu[i] = ys[k + 1, i] - y_pred[i]
-        for i in range(n_d):
-            nu[n_s + i] = -z[dummy[i]]
+            nu[i] = (ys[k + 1, i] if i < n_s else 0.0) - y_pred[i]
         Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, cnt, nu,
                                                                        r_diag, n_s)
         if not ok2:
@@ -868,7 +864,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         for i in range(vidx.shape[0]):
             for j in range(vidx.shape[0]):
                 Pv[k + 1, blade, i, j] = Pu[vidx[i], vidx[j]]
-        ypred[k + 1] = y_pred
+        ypred[k + 1] = y_pred[:n_s]
         innov[k + 1] = nu[:n_s]
         nis[k + 1] = nis_b
     status[0] = STOP_NONE

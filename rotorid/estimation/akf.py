@@ -27,7 +27,7 @@ import numpy as np
 
 from rotorid.estimation import _kernels
 from rotorid.estimation.errors import FilterDiverged
-from rotorid.estimation.model import DiscreteModel
+from rotorid.estimation.model import DiscreteModel, MeasureResult
 
 # A covariance diagonal more negative than this fraction of the largest diagonal entry
 # cannot come from round-off of the Joseph update: treated as divergence.
@@ -271,6 +271,7 @@ def update(
     *,
     dummy_indices: Sequence[int] | np.ndarray | None = None,
     dummy_std: float = 1e-2,
+    dummy_measure: Callable[[np.ndarray, np.ndarray, int], MeasureResult] | None = None,
 ) -> tuple[FilterState, Diagnostics]:
     """Correction with the measurement ``y`` at step ``k`` (seed eq. 4).
 
@@ -291,6 +292,10 @@ def update(
         displacement and input when few position-level sensors are available).
     dummy_std : float
         Standard deviation of the dummy measurements (units of those states).
+    dummy_measure : callable, optional
+        ``dummy_measure(x, p, k) -> MeasureResult``: dummy measurements that are functions
+        of the state (pseudo-sensors measured as 0 with std ``dummy_std``), e.g. the
+        rotor's elastic offsets; alternative to ``dummy_indices``. Not in the NIS.
 
     Returns
     -------
@@ -354,6 +359,22 @@ def update(
             Rn = np.zeros((n_u + n_d, n_u + n_d))
             Rn[:n_u, :n_u] = Ru
             Rn[np.arange(n_u, n_u + n_d), np.arange(n_u, n_u + n_d)] = rd
+            Ru = Rn
+    if dummy_measure is not None:
+        md = dummy_measure(x, p, k)
+        Hdm = (np.concatenate((md.H_x, md.H_p), axis=1) if n_a > n_x
+               else np.asarray(md.H_x, float))
+        n_dm = Hdm.shape[0]
+        Hu = np.concatenate((Hu, Hdm), axis=0)
+        nu = np.concatenate((nu, -np.asarray(md.y, dtype=float)))  # pseudo-measurement 0
+        rdm = np.full(n_dm, dummy_std**2)
+        if Ru.ndim == 1:
+            Ru = np.concatenate((Ru, rdm))
+        else:
+            n0 = Ru.shape[0]
+            Rn = np.zeros((n0 + n_dm, n0 + n_dm))
+            Rn[:n0, :n0] = Ru
+            Rn[np.arange(n0, n0 + n_dm), np.arange(n0, n0 + n_dm)] = rdm
             Ru = Rn
     m = Hu.shape[0]
     S_out = np.full((n_y, n_y), np.nan)

@@ -69,7 +69,13 @@ from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import MeasureResult, StepResult
 from rotorid.estimation.observability import modal_observability, observability_report
 from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
-from rotorid.multibody.sensors import blade_measure, measure_series, sensor_table
+from rotorid.multibody.sensors import (
+    SensorTable,
+    blade_measure,
+    dummy_table,
+    measure_series,
+    sensor_table,
+)
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -97,6 +103,10 @@ class BladeFilterModel:
     dt : float, s
     exc : Excitation
         Gravity ramp; no aerodynamics.
+    dummy_bodies : tuple of int
+        0-based bodies whose elastic offset from the hinged chord line gets a dummy
+        zero measurement (:meth:`measure_dummy`; Naets et al. 2015 adapted to a coned
+        rotor, ``docs/filter.md``).
     """
 
     def __init__(
@@ -106,6 +116,7 @@ class BladeFilterModel:
         sensors: tuple[SensorSpec, ...],
         dt: float,
         exc: Excitation,
+        dummy_bodies: tuple[int, ...] = (),
     ):
         self.um = model
         self.blade = blade
@@ -133,6 +144,19 @@ class BladeFilterModel:
         self._max_iter = 4 * model.spec.newton_max_iterations
         # the layout as the measurement kernel's table (multibody.sensors.blade_measure)
         self.table = sensor_table(model, sensors)
+        self.dummy = dummy_table(model, dummy_bodies)
+        # the compiled loop measures channels and dummies with one table
+        self.table_all = SensorTable(
+            np.concatenate((self.table.kinds, self.dummy.kinds)),
+            np.concatenate((self.table.ints, self.dummy.ints)),
+            np.concatenate((self.table.floats, self.dummy.floats)),
+        )
+        self._dummy_consts = (
+            model.rotor.omega, nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
+            model.c_outer, model.stiffness, model.spec.structural_damping,
+            model.chain.params, model.chain.damping, model.c_ac, self._input_bodies,
+            self.dummy.kinds, self.dummy.ints, self.dummy.floats,
+        )
         self._meas_consts = (
             model.rotor.omega, nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
             model.c_outer, model.stiffness, model.spec.structural_damping,
@@ -216,6 +240,18 @@ class BladeFilterModel:
         c = self._meas_consts
         blade_measure(np.ascontiguousarray(x, dtype=float), P_body,
                       blade_azimuth(self.um, self.blade, t), *c, y, H, True)
+        return MeasureResult(y, H[:, : self.n_x], H[:, self.n_x :])
+
+    def measure_dummy(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
+        """The dummy pseudo-sensors (elastic offsets of ``dummy_bodies``) and their ``H``."""
+        P_body = np.zeros(self.um.n_bodies)
+        P_body[self._input_bodies] = p
+        n_d = self.dummy.kinds.shape[0]
+        y = np.empty(n_d)
+        H = np.zeros((n_d, self.n_x + self.n_p))
+        blade_measure(np.ascontiguousarray(x, dtype=float), P_body,
+                      blade_azimuth(self.um, self.blade, k * self.dt), *self._dummy_consts,
+                      y, H, True)
         return MeasureResult(y, H[:, : self.n_x], H[:, self.n_x :])
 
     # -- constraint projection ---------------------------------------------------------
@@ -337,19 +373,18 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     angles = dict(pb.filter.initial_hinge_angles)
     z0 = initial_state(um, hinge_angles=tuple(angles.get(k, 0.0) for k in um.chain.kinds))
     slices = blade_state_slices(um)
-    models = [BladeFilterModel(um, b, layout.sensors, dt, exc) for b in range(n_bl)]
+    dummy_bodies = um.input_bodies if pb.filter.dummy_for(layout.name) else ()
+    models = [BladeFilterModel(um, b, layout.sensors, dt, exc, dummy_bodies)
+              for b in range(n_bl)]
     v0, mu0 = um.n_q, um.n_q + um.n_v
     Qd, P0, Rd = _covariances(pb, n_x, n_p, v0, mu0, n_s, layout.sensors)
     states = [
         FilterState(z0[slices[b]].copy(), np.full(n_p, pb.filter.initial_input), P0.copy())
         for b in range(n_bl)
     ]
-    dummy = None
-    if pb.filter.dummy_for(layout.name):
-        # Dummy zero-displacement measurements on the vertical displacement of the input
-        # bodies relative to the rigid rotor plane (Naets et al. 2015).
-        dummy = [um.q_index(i) + 2 for i in um.input_bodies]
-    obs = _observability_warnings(models[0], states[0], Qd, Rd, layout, pb, dummy)
+    # Dummy measurements (Naets et al. 2015, filter.dummy_measurements): the elastic
+    # offset of each input body from the hinged chord line is 0 (BladeFilterModel).
+    obs = _observability_warnings(models[0], states[0], Qd, Rd, layout, pb)
     warnings = obs.warnings
 
     X = np.empty((n_t, n_bl, n_x))
@@ -379,7 +414,6 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
     nis_b = [np.full(n_t, np.nan) for _ in range(n_bl)]
     P_b = [np.ascontiguousarray(st.P) for st in states]
     g_eff = um.rotor.gravity * c1_ramp(np.arange(n_t) * dt, exc.gravity_ramp)
-    dummy_idx = np.asarray([] if dummy is None else dummy, dtype=np.int64)
     Qd = np.ascontiguousarray(Qd, dtype=float)
     Rd = np.ascontiguousarray(Rd, dtype=float)
 
@@ -390,7 +424,8 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
         st = predict(st, m, Qd, k)
         st, dg = update(
             st, ys_b[b][k + 1], m, Rd, k + 1,
-            dummy_indices=dummy, dummy_std=pb.filter.dummy_std,
+            dummy_std=pb.filter.dummy_std,
+            dummy_measure=m.measure_dummy if dummy_bodies else None,
         )
         st = FilterState(m.project(st.x), st.p, st.P)
         record(k + 1, b, st)
@@ -412,7 +447,7 @@ def _run(pb, layout, ys, progress) -> RotorEstimate:
                     k, k1, ys_b[b], X, Pp, Pdiag, Pin, Pv, ypred_b[b], innov_b[b], nis_b[b],
                     P_b[b], status, blocks_save, ref_save, b, n_bl, dt, *m._consts[:4],
                     g_eff, *m._consts[4:], m._tol, m._max_iter, m._blocks, m._ref, Qd, Rd,
-                    m.table.kinds, m.table.ints, m.table.floats, dummy_idx,
+                    m.table_all.kinds, m.table_all.ints, m.table_all.floats,
                     pb.filter.dummy_std,
                     m.quat_index, vidx,
                 )
@@ -628,7 +663,7 @@ def _targets(model: BladeFilterModel, x: np.ndarray, input_names) -> list[tuple[
     return out
 
 
-def _observability_warnings(model, state, Qd, Rd, layout, pb, dummy=None) -> ObservabilitySummary:
+def _observability_warnings(model, state, Qd, Rd, layout, pb) -> ObservabilitySummary:
     """Observability of the linearised augmented blade system at the initial state, on
     its independent states (see :func:`tangent_basis`), plus the seed's counting rule.
 
@@ -640,16 +675,15 @@ def _observability_warnings(model, state, Qd, Rd, layout, pb, dummy=None) -> Obs
     """
     from rotorid.estimation.observability import augmented_jacobians
 
-    n_dummy = 0 if dummy is None else len(dummy)
+    n_dummy = model.dummy.kinds.shape[0]
     n_pos = model.table.n_position_level + n_dummy
     F_a, H_a = augmented_jacobians(model, state.x, state.p, 0)
     model._lu = None  # the check stepped the model: the filter starts afresh
     R = np.asarray(Rd, dtype=float)
     if n_dummy:
-        # the dummy zero-displacement rows are measurements for the filter too
-        Hd = np.zeros((n_dummy, H_a.shape[1]))
-        Hd[np.arange(n_dummy), dummy] = 1.0
-        H_a = np.vstack((H_a, Hd))
+        # the dummy rows are measurements for the filter too
+        md = model.measure_dummy(state.x, state.p, 1)
+        H_a = np.vstack((H_a, np.hstack((md.H_x, md.H_p))))
         R = np.concatenate((R, np.full(n_dummy, pb.filter.dummy_std**2)))
     T, names = tangent_basis(model, state.x)
     n_x, n_p = model.n_x, model.n_p

@@ -62,6 +62,8 @@ __all__ = [
     "KIND_KINEMATIC",
     "KIND_BENDING",
     "KIND_ACCEL",
+    "KIND_ELASTIC_OFFSET",
+    "dummy_table",
     "SensorTable",
     "sensor_table",
     "station_weights",
@@ -72,6 +74,10 @@ __all__ = [
 KIND_KINEMATIC = 0
 KIND_BENDING = 1
 KIND_ACCEL = 2
+#: Pseudo-sensor of the dummy measurements: a body centre's offset along the
+#: pitch-bearing frame's normal (z) axis, i.e. its elastic flap deflection from the rigid
+#: hinged chord line (0 for an undeformed blade at any hinge angles).
+KIND_ELASTIC_OFFSET = 3
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 _LOCAL_AXIS = {"spanwise": 0, "chordwise": 1, "normal": 2}
@@ -225,6 +231,16 @@ def sensor_table(model: UserModel, sensors: tuple[SensorSpec, ...]) -> SensorTab
     return SensorTable(kinds, ints, floats)
 
 
+def dummy_table(model: UserModel, bodies: tuple[int, ...]) -> SensorTable:
+    """Pseudo-sensors of the dummy measurements: the elastic offsets of ``bodies``
+    (0-based) normal to the hinged chord line (``KIND_ELASTIC_OFFSET``)."""
+    n = len(bodies)
+    ints = np.zeros((n, 8), dtype=np.int64)
+    ints[:, 0] = bodies
+    return SensorTable(np.full(n, KIND_ELASTIC_OFFSET, dtype=np.int64), ints,
+                       np.zeros((n, 8)))
+
+
 @njit(cache=True, nogil=True)
 def interface_moments(z, psi, nh, c_in, c_out, kst, chain_par, M, dM):  # pragma: no cover
     """Bending moments of every interface spring and their gradients w.r.t. ``z``.
@@ -353,9 +369,20 @@ def measure_with_dynamics(z, psi, nh, mass, inertia, c_in, c_out, kst, chain_par
     if want_h:
         H[:, :] = 0.0
     has_bend = False
+    has_off = False
     for i in range(n_s):
         if kinds[i] == 1:
             has_bend = True
+        elif kinds[i] == 3:
+            has_off = True
+    pose = np.zeros(7)
+    jc = np.zeros((7, 3))
+    if has_off:
+        yc = np.zeros(3)
+        yc[0] = psi
+        for h in range(nh):
+            yc[1 + h] = z[h]
+        chain_pose_into(yc, chain_par, pose, jc, np.empty((7, 3, 3)), np.empty(126), False)
     nb_ = N + 1 if has_bend else 1
     Mi = np.zeros((nb_, 3))
     dMi = np.zeros((nb_, 3, n if has_bend else 1))
@@ -409,6 +436,28 @@ def measure_with_dynamics(z, psi, nh, mass, inertia, c_in, c_out, kst, chain_par
                             for c in range(n):
                                 H[i, c] += ea_inv * w * dMi[ints[i, 4 + a], 2, c]
             y[i] = acc
+        elif kd == 3:
+            # elastic offset of body b along the pitch-bearing normal: R_pb[:, 2] . (x - x_pb)
+            b = ints[i, 0]
+            oq = nh + 7 * b
+            Rpb = rotation_matrix(pose[3:])
+            d0 = z[oq] - pose[0]
+            d1 = z[oq + 1] - pose[1]
+            d2 = z[oq + 2] - pose[2]
+            y[i] = Rpb[0, 2] * d0 + Rpb[1, 2] * d1 + Rpb[2, 2] * d2
+            if want_h:
+                for a in range(3):
+                    H[i, oq + a] = Rpb[a, 2]
+                dRpb = rotation_matrix_derivatives(pose[3:])
+                for h in range(nh):
+                    acc = 0.0
+                    for k in range(4):
+                        dq = jc[3 + k, 1 + h]
+                        acc += dq * (dRpb[k, 0, 2] * d0 + dRpb[k, 1, 2] * d1
+                                     + dRpb[k, 2, 2] * d2)
+                    for a in range(3):
+                        acc -= Rpb[a, 2] * jc[a, 1 + h]
+                    H[i, h] = acc
         else:
             b = ints[i, 0]
             ax = ints[i, 1]

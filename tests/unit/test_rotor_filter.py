@@ -300,3 +300,56 @@ def test_a_single_sample_gives_the_initial_state():
     n_s = len(pb.layout("table2").sensors) * pb.rotor.n_blades
     est = run_rotor_filter(pb, pb.layout("table2"), np.zeros((1, n_s)))
     assert est.x.shape[0] == 1 and np.isfinite(est.newton_iterations_per_step)
+
+
+def test_compiled_filter_loop_equals_python_path_with_dummies(problem):
+    """Dummy pseudo-measurements (elastic offsets of the input bodies) on an
+    accelerometer layout: compiled loop and Python path (``akf.update(dummy_measure=)``)
+    agree, and the dummies are not in the NIS or the innovations."""
+    from rotorid.spec import LayoutSpec
+
+    full = _feasible_layout(problem)
+    layout = LayoutSpec("accel", tuple(s for s in full.sensors if s.quantity == "acceleration"))
+    pb = dataclasses.replace(problem, filter=dataclasses.replace(
+        problem.filter, dummy_measurements=("accel",), dummy_std=0.05))
+    ys = _synthetic_measurements(pb, layout)
+    est = run_rotor_filter(pb, layout, ys)
+    no_dummy = run_rotor_filter(problem, layout, ys)
+    assert est.innovations.shape[1] == 2 * len(layout.sensors)
+    assert np.max(np.abs(est.p - no_dummy.p)) > 1e-6  # the dummies act
+    x, p, pdiag = _python_filter_dummy(pb, layout, ys)
+    scale = np.abs(x).max(axis=(0, 1))
+    np.testing.assert_allclose(est.x, x, rtol=0, atol=1e-8 * max(scale.max(), 1.0))
+    np.testing.assert_allclose(est.p, p, rtol=1e-7, atol=1e-7 * np.abs(p).max())
+    np.testing.assert_allclose(est.P_diag, pdiag, rtol=1e-7, atol=1e-12 * np.abs(pdiag).max())
+
+
+def _python_filter_dummy(pb, layout, ys):
+    from rotorid.estimation.akf import FilterState, predict, update
+    from rotorid.estimation.rotor_filter import _covariances
+
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs,
+                          corotating=pb.user_model.corotating_bdf)
+    exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
+    n_s = len(layout.sensors)
+    n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
+    Qd, P0, Rd = _covariances(pb, n_x, n_p, um.n_q, um.n_q + um.n_v, n_s, layout.sensors)
+    xs, ps, pdiag = [], [], []
+    for b in range(pb.rotor.n_blades):
+        m = BladeFilterModel(um, b, layout.sensors, pb.simulation.dt, exc, um.input_bodies)
+        st = FilterState(initial_state(um)[blade_state_slices(um)[b]].copy(),
+                         np.full(n_p, pb.filter.initial_input), P0.copy())
+        xb, pbb, db = [st.x], [st.p], [np.diagonal(st.P).copy()]
+        for k in range(ys.shape[0] - 1):
+            st = predict(st, m, Qd, k)
+            st, _ = update(st, ys[k + 1, b * n_s:(b + 1) * n_s], m, Rd, k + 1,
+                           dummy_std=pb.filter.dummy_std, dummy_measure=m.measure_dummy)
+            st = FilterState(m.project(st.x), st.p, st.P)
+            xb.append(st.x)
+            pbb.append(st.p)
+            db.append(np.diagonal(st.P).copy())
+        xs.append(xb)
+        ps.append(pbb)
+        pdiag.append(db)
+    sw = lambda a: np.swapaxes(np.array(a), 0, 1)  # noqa: E731
+    return sw(xs), sw(ps), sw(pdiag)

@@ -9,7 +9,12 @@ import pytest
 
 from rotorid.config import load_problem
 from rotorid.multibody.integrator import Excitation
-from rotorid.multibody.sensors import blade_measure, sensor_table
+from rotorid.multibody.sensors import (
+    SensorTable,
+    blade_measure,
+    dummy_table,
+    sensor_table,
+)
 from rotorid.multibody.system import blade_state_slices, build_user_model, initial_state
 from rotorid.spec import SensorSpec
 from tests.conftest import ROOT
@@ -70,7 +75,10 @@ def test_jacobians_equal_central_differences(setup):
     """Every row of H = [C, D] (positions, velocities, moments, strains, accelerations,
     including the input feed-through) equals 4th-order central differences."""
     pb, um, sensors = setup
-    table = sensor_table(um, sensors)
+    t1, t2 = sensor_table(um, sensors), dummy_table(um, (1, 3))  # + the dummy offsets
+    table = SensorTable(*(np.concatenate((getattr(t1, f), getattr(t2, f)))
+                          for f in ("kinds", "ints", "floats")))
+    sensors = sensors + ("elastic offset elem2", "elastic offset elem4")
     x, t = _deformed_state(pb, um)
     p = np.array([700.0, 1400.0])
     psi = um.rotor.omega * t
@@ -171,3 +179,17 @@ def test_station_outside_blade_is_refused(setup):
     bad = (SensorSpec(None, "strain", "flap", "local", pb.rotor.radius + 0.5, 0.03),)
     with pytest.raises(ValueError, match=r"r7\.92/strain/flap/local: radius 7\.92 m outside"):
         sensor_table(um, bad)
+
+
+def test_elastic_offset_vanishes_for_a_rigid_blade_at_any_hinge_angles(setup):
+    """The dummy pseudo-sensor is the offset from the hinged chord line: 0 on the
+    undeformed blade whatever the lag/flap angles and azimuth, the bending deflection
+    otherwise (gravity sags the outer body below the line)."""
+    pb, um, _ = setup
+    table = dummy_table(um, (0, 1, 2, 3))
+    for angles in ((0.0, 0.0), (0.05, -0.08), (-0.1, 0.12)):
+        z = initial_state(um, hinge_angles=angles[: um.n_hinges])[blade_state_slices(um)[0]]
+        y, _ = _measure(um, table, z, np.zeros(2), 0.0, want_h=False)
+        np.testing.assert_allclose(y, 0.0, atol=1e-12)
+        y, _ = _measure(um, table, z, np.zeros(2), 1.3, want_h=False)  # wrong azimuth
+        assert np.max(np.abs(y)) > 1e-3
