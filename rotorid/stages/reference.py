@@ -9,7 +9,7 @@ import numpy as np
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3  # 2: sealed (SHA-256 user block), Fletcher-32, config_sections; 3: station sensors (issue 12)
 OUTPUT = "reference.h5"
 
 
