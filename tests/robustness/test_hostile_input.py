@@ -466,7 +466,8 @@ def test_export_never_follows_a_planted_symlink(tmp_path):
     assert victim.read_text() == "precious\n"
     out = out_dir / "rig.csv"
     assert not out.is_symlink() and out.is_file()
-    assert out.read_text().splitlines()[1].startswith("time,blade0/")
+    header = next(ln for ln in out.read_text().splitlines() if not ln.startswith("#"))
+    assert header.startswith("time,blade0/")  # after the comment lines (units: since #12)
     # nothing else left behind: only the planted link and the result
     assert sorted(p.name for p in out_dir.iterdir()) == [".rig.csv.tmp", "rig.csv"]
     mode = out.stat().st_mode & 0o777
