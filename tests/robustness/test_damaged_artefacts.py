@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from rotorid import artefacts
 from rotorid.artefacts import ArtefactError, DamagedArtefact
+from rotorid.report.inputs import SCHEMA_VERSIONS
 from tests.robustness.conftest import cli
 
 
@@ -177,4 +178,5 @@ def test_damaged_reference_thrust_is_rebuilt_even_with_quiet(workdir, tiny_confi
     res = cli("run", "--config", tiny_config, "--workdir", workdir, "--quiet")
     assert res.exit_code == 0, res.output
     assert "reference.h5: damaged" in res.output  # reported even with --quiet
-    artefacts.read_datasets(ref, "simulate-reference", 2, ["aero/thrust"])  # intact again
+    artefacts.read_datasets(ref, "simulate-reference", SCHEMA_VERSIONS["simulate-reference"],
+                            ["aero/thrust"])  # intact again
