@@ -521,8 +521,8 @@ def measure_series(X, Pin, psi, omega, nh, mass, inertia, c_in, c_out, kst, beta
                    hinge_damp, c_ac, input_bodies, kinds, ints, floats, out):  # pragma: no cover
     """:func:`blade_measure` (no Jacobians) over a record: ``out[k] = h(X[k], Pin[k])``.
 
-    ``X`` (n_t, n) blade states, ``Pin`` (n_t, n_p) inputs, ``psi`` (n_t,) blade azimuths,
-    ``out`` (n_t, n_s).
+    ``X`` (n_t, n) blade states, ``Pin`` (n_t, n_p) inputs, ``psi`` (n_t,) blade azimuths
+    (rad), ``omega`` (n_t,) hub speeds (rad/s) at the samples, ``out`` (n_t, n_s).
     """
     N = mass.shape[0]
     n_s = kinds.shape[0]
@@ -532,7 +532,7 @@ def measure_series(X, Pin, psi, omega, nh, mass, inertia, c_in, c_out, kst, beta
     for k in range(X.shape[0]):
         for j in range(input_bodies.shape[0]):
             P_body[input_bodies[j]] = Pin[k, j]
-        blade_measure(X[k], P_body, psi[k], omega, nh, mass, inertia, c_in, c_out, kst, beta,
-                      chain_par, hinge_damp, c_ac, input_bodies, kinds, ints, floats, y, H,
-                      False)
+        blade_measure(X[k], P_body, psi[k], omega[k], nh, mass, inertia, c_in, c_out, kst,
+                      beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints, floats,
+                      y, H, False)
         out[k] = y
