@@ -427,11 +427,14 @@ def measurements_export(
 
             write_measurement_h5(output, pb.simulation.time, names, values)
         else:
+            units = {s.channel_name(b): s.units for lay in pb.layouts for s in lay.sensors
+                     for b in range(pb.rotor.n_blades)}
             write_measurement_csv(
                 output, pb.simulation.time, names, values,
                 comment=f"rotorid {__version__}: measured channels of {src.name} (config "
-                        f"{config.name}); SI units (m, m/s), one row per time step, empty = "
-                        "dropped sample",
+                        f"{config.name}); SI units (m, m/s, strain 1, N m, m/s2), one row per "
+                        "time step, empty = dropped sample\nunits: "
+                        + ",".join(["s", *(units.get(n, "?") for n in names)]),
             )
         ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),
                        values.shape[0]))

@@ -27,6 +27,7 @@ from numba import njit
 
 from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.multibody.jacobian import blade_jacobian
+from rotorid.multibody.sensors import measure_with_dynamics
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
 from rotorid.multibody.system import blade_residual_only
 
@@ -214,11 +215,12 @@ def solve_newton(blocks, r, out):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                    beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E,
-                   blocks, r):  # pragma: no cover
+                   blocks, r, keep, J_keep):  # pragma: no cover
     """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``, factorised into ``blocks``.
 
-    Writes the residual into ``r`` (n,). Returns ``dr/dP`` of the bodies, shape (n, N),
-    and False if ``J_new`` is singular.
+    Writes the residual into ``r`` (n,), and with ``keep`` the plain ``dr/dz`` into
+    ``J_keep`` (n, n) (the accelerometers' Jacobian). Returns ``dr/dP`` of the bodies,
+    shape (n, N), and False if ``J_new`` is singular.
     """
     N = mass.shape[0]
     n = zb.shape[0]
@@ -229,6 +231,8 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
     blade_residual_only(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                         beta, chain_par, hinge_damp, P_body, c_ac, np.zeros((N, 3)),
                         np.zeros(3), False, r)
+    if keep:
+        J_keep[:, :] = J
     for i in range(n):
         J[i, i] += (a0 / h) * E[i]
     if w != 0.0:
@@ -249,7 +253,7 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
 def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, inertia,
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
-               z_prev):  # pragma: no cover
+               z_prev, keep, J_keep, Jp_keep, zdot_keep):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -281,6 +285,11 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     dx : (n,) ``G(-omega h) x - x_prev``; dp : (n_p,) ``p - p_prev``; dg : m/s^2, the
         change of ``g_eff``; z_prev : (n,) the previous step's converged state (all only
         read with ``use_pred``)
+    keep : bool
+        Also return the step's exact ``dr/dz`` (``J_keep`` (n, n), the one that gives F
+        and G), ``dr/dP`` (``Jp_keep`` (n, N)) and the converged BDF rate (``zdot_keep``
+        (n,)): what the accelerometers need (:func:`rotorid.multibody.sensors.
+        measure_with_dynamics`).
 
     Returns
     -------
@@ -341,7 +350,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, blocks, r)
+                                  h, w, E, blocks, r, keep, J_keep)
         if not good:
             return False
         ref[0] = psi
@@ -382,7 +391,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             ref[3] += 1.0
             Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                       c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
-                                      a0, h, w, E, blocks, r)
+                                      a0, h, w, E, blocks, r, keep, J_keep)
             if not good:
                 ref[1] = 0.0
                 return False
@@ -414,11 +423,14 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, blocks, r)
+                                  h, w, E, blocks, r, keep, J_keep)
         if not good:
             ref[1] = 0.0
             return False
         ref[0] = psi
+    if keep:
+        Jp_keep[:, :] = Jp
+        _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot_keep)
     Sinv = blocks[3]
     Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
     row = np.empty(n)
@@ -579,28 +591,34 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
 
 
 @njit(cache=True, nogil=True)
-def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
+def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real):  # pragma: no cover
     """:func:`rotorid.estimation._kernels.joseph_update` for a sparse ``H``, diagonal ``R``.
 
-    Row ``r`` of ``H`` is ``sum_c hv[r, c] e_{hi[r, c]}^T`` (``hi``, ``hv`` shape (m, 3):
-    the blade's sensors select at most three state components); ``r_diag`` (m,) is the
-    diagonal of ``R``. Same algebra and returns (``P+, dx_a, nis, ok, total, dmin,
-    dmax``); the products with ``H`` cost ``O(n m)`` instead of ``O(n^2 m)``.
+    Row ``r`` of ``H`` is ``sum_{c < cnt[r]} hv[r, c] e_{hi[r, c]}^T`` (``hi``, ``hv`` shape
+    (m, K), padded): a kinematic sensor selects three state components, a strain gauge
+    the coordinates of two or three interface springs, an accelerometer the states of
+    its body and neighbours and the inputs (feed-through). ``r_diag`` (m,) is the diagonal
+    of ``R``. Same algebra and returns (``P+, dx_a, nis, ok, total, dmin, dmax``); the
+    products with ``H`` cost ``O(n K m)`` instead of ``O(n^2 m)``. The sums run over the
+    entries in order from zero, so a three-entry row gives exactly the numbers of the
+    kinematic-only kernel this generalises.
     """
     m = hi.shape[0]
     n_a = P.shape[0]
     Mt = np.empty((m, n_a))  # M^T = H P
     for r in range(m):
         for j in range(n_a):
-            Mt[r, j] = (hv[r, 0] * P[hi[r, 0], j] + hv[r, 1] * P[hi[r, 1], j]) + hv[r, 2] * P[
-                hi[r, 2], j
-            ]
+            acc = 0.0
+            for c in range(cnt[r]):
+                acc += hv[r, c] * P[hi[r, c], j]
+            Mt[r, j] = acc
     S = np.empty((m, m))
     for r in range(m):
         for q in range(m):
-            S[r, q] = (hv[q, 0] * Mt[r, hi[q, 0]] + hv[q, 1] * Mt[r, hi[q, 1]]) + hv[q, 2] * Mt[
-                r, hi[q, 2]
-            ]
+            acc = 0.0
+            for c in range(cnt[q]):
+                acc += hv[q, c] * Mt[r, hi[q, c]]
+            S[r, q] = acc
         S[r, r] += r_diag[r]
     for i in range(m):
         for j in range(i + 1, m):
@@ -659,8 +677,10 @@ def joseph_update_sparse(P, hi, hv, nu, r_diag, n_real):  # pragma: no cover
     V = np.empty((n_a, m))  # W H^T - K R
     for i in range(n_a):
         for q in range(m):
-            V[i, q] = ((hv[q, 0] * W[i, hi[q, 0]] + hv[q, 1] * W[i, hi[q, 1]])
-                       + hv[q, 2] * W[i, hi[q, 2]]) - X[q, i] * r_diag[q]
+            acc = 0.0
+            for c in range(cnt[q]):
+                acc += hv[q, c] * W[i, hi[q, c]]
+            V[i, q] = acc - X[q, i] * r_diag[q]
     W -= np.dot(V, Kt)
     total, dmin, dmax = symmetrise_and_scan(W)
     return W, dxa, nis, True, total, dmin, dmax
@@ -671,7 +691,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
                  blocks_save, ref_save, blade, n_blades, tt, psi_hub, om, w, a0, a1, g_eff,
                  nh, mass,
                  inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies,
-                 E, tol, max_iter, blocks, ref, Qd, Rd, idx3, axis, rotating, dummy,
+                 E, tol, max_iter, blocks, ref, Qd, Rd, kinds, sints, sfloats,
                  dummy_std, quat, vidx):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
@@ -686,14 +706,18 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     ``k``, and ``blocks``/``ref`` are restored to their values at the start of the step,
     so the step can be redone from there; this also holds when a kernel raises. The
     prediction is :func:`blade_step` (from the second step of a call on with its
-    linearised-previous-step Newton predictor) and :func:`propagate_structured`.
+    linearised-previous-step Newton predictor) and :func:`propagate_structured`; the
+    measurement is :func:`rotorid.multibody.sensors.blade_measure` (the layout's
+    :class:`~rotorid.multibody.sensors.SensorTable` ``kinds, sints, sfloats``) at the
+    predicted state and inputs, its rows of ``[H_x, H_p]`` packed sparse for
+    :func:`joseph_update_sparse`.
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
     n_p = n_a - n_x
     N = mass.shape[0]
     n_s = ys.shape[1]
-    n_d = dummy.shape[0]
+    n_d = kinds.shape[0] - n_s  # the table's rows beyond the channels: dummies
     m = n_s + n_d
     x = X[k0, blade].copy()
     p = Pp[k0, blade].copy()
@@ -710,21 +734,29 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
     z_prev = np.empty(n_x)
     dx = np.empty(n_x)
     dpv = np.empty(n_p)
-    # H in the sparse form of joseph_update_sparse; dummy rows select one state
-    hi = np.zeros((m, 3), np.int64)
-    hv = np.zeros((m, 3))
+    # H in the sparse form of joseph_update_sparse; the dummy rows are pseudo-sensors
+    # of the table (multibody.sensors.dummy_table) measured as 0
+    K = n_a
+    hi = np.zeros((m, K), np.int64)
+    hv = np.zeros((m, K))
+    cnt = np.zeros(m, np.int64)
     nu = np.empty(m)
     r_diag = np.empty(m)
     for i in range(n_s):
         r_diag[i] = Rd[i]
-        for cc in range(3):
-            hi[i, cc] = idx3[i, cc]
     for i in range(n_d):
-        hi[n_s + i, :] = dummy[i]
-        hv[n_s + i, 0] = 1.0
         r_diag[n_s + i] = dummy_std**2
-    rows = np.empty((n_s, 3))
-    y_pred = np.empty(n_s)
+    Hd = np.zeros((m, n_a))
+    y_pred = np.empty(m)
+    keep = False
+    for i in range(n_s):
+        if kinds[i] == 2:
+            keep = True
+    nk = n_x if keep else 1
+    J_keep = np.zeros((nk, nk))
+    Jp_keep = np.zeros((nk, N))
+    zdot_keep = np.zeros(nk)
+    r_acc = np.zeros(nk)
     offset = 2.0 * np.pi * blade / n_blades
     for k in range(k0, k1):
         status[1] = k
@@ -751,7 +783,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev)
+                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
+                        keep, J_keep, Jp_keep, zdot_keep)
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -771,30 +804,40 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
             status[0] = STOP_FAILED
             return
         # -- measurement at t_{k+1} (BladeFilterModel.measure) and update (akf.update)
-        psi_m = psi_new
-        c, s = np.cos(psi_m), np.sin(psi_m)
-        for i in range(n_s):
-            rows[i, :] = 0.0
-            if rotating[i]:
-                # row axis[i] of R_z(psi)^T
-                if axis[i] == 0:
-                    rows[i, 0], rows[i, 1] = c, s
-                elif axis[i] == 1:
-                    rows[i, 0], rows[i, 1] = -s, c
-                else:
-                    rows[i, 2] = 1.0
+        psi_m = psi_new  # the record's azimuth of this blade at t_{k+1}
+        if keep:
+            # the converged step's residual vanishes: the forces other than gravity are
+            # E (zdot + g e_z) on the body rows (multibody.sensors.measure_with_dynamics)
+            nq = nh + 7 * N
+            for b in range(N):
+                ov = nq + nh + 6 * b
+                for a in range(3):
+                    r_acc[ov + a] = -mass[b] * zdot_keep[ov + a]
+                    r_acc[ov + 3 + a] = -inertia[b, a] * zdot_keep[ov + 3 + a]
+                r_acc[ov + 2] -= mass[b] * g_eff[k + 1]
+        measure_with_dynamics(z, psi_m, nh, mass, inertia, c_in, c_out, kst, chain_par,
+                              input_bodies, kinds, sints, sfloats, r_acc, J_keep, Jp_keep,
+                              y_pred, Hd, True)
+        for i in range(m):
+            cc = 0
+            if kinds[i] == 0:
+                # the three components of the measured vector, zeros included (the
+                # kinematic rows of the original kernel, same sums)
+                for a in range(3):
+                    hi[i, a] = sints[i, 0] + a
+                    hv[i, a] = Hd[i, sints[i, 0] + a]
+                cc = 3
             else:
-                rows[i, axis[i]] = 1.0
-            y_pred[i] = (rows[i, 0] * z[idx3[i, 0]] + rows[i, 1] * z[idx3[i, 1]]) + rows[
-                i, 2
-            ] * z[idx3[i, 2]]
-            for cc in range(3):
-                hv[i, cc] = rows[i, cc]
-            nu[i] = ys[k + 1, i] - y_pred[i]
-        for i in range(n_d):
-            nu[n_s + i] = -z[dummy[i]]
-        Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, nu, r_diag,
-                                                                       n_s)
+                for c in range(n_a):
+                    v_ = Hd[i, c]
+                    if v_ != 0.0:
+                        hi[i, cc] = c
+                        hv[i, cc] = v_
+                        cc += 1
+            cnt[i] = cc
+            nu[i] = (ys[k + 1, i] if i < n_s else 0.0) - y_pred[i]
+        Pu, dxa, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(Pn, hi, hv, cnt, nu,
+                                                                       r_diag, n_s)
         if not ok2:
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -828,7 +871,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status
         for i in range(vidx.shape[0]):
             for j in range(vidx.shape[0]):
                 Pv[k + 1, blade, i, j] = Pu[vidx[i], vidx[j]]
-        ypred[k + 1] = y_pred
+        ypred[k + 1] = y_pred[:n_s]
         innov[k + 1] = nu[:n_s]
         nis[k + 1] = nis_b
     status[0] = STOP_NONE

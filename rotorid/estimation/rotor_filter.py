@@ -37,6 +37,13 @@ with a missing measurement, and any step the compiled loop cannot complete, are 
 by the Python path (:func:`rotorid.estimation.akf.predict` / ``update`` on
 :class:`BladeFilterModel`), which handles dropouts and raises the canonical errors.
 
+Measurements
+------------
+Every sensor kind (body-centre positions and velocities, strain and bending moment at a
+station, accelerometers with their input feed-through) is predicted by one kernel,
+:func:`rotorid.multibody.sensors.blade_measure`, with exact ``H = [C, D]``; the compiled
+loop packs its rows sparse for the Joseph update (``docs/filter.md``).
+
 Time base
 ---------
 The filter steps on a :class:`TimeBase` ``(t_k, psi_k, Omega_k)``: the config's grid at
@@ -44,7 +51,9 @@ its constant speed, or a measurement record's own sample times with the hub azim
 speed it carries (``rotorid.measurements.hub_motion``). Each step takes its own
 ``h = t_{k+1} - t_k``; the root joint follows ``psi_{k+1}``, ``Omega_{k+1}``
 (``docs/filter.md``, "Time base and hub rotation"). A channel absent on a blade is left
-out of that blade's filter; ``R`` may be given per channel.
+out of that blade's filter; ``R`` may be given per channel
+(a record's noise std overrides the per-quantity noise of ``R``). The sensors of every
+kind are measured at the record's azimuth ``psi_{k+1}`` and speed ``Omega_{k+1}``.
 
 Constraints
 -----------
@@ -69,9 +78,15 @@ from rotorid.estimation._rotor_kernels import blade_step, full_step_jacobians
 from rotorid.estimation.akf import FilterState, check_covariance, predict, update
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import MeasureResult, StepResult
-from rotorid.estimation.observability import observability_report
+from rotorid.estimation.observability import modal_observability, observability_report
 from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
-from rotorid.multibody.kinematics import hub_matrix
+from rotorid.multibody.sensors import (
+    SensorTable,
+    blade_measure,
+    dummy_table,
+    measure_series,
+    sensor_table,
+)
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -119,13 +134,19 @@ class BladeFilterModel:
         Built with the filter's input bodies.
     blade : int
     sensors : tuple of SensorSpec
-        The layout's sensors (all on this blade).
+        The layout's sensors (replicated on this blade): any of position, velocity,
+        strain, bending_moment, acceleration (:mod:`rotorid.multibody.sensors`).
     dt : float, s
     exc : Excitation
         Gravity ramp (from the first sample time); no aerodynamics.
+    dummy_bodies : tuple of int
+        0-based bodies whose elastic offset from the hinged chord line gets a dummy
+        zero measurement (:meth:`measure_dummy`; Naets et al. 2015 adapted to a coned
+        rotor, ``docs/filter.md``).
     timebase : TimeBase, optional
         Sample times, hub azimuth and speed; default ``t_k = k dt`` at the config's
-        constant speed. Step ``k`` then has ``h = t_{k+1} - t_k``.
+        constant speed. Step ``k`` then has ``h = t_{k+1} - t_k``; the sensors are
+        measured at the azimuth and speed of their sample.
     """
 
     def __init__(
@@ -135,6 +156,7 @@ class BladeFilterModel:
         sensors: tuple[SensorSpec, ...],
         dt: float,
         exc: Excitation,
+        dummy_bodies: tuple[int, ...] = (),
         timebase: TimeBase | None = None,
     ):
         self.um = model
@@ -163,13 +185,28 @@ class BladeFilterModel:
         )
         self._tol = model.spec.newton_tolerance
         self._max_iter = 4 * model.spec.newton_max_iterations
-        oq = nh + 7 * np.arange(n_b)
-        ov = model.n_q + nh + 6 * np.arange(n_b)
-        base = np.array([oq[s.body_index] if s.quantity == "position" else ov[s.body_index]
-                         for s in sensors], dtype=int)
-        self._sensor_idx = base[:, None] + np.arange(3)[None, :]
-        self._axis = np.array([_AXIS[s.direction] for s in sensors], dtype=int)
-        self._rotating = np.array([s.frame == "rotating" for s in sensors], dtype=bool)
+        # the layout as the measurement kernel's table (multibody.sensors.blade_measure)
+        self.table = sensor_table(model, sensors)
+        self.dummy = dummy_table(model, dummy_bodies)
+        # the compiled loop measures channels and dummies with one table
+        self.table_all = SensorTable(
+            np.concatenate((self.table.kinds, self.dummy.kinds)),
+            np.concatenate((self.table.ints, self.dummy.ints)),
+            np.concatenate((self.table.floats, self.dummy.floats)),
+        )
+        # the measurement kernel's constants after (psi, omega), which come per sample
+        self._dummy_consts = (
+            nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
+            model.c_outer, model.stiffness, model.spec.structural_damping,
+            model.chain.params, model.chain.damping, model.c_ac, self._input_bodies,
+            self.dummy.kinds, self.dummy.ints, self.dummy.floats,
+        )
+        self._meas_consts = (
+            nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
+            model.c_outer, model.stiffness, model.spec.structural_damping,
+            model.chain.params, model.chain.damping, model.c_ac, self._input_bodies,
+            self.table.kinds, self.table.ints, self.table.floats,
+        )
         self.quat_index = (nh + 7 * np.arange(n_b))[:, None] + 3 + np.arange(4)
 
     @property
@@ -234,7 +271,8 @@ class BladeFilterModel:
             np.ascontiguousarray(x, dtype=float), P_body, t_new, h,
             psi_new, g_eff, om_new, *self._consts[1:], self._tol,
             self._max_iter, self._blocks, self._ref, z, Phi, Gb, np.zeros(m), False,
-            np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n),
+            np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n), False, np.zeros((1, 1)),
+            np.zeros((1, 1)), np.zeros(1),
         )
         if not ok:
             raise FilterDiverged(f"user-model Newton did not converge (blade {self.blade})", step=k)
@@ -246,18 +284,35 @@ class BladeFilterModel:
         return StepResult(z, F, G)
 
     def measure(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
-        """Sensor predictions with exact Jacobians ``H = [C, D]`` (D = 0).
+        """Sensor predictions with exact Jacobians ``H = [C, D]``.
 
-        Body-centre positions and velocities are states, so ``y`` is a selection of state
-        components, turned onto the hub-rotating axes for ``rotating`` sensors.
+        Body-centre positions and velocities are selections of state components (turned
+        onto the hub-rotating axes for ``rotating`` sensors); strains and bending moments
+        come from the interface springs, accelerations from the DAE's accelerations at
+        ``(x, p)`` (``D != 0``): :func:`rotorid.multibody.sensors.blade_measure`, the
+        kernel the compiled filter loop calls.
         """
-        Rt = hub_matrix(self._time(k)[1]).T
-        idx3 = self._sensor_idx  # (n_s, 3) state indices of the measured vector
-        rows = np.where(self._rotating[:, None], Rt[self._axis], np.eye(3)[self._axis])
-        y = np.einsum("sc,sc->s", rows, x[idx3])
-        H = np.zeros((len(self.sensors), self.n_x))
-        np.put_along_axis(H, idx3, rows, axis=1)
-        return MeasureResult(y, H, np.zeros((len(self.sensors), self.n_p)))
+        _, psi, om = self._time(k)
+        P_body = np.zeros(self.um.n_bodies)
+        P_body[self._input_bodies] = p
+        n_s = len(self.sensors)
+        y = np.empty(n_s)
+        H = np.zeros((n_s, self.n_x + self.n_p))
+        blade_measure(np.ascontiguousarray(x, dtype=float), P_body, psi, om,
+                      *self._meas_consts, y, H, True)
+        return MeasureResult(y, H[:, : self.n_x], H[:, self.n_x :])
+
+    def measure_dummy(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
+        """The dummy pseudo-sensors (elastic offsets of ``dummy_bodies``) and their ``H``."""
+        _, psi, om = self._time(k)
+        P_body = np.zeros(self.um.n_bodies)
+        P_body[self._input_bodies] = p
+        n_d = self.dummy.kinds.shape[0]
+        y = np.empty(n_d)
+        H = np.zeros((n_d, self.n_x + self.n_p))
+        blade_measure(np.ascontiguousarray(x, dtype=float), P_body, psi, om,
+                      *self._dummy_consts, y, H, True)
+        return MeasureResult(y, H[:, : self.n_x], H[:, self.n_x :])
 
     # -- constraint projection ---------------------------------------------------------
     def project(self, x: np.ndarray) -> np.ndarray:
@@ -302,6 +357,7 @@ class RotorEstimate:
     state_names: list[str]
     warnings: list[str]
     constraint_residual: float
+    observability: ObservabilitySummary | None = None
     #: Mean modified-Newton iterations and exact Jacobian evaluations per blade step.
     newton_iterations_per_step: float = float("nan")
     jacobians_per_step: float = float("nan")
@@ -324,12 +380,7 @@ def _covariances(pb: Problem, n_x: int, n_p: int, v0: int, mu0: int, n_y: int, s
     p0[mu0:n_x] = f.p0_position
     p0[n_x:] = f.p0_input
     assert pb.noise is not None
-    std = np.array(
-        [
-            pb.noise.position_std if s.quantity == "position" else pb.noise.velocity_std
-            for s in sensors
-        ]
-    )
+    std = np.array([pb.noise.std(s.quantity) for s in sensors])
     return q, np.diag(p0), f.r_scale * std**2
 
 
@@ -415,8 +466,9 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
     z0 = initial_state(um, hinge_angles=tuple(angles.get(k, 0.0) for k in um.chain.kinds),
                        azimuth=float(tb.psi[0]), omega=float(tb.omega[0]))
     slices = blade_state_slices(um)
+    dummy_bodies = um.input_bodies if pb.filter.dummy_for(layout.name) else ()
     models = [BladeFilterModel(um, b, tuple(layout.sensors[j] for j in cols_b[b]), dt, exc,
-                               timebase=tb) for b in range(n_bl)]
+                               dummy_bodies, timebase=tb) for b in range(n_bl)]
     v0, mu0 = um.n_q, um.n_q + um.n_v
     Qd, P0, Rd = _covariances(pb, n_x, n_p, v0, mu0, n_s, layout.sensors)
     r_all = np.tile(np.asarray(Rd, dtype=float), n_bl)
@@ -428,9 +480,14 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
         FilterState(z0[slices[b]].copy(), np.full(n_p, pb.filter.initial_input), P0.copy())
         for b in range(n_bl)
     ]
-    warnings = _observability_warnings(models[0], states[0], Qd, Rd_b[0], layout, pb)
+    # Dummy measurements (Naets et al. 2015, filter.dummy_measurements): the elastic
+    # offset of each input body from the hinged chord line is 0 (BladeFilterModel's
+    # pseudo-sensors, multibody.sensors.dummy_table).
+    obs = _observability_warnings(models[0], states[0], Qd, Rd_b[0], layout, pb)
+    warnings = obs.warnings
     seen = {(tuple(cols_b[0]), Rd_b[0].tobytes())}
     for b in range(1, n_bl):
+        # a blade with another channel subset or noise gets its own check
         key = (tuple(cols_b[b]), Rd_b[b].tobytes())
         if key in seen:
             continue
@@ -438,13 +495,8 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
         missing = [layout.sensors[j].channel_name(b) for j in range(n_s) if j not in cols_b[b]]
         what = f" (without {', '.join(missing)})" if missing else ""
         warnings += [f"blade {b}{what}: {w}" for w in _observability_warnings(
-            models[b], states[b], Qd, Rd_b[b], layout, pb)
+            models[b], states[b], Qd, Rd_b[b], layout, pb).warnings
             if w not in warnings]
-    dummy = None
-    if pb.filter.dummy_measurements:
-        # Dummy zero-displacement measurements on the vertical displacement of the input
-        # bodies relative to the rigid rotor plane (Naets et al. 2015).
-        dummy = [um.q_index(i) + 2 for i in um.input_bodies]
 
     X = np.empty((n_t, n_bl, n_x))
     Pp = np.empty((n_t, n_bl, n_p))
@@ -477,7 +529,6 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
     tt = np.ascontiguousarray(tb.time, dtype=float)
     psi_hub = np.ascontiguousarray(tb.psi, dtype=float)
     om_hub = np.ascontiguousarray(tb.omega, dtype=float)
-    dummy_idx = np.asarray([] if dummy is None else dummy, dtype=np.int64)
     Qd = np.ascontiguousarray(Qd, dtype=float)
 
     def python_step(k: int, b: int) -> None:
@@ -487,7 +538,8 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
         st = predict(st, m, Qd, k)
         st, dg = update(
             st, ys_b[b][k + 1], m, Rd_b[b], k + 1,
-            dummy_indices=dummy, dummy_std=pb.filter.dummy_std,
+            dummy_std=pb.filter.dummy_std,
+            dummy_measure=m.measure_dummy if dummy_bodies else None,
         )
         st = FilterState(m.project(st.x), st.p, st.P)
         record(k + 1, b, st)
@@ -510,7 +562,8 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
                     P_b[b], status, blocks_save, ref_save, b, n_bl, tt, psi_hub, om_hub,
                     *m._consts[1:4], g_eff, *m._consts[4:], m._tol, m._max_iter, m._blocks,
                     m._ref, Qd, Rd_b[b],
-                    m._sensor_idx, m._axis, m._rotating, dummy_idx, pb.filter.dummy_std,
+                    m.table_all.kinds, m.table_all.ints, m.table_all.floats,
+                    pb.filter.dummy_std,
                     m.quat_index, vidx,
                 )
             except Exception:  # a kernel raised at step status[1]: redo it in Python
@@ -582,12 +635,27 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
         M[:, :, n_b + i, 3 * i : 3 * i + 3] = Rt[:, :, 2, :]
     vcov = (M @ Pv) @ np.swapaxes(M, -1, -2)
     ypost = np.full((n_t, n_bl * n_s), np.nan)
+    field = {("position", "fixed"): pos_f, ("velocity", "fixed"): vel_f,
+             ("position", "rotating"): pos_r, ("velocity", "rotating"): vel_r}
+    station = [j for j, sen in enumerate(layout.sensors) if not sen.is_kinematic]
     for j, sen in enumerate(layout.sensors):
-        field = {("position", "fixed"): pos_f, ("velocity", "fixed"): vel_f,
-                 ("position", "rotating"): pos_r, ("velocity", "rotating"): vel_r}
+        if not sen.is_kinematic:
+            continue
         vals = field[(sen.quantity, sen.frame)][:, :, sen.body_index, _AXIS[sen.direction]]
         for b in range(n_bl):
             ypost[1:, b * n_s + j] = vals[1:, b]
+    if station:
+        # strains, moments, accelerations of the posterior states and inputs, at each
+        # sample's azimuth and speed; every channel of the layout (also those absent on a
+        # blade: the posterior's prediction of them)
+        full = sensor_table(um, tuple(layout.sensors))
+        consts = models[0]._meas_consts[:-3] + (full.kinds, full.ints, full.floats)
+        out = np.empty((n_t, n_s))
+        for b in range(n_bl):
+            measure_series(np.ascontiguousarray(X[:, b]), np.ascontiguousarray(Pp[:, b]),
+                           np.ascontiguousarray(psi[:, b]), om_hub, *consts, out)
+            for j in station:
+                ypost[1:, b * n_s + j] = out[1:, j]
     n_blade_steps = n_bl * max(n_t - 1, 1)
     qp = X[:, :, models[0].quat_index]
     worst_constraint = float(np.max(np.abs((qp * qp).sum(-1) - 1.0)))
@@ -597,7 +665,7 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None
         position_fixed=pos_f, velocity_fixed=vel_f, position_rotating=pos_r,
         velocity_rotating=vel_r, velocity_cov_rotating=vcov,
         state_names=models[0].state_names() + [f"p.{b}" for b in pb.filter.unknown_inputs],
-        warnings=warnings, constraint_residual=worst_constraint,
+        warnings=warnings, constraint_residual=worst_constraint, observability=obs,
         newton_iterations_per_step=float(sum(m._ref[2] for m in models)) / n_blade_steps,
         jacobians_per_step=float(sum(m._ref[3] for m in models)) / n_blade_steps,
         r_diag=np.where(pres, r_all, np.nan), present=pres, timebase=tb,
@@ -642,14 +710,99 @@ def tangent_basis(model: BladeFilterModel, x: np.ndarray) -> tuple[np.ndarray, l
     return np.stack(cols, axis=1), names
 
 
-def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
+@dataclass(frozen=True)
+class ObservabilitySummary:
+    """The estimate stage's observability findings (``observability/`` in the artefact).
+
+    Attributes
+    ----------
+    warnings : list of str
+        What the user should act on (printed by the stage).
+    state_names : list of str
+        Independent augmented states (:func:`tangent_basis` + inputs).
+    weak_energy : ndarray, shape (n_min,)
+        Per state, the fraction in the poorly observable subspace (0..1).
+    target_names : list of str
+        The quantities the user asked for: inputs, hinge angles, tip deflection, the
+        body velocities the lift reconstruction uses.
+    target_weak_energy : ndarray, shape (n_targets,)
+    rank : int
+        Of the scaled observability matrix (stride 20 steps).
+    """
+
+    warnings: list[str]
+    state_names: list[str]
+    weak_energy: np.ndarray
+    target_names: list[str]
+    target_weak_energy: np.ndarray
+    rank: int
+
+
+def _targets(model: BladeFilterModel, x: np.ndarray, input_names) -> list[tuple[str, np.ndarray]]:
+    """Functionals ``c`` (n_a,) of what the user needs from the filter, at state ``x``.
+
+    Unknown inputs, hinge angles, tip deflection (hub-rotating in-plane ``i2`` and
+    out-of-plane ``i3``) and the out-of-plane velocity ``v_i3`` of every body (the lift
+    reconstruction's angle of attack, :mod:`rotorid.lift`). The in-plane ``v_i2`` is left
+    out: it is the prescribed ``Omega r`` to within its prior (1 cm/s against ~40 m/s,
+    < 0.1 % of the lift), and the lag angle covers its elastic part.
+    """
+    um = model.um
+    n_x, n_p = model.n_x, model.n_p
+    n_a = n_x + n_p
+    out: list[tuple[str, np.ndarray]] = []
+    for j, name in enumerate(input_names):
+        c = np.zeros(n_a)
+        c[n_x + j] = 1.0
+        out.append((f"input p.{name}", c))
+    for h, kind in enumerate(um.chain.kinds):
+        c = np.zeros(n_a)
+        c[h] = 1.0
+        out.append((f"{kind} hinge angle", c))
+    from rotorid.multibody.quaternion import rotation_matrix_derivatives
+
+    psi = model._time(0)[1]  # the record's azimuth at the first sample
+    Rt = np.array([[np.cos(psi), np.sin(psi), 0.0], [-np.sin(psi), np.cos(psi), 0.0],
+                   [0.0, 0.0, 1.0]])
+    last = um.n_bodies - 1
+    o = um.q_index(last)
+    dR = rotation_matrix_derivatives(np.ascontiguousarray(x[o + 3 : o + 7]))
+    for row, label in ((2, "out of plane"), (1, "in plane")):
+        c = np.zeros(n_a)
+        c[o : o + 3] = Rt[row]
+        for k in range(4):
+            c[o + 3 + k] = Rt[row] @ (dR[k] @ um.c_outer[last])
+        out.append((f"tip deflection {label}", c))
+    for i in range(um.n_bodies):
+        ov = um.n_q + um.v_index(i)
+        c = np.zeros(n_a)
+        c[ov : ov + 3] = Rt[2]
+        out.append((f"elem{i + 1} velocity i3 (lift)", c))
+    return out
+
+
+def _observability_warnings(model, state, Qd, Rd, layout, pb) -> ObservabilitySummary:
     """Observability of the linearised augmented blade system at the initial state, on
-    its independent states (see :func:`tangent_basis`), plus the seed's counting rule."""
+    its independent states (see :func:`tangent_basis`), plus the seed's counting rule.
+
+    The warnings speak about what the user asked for (:func:`_targets`): a target is
+    poorly observable when more than 10 % of its scaled direction lies in the poorly
+    observable subspace. Individual states that are poorly observable but do not
+    affect any target (axial stretch of the stiff interface springs, the Euler-parameter
+    directions of spin about the span...) are listed in the artefact, not printed.
+    """
     from rotorid.estimation.observability import augmented_jacobians
 
-    n_pos = sum(1 for s in model.sensors if s.quantity == "position")
+    n_dummy = model.dummy.kinds.shape[0]
+    n_pos = model.table.n_position_level + n_dummy
     F_a, H_a = augmented_jacobians(model, state.x, state.p, 0)
     model._lu = None  # the check stepped the model: the filter starts afresh
+    R = np.asarray(Rd, dtype=float)
+    if n_dummy:
+        # the dummy rows are measurements for the filter too
+        md = model.measure_dummy(state.x, state.p, 1)
+        H_a = np.vstack((H_a, np.hstack((md.H_x, md.H_p))))
+        R = np.concatenate((R, np.full(n_dummy, pb.filter.dummy_std**2)))
     T, names = tangent_basis(model, state.x)
     n_x, n_p = model.n_x, model.n_p
     Ta = np.zeros((n_x + n_p, T.shape[1] + n_p))
@@ -660,22 +813,39 @@ def _observability_warnings(model, state, Qd, Rd, layout, pb) -> list[str]:
     H_min = H_a @ Ta
     scale = np.sqrt(np.abs(Ta_pinv @ np.diagonal(state.P)))
     scale[scale == 0] = 1.0
+    targets = [(nm, Ta.T @ c) for nm, c in _targets(model, state.x, pb.filter.unknown_inputs)]
+    all_names = names + [f"p.{b}" for b in pb.filter.unknown_inputs]
     rep = observability_report(
-        F_min, H_min, n_p=n_p,
-        names=names + [f"p.{b}" for b in pb.filter.unknown_inputs],
-        state_scale=scale, R=Rd, stride=20, n_position_sensors=n_pos,
+        F_min, H_min, n_p=n_p, names=all_names, state_scale=scale, R=R, stride=20,
+        n_position_sensors=n_pos, targets=targets,
     )
-    out = [w for w in rep.warnings if "observable" not in w]  # the counting rule
-    weak = list(rep.poorly_observable)
-    if weak:
-        inputs = [n for n in weak if n.startswith("p.")]
-        shown = ", ".join(inputs + [n for n in weak if not n.startswith("p.")][:6])
-        more = len(weak) - min(len(weak), len(inputs) + 6)
-        out.append(
-            f"{len(weak)} of {len(names) + n_p} independent augmented states are poorly "
-            f"observable (rank {rep.rank}, stride 20 steps): {shown}"
-            + (f" and {more} more" if more > 0 else "")
-            + ("; the unknown inputs are observable" if not inputs else
-               "; UNKNOWN INPUTS AMONG THEM: their estimates are unreliable")
-        )
-    return out
+    # modes that die out within 0.1 s are detectable whatever the sensors (their error
+    # decays); evidence is counted over at most one second
+    modal = modal_observability(F_min, H_min, targets, state_scale=scale, R=R,
+                                window=int(round(1.0 / pb.simulation.dt)),
+                                min_life=0.1 / pb.simulation.dt)
+    out = [w for w in rep.warnings if "observable" not in w and "identifiable" not in w]
+    weak_t = [(nm, e) for nm, e in modal.target_weak_energy if e > 0.1]
+    if weak_t:
+        groups: dict[str, list[str]] = {}
+        for nm, e in weak_t:
+            key = ("inputs" if nm.startswith("input") else "lift" if "(lift)" in nm
+                   else "other")
+            groups.setdefault(key, []).append(f"{nm} ({100 * e:.0f} % unobservable)")
+        advice = []
+        if "inputs" in groups or "lift" in groups:
+            advice.append("their estimates follow the prior and the process noise, not the "
+                          "sensors: add position-level sensors (strain gauges or "
+                          "displacements) on the bodies carrying the inputs, at least one "
+                          "per unknown input")
+        else:
+            advice.append("the inputs and the lift are unaffected")
+        listed = "; ".join(v for k in ("inputs", "lift", "other") for v in groups.get(k, []))
+        out.append(f"poorly observable from layout {layout.name!r}: {listed}; "
+                   + "; ".join(advice) + " (per-state list: observability/ in the artefact)")
+    return ObservabilitySummary(
+        warnings=out, state_names=all_names, weak_energy=np.asarray(rep.weak_energy),
+        target_names=[nm for nm, _ in modal.target_weak_energy],
+        target_weak_energy=np.array([e for _, e in modal.target_weak_energy]),
+        rank=rep.rank,
+    )

@@ -23,9 +23,9 @@ from rotorid.artefacts import ArtefactError, Provenance, file_sha256, read_datas
 
 #: Schema version of each stage's artefact that this report reads.
 SCHEMA_VERSIONS: dict[str, int] = {
-    "simulate-reference": 3,
+    "simulate-reference": 4,
     "simulate-user-model": 3,
-    "estimate": 3,
+    "estimate": 4,
     "reconstruct-lift": 4,
 }
 

@@ -34,7 +34,8 @@ from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 
 #: 2: sealed (SHA-256 user block), Fletcher-32, config_sections; 3: netCDF-4 layout
 #: (dimension scales, coordinates, per-component units, azimuth, config_yaml).
-SCHEMA_VERSION = 3
+#: 4: observability/ group, per-channel units of the station sensors (issue 12).
+SCHEMA_VERSION = 4
 
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
@@ -243,6 +244,21 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         t_used = est.timebase.time
         sim_seconds = float(t_used[-1] - t_used[0])
         datasets = _estimate_datasets(pb, est, names, ys)
+        obs = est.observability
+        if obs is not None:
+            # the full per-state list behind the printed warnings (docs/filter.md)
+            datasets["observability"] = {
+                "state_names": labels(list(obs.state_names), "observability_state",
+                                      "independent augmented state direction"),
+                "weak_energy": (obs.weak_energy, "1", ("observability_state",),
+                                {"long_name": "fraction of the state's energy in weakly "
+                                              "observable directions"}),
+                "target_names": labels(list(obs.target_names), "observability_target",
+                                       "quantity the user asked for"),
+                "target_weak_energy": (obs.target_weak_energy, "1", ("observability_target",),
+                                       {"long_name": "fraction in weakly observable "
+                                                     "directions"}),
+            }
         attrs = {
             "layout": layout,
             "wall_seconds_filter": wall,

@@ -19,7 +19,8 @@ from rotorid.stages.coords import (
 
 #: 2: sealed (SHA-256 user block), Fletcher-32, config_sections; 3: netCDF-4 layout
 #: (dimension scales, coordinates, per-component units, azimuth, config_yaml).
-SCHEMA_VERSION = 3
+#: 4: station sensors (issue 12): node accelerations, element resultants, gravity.
+SCHEMA_VERSION = 4
 OUTPUT = "reference.h5"
 
 
@@ -45,6 +46,19 @@ def _case_datasets(res: Any, s_bodies: np.ndarray, omega: float) -> dict[str, An
             "velocity_fixed": (res.velocity, "m/s", node3),
             "position_rotating": (res.position_rotating, "m", node3),
             "velocity_rotating": (res.velocity_rotating, "m/s", node3),
+            "acceleration_fixed": (res.acceleration, "m/s2", node3,
+                                   {"long_name": "node acceleration (integrator), fixed frame"}),
+        },
+        "gravity": (res.gravity, "m/s2", ("time", "xyz"), {"long_name": "applied gravity"}),
+        "element": coord("element", res.element_s, "m", "beam element midpoint span"),
+        "elements": {
+            "span": (res.element_s, "m", ("element",)),
+            "radius": (res.node_radius[0] - res.node_s[0] + res.element_s, "m", ("element",)),
+            "axial_strain": (res.axial_strain, "1", (*_TB, "element")),
+            "curvature": (res.curvature, "1/m", (*_TB, "element", "xyz"),
+                          {"long_name": "CurvatureLocal [twist, kappa_y, kappa_z]"}),
+            "section_moment": (res.section_moment, "N m", (*_TB, "element", "xyz"),
+                               {"long_name": "TorqueLocal [GJ k_x, EI_y k_y, EI_z k_z]"}),
         },
         "hinge_angles": (res.hinge_angles, "rad", (*_TB, "hinge")),
         "hinge_names": labels(res.hinge_kinds, "hinge", "hinge kind"),
@@ -98,7 +112,8 @@ def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
         for case in ("gravity", "aero"):
             with progress_bar(f"reference [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
                 results[case] = simulate_reference(
-                    rotor, pb.aero, pb.reference, pb.simulation, case, adv, bodies_per_blade=nb
+                    rotor, pb.aero, pb.reference, pb.simulation, case, adv, bodies_per_blade=nb,
+                    layouts=pb.layouts,
                 )
             datasets[case] = _case_datasets(results[case], s_bodies, rotor.omega)
         assert pb.noise is not None

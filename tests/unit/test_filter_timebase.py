@@ -175,3 +175,51 @@ def test_noise_std_per_channel_sets_r(pb):
     np.testing.assert_allclose(a.r_diag, std2**2 * p.filter.r_scale)
     c = run_rotor_filter(p, p.layout("table2"), ys)  # the config's: a different estimate
     assert np.abs(c.p - a.p).max() > 1e-3
+
+
+def test_station_sensors_on_a_record_compiled_equals_python_path(pb):
+    """Strain, bending moment and accelerometers (feed-through D) with dummy
+    pseudo-sensors, on a varying time base, a channel absent on blade 1 and one noise std
+    from the record: the compiled loop (per-step psi and Omega into the measurement
+    kernel) against the Python path (``BladeFilterModel.measure`` at ``_time(k)``)."""
+    from rotorid.spec import LayoutSpec, SensorSpec
+
+    um, exc = _parts(pb)
+    r0, L = pb.rotor.root_radius, pb.rotor.radius - pb.rotor.root_radius
+    lay = LayoutSpec("station", (
+        SensorSpec(None, "strain", "flap", "local", r0 + 0.3 * L, 0.03),
+        SensorSpec(None, "bending_moment", "lag", "local", r0 + 0.1 * L),
+        SensorSpec(None, "acceleration", "normal", "local", r0 + 0.8 * L),
+        SensorSpec(None, "acceleration", "chordwise", "local", r0 + 0.95 * L),
+        SensorSpec("elem4", "position", "z", "rotating"),
+    ))
+    pb = dataclasses.replace(pb, layouts=(*pb.layouts, lay), filter=dataclasses.replace(
+        pb.filter, dummy_measurements=("station",), dummy_std=0.05))
+    tb = _varying_timebase(pb, 40, seed=5)
+    _, ys = _simulate(pb, "station", tb)
+    n_s, n_bl = len(lay.sensors), pb.rotor.n_blades
+    present = np.ones(n_bl * n_s, bool)
+    present[n_s + 1] = False  # blade 1's moment gauge failed
+    sd = np.full(n_bl * n_s, np.nan)
+    sd[2] = 3.0 * pb.noise.std("acceleration")  # blade 0's normal accelerometer
+    est = run_rotor_filter(pb, lay, ys, timebase=tb, present=present, noise_std=sd)
+    n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
+    Qd, P0, Rd = _covariances(pb, n_x, n_p, um.n_q, um.n_q + um.n_v, n_s, lay.sensors)
+    r_all = np.tile(Rd, n_bl)
+    r_all[2] = pb.filter.r_scale * sd[2] ** 2
+    np.testing.assert_allclose(est.r_diag[present], r_all[present])
+    z0 = initial_state(um, azimuth=tb.psi[0], omega=tb.omega[0])
+    for b in range(n_bl):
+        cols = np.flatnonzero(present[b * n_s:(b + 1) * n_s])
+        m = BladeFilterModel(um, b, tuple(lay.sensors[j] for j in cols), pb.simulation.dt,
+                             exc, um.input_bodies, timebase=tb)
+        st = FilterState(z0[blade_state_slices(um)[b]].copy(),
+                         np.full(n_p, pb.filter.initial_input), P0.copy())
+        for k in range(tb.time.size - 1):
+            st = predict(st, m, Qd, k)
+            st, _ = update(st, ys[k + 1, b * n_s + cols], m, r_all[b * n_s + cols], k + 1,
+                           dummy_std=pb.filter.dummy_std, dummy_measure=m.measure_dummy)
+            st = FilterState(m.project(st.x), st.p, st.P)
+        np.testing.assert_allclose(est.x[-1, b], st.x, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(est.p[-1, b], st.p, rtol=1e-7, atol=1e-6)
+    assert np.isnan(est.y_pred[-1, n_s + 1]) and np.isfinite(est.y_post[-1, n_s + 1])
