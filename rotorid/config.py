@@ -470,7 +470,9 @@ class Config(_Section):
         """Station sensors the reference's beam mesh can resolve (docs/sensors.md)."""
         from rotorid.reference.mesh import StationError, blade_mesh
 
-        where, gauges, accels = [], [], []
+        where: list[tuple[str, int, float]] = []
+        gauges: list[float] = []
+        accels: list[float] = []
         for name, sensors in self.sensors.layouts.items():
             for i, s in enumerate(sensors):
                 if s.radius is not None:

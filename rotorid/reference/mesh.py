@@ -94,12 +94,14 @@ def sensor_stations(layouts: Iterable[LayoutSpec], root_radius: float
     gauge_s, accelerometer_s : ndarray, m
         Sorted, without duplicates (flap and lag gauges at one radius share a station).
     """
-    gauges, accels = [], []
+    gauges: list[float] = []
+    accels: list[float] = []
     for layout in layouts:
         for sensor in layout.sensors:
             if sensor.is_kinematic:
                 continue
-            s = float(sensor.radius) - root_radius
+            assert sensor.radius is not None  # station sensors carry their radius
+            s = sensor.radius - root_radius
             (accels if sensor.quantity == "acceleration" else gauges).append(s)
     return np.unique(gauges), np.unique(accels)
 

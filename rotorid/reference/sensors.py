@@ -158,10 +158,12 @@ def station_signal(result, sensor: SensorSpec) -> np.ndarray:
         A strain or moment station that is no element midpoint of the reference mesh (the
         reference was run for other layouts).
     """
+    if sensor.radius is None:
+        raise ValueError(f"a {sensor.quantity} sensor needs its radial station")
     node_s = np.asarray(result.node_s)
     root = float(result.node_radius[0] - node_s[0])
     length = float(node_s[-1])
-    s = float(sensor.radius) - root
+    s = sensor.radius - root
     if sensor.quantity == "acceleration":
         elem, xi = locate(np.array([s]), node_s)
         e, x = int(elem[0]), float(xi[0])
@@ -179,8 +181,11 @@ def station_signal(result, sensor: SensorSpec) -> np.ndarray:
             f"{sensor.radius:.6g} m (its mesh was built for other sensor layouts): rerun "
             "`rotorid simulate-reference` with this layout in the config")
     if sensor.quantity == "strain":
+        if sensor.gauge_offset is None:
+            raise ValueError(f"the strain gauge at radius {sensor.radius:.6g} m has no "
+                             "gauge_offset (distance from the neutral axis, m)")
         return gauge_strain(result.axial_strain[:, :, k], result.curvature[:, :, k],
-                            sensor.direction, float(sensor.gauge_offset))
+                            sensor.direction, sensor.gauge_offset)
     if sensor.quantity == "bending_moment":
         return flap_lag_moment(result.section_moment[:, :, k], sensor.direction)
     raise ValueError(f"no reference signal for a {sensor.quantity} sensor at a station")
