@@ -22,7 +22,7 @@ from rotorid.artefacts import ArtefactError, Provenance, file_sha256, read_datas
 
 #: Schema version of each stage's artefact that this report reads.
 SCHEMA_VERSIONS: dict[str, int] = {
-    "simulate-reference": 1,
+    "simulate-reference": 2,  # 2: accelerations, element resultants, per-channel units
     "simulate-user-model": 1,
     "estimate": 1,
     "reconstruct-lift": 1,
