@@ -9,6 +9,7 @@ Usage::
     python bench/bench_reference.py --segment       # also time the finite-segment model
     python bench/bench_reference.py --sensors       # mesh adapted to gauges and accelerometers
     python bench/bench_reference.py --transient     # start-up transient seen by accelerometers
+    python bench/bench_reference.py --gauge-length  # gauge signals vs the gauge element length
 
 Prints figures only; nothing is asserted and nothing is written.
 """
@@ -69,6 +70,29 @@ def _transient(p) -> None:
               + ", ".join(f"{s:.3g}" for s in spread))
 
 
+def _gauge_length(p, sim) -> None:
+    """Last-revolution means of the gauges_accel channels for three gauge element lengths."""
+    import rotorid.reference.mesh as mesh
+    from rotorid.reference.sensors import station_signal
+
+    layout = gauges_accel_layout(p.rotor.radius)
+    default = mesh.GAUGE_HALF_LENGTH
+    print(f"aero case, {sim.duration:g} s, blade 0, last-revolution means")
+    try:
+        for frac in (1.0 / 8.0, 1.0 / 16.0, 1.0 / 32.0):
+            mesh.GAUGE_HALF_LENGTH = frac
+            res = simulate_reference(p.rotor, p.aero, p.reference, sim, "aero", layouts=[layout])
+            last = _last_rev(res, p.rotor.omega)
+            values = []
+            for s in layout.sensors:
+                sig = station_signal(res, s)[last, 0].mean()
+                values.append(f"{s.quantity[:5]} {s.direction[:4]} r{s.radius:.3g} {sig:.5g}")
+            print(f"gauge element h * {2 * frac:.4g} ({res.node_s.size} nodes, wall "
+                  f"{res.wall_time:.0f} s): " + "; ".join(values))
+    finally:
+        mesh.GAUGE_HALF_LENGTH = default
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(repo_root() / "configs" / "paper.yaml"))
@@ -80,11 +104,16 @@ def main() -> None:
                     help="steady state on the mesh adapted to the gauges_accel example layout")
     ap.add_argument("--transient", action="store_true",
                     help="tip accelerometers of one blade, gravity case, 3 s: spread per window")
+    ap.add_argument("--gauge-length", action="store_true",
+                    help="steady gauge_accel signals with gauge elements of h/8, h/16, h/32")
     args = ap.parse_args()
 
     p = load_problem(args.config)
     if args.transient:
         _transient(p)
+        return
+    if args.gauge_length:
+        _gauge_length(p, dataclasses.replace(p.simulation, duration=args.duration))
         return
     sim = dataclasses.replace(p.simulation, duration=args.duration)
     omega = p.rotor.omega
