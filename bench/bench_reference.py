@@ -10,6 +10,7 @@ Usage::
     python bench/bench_reference.py --sensors       # mesh adapted to gauges and accelerometers
     python bench/bench_reference.py --transient     # start-up transient seen by accelerometers
     python bench/bench_reference.py --gauge-length  # gauge signals vs the gauge element length
+    python bench/bench_reference.py --prestressed   # any of the above, centrifugally prestressed
 
 Prints figures only; nothing is asserted and nothing is written.
 """
@@ -54,20 +55,30 @@ def _steady(res, omega):
 
 
 def _transient(p) -> None:
-    """Spread of the tip's specific force about its window mean after the sudden spin-up."""
+    """Spread of the tip's specific force and of axial strains after the sudden spin-up."""
     from rotorid.reference.sensors import station_signal
 
     rotor = dataclasses.replace(p.rotor, n_blades=1)
     sim = dataclasses.replace(p.simulation, duration=3.0)
-    res = simulate_reference(rotor, p.aero, p.reference, sim, "gravity")
-    print(f"one blade, gravity case, {sim.duration:g} s, tip accelerometer (std in window, m/s2)")
-    for d in ("spanwise", "chordwise", "normal"):
-        f = station_signal(res, SensorSpec(None, "acceleration", d, "local",
-                                           radius=rotor.radius))[:, 0]
-        spread = [f[(res.time >= t0) & (res.time < t0 + 0.1)].std()
-                  for t0 in (0.1, 0.5, 1.0, 2.0, 2.9)]
-        print(f"  {d:9s} t0 = 0.1, 0.5, 1.0, 2.0, 2.9 s: "
-              + ", ".join(f"{s:.3g}" for s in spread))
+    windows = (0.1, 0.5, 1.0, 2.0, 2.9)
+    for pre in (False, True):
+        ref = dataclasses.replace(p.reference, prestressed_start=pre)
+        res = simulate_reference(rotor, p.aero, ref, sim, "gravity")
+        print(f"one blade, gravity case, {sim.duration:g} s, prestressed_start = {pre}: "
+              f"std in 0.1 s windows from t0 = {', '.join(map(str, windows))} s")
+
+        def spread(x):
+            return ", ".join(f"{x[(res.time >= t0) & (res.time < t0 + 0.1)].std():.3g}"
+                             for t0 in windows)
+
+        for d in ("spanwise", "chordwise", "normal"):
+            f = station_signal(res, SensorSpec(None, "acceleration", d, "local",
+                                               radius=rotor.radius))[:, 0]
+            print(f"  tip accelerometer {d:9s} (m/s2): {spread(f)}")
+        for e in (0, res.element_s.size // 2):
+            eps = res.axial_strain[:, 0, e]
+            print(f"  axial strain at s = {res.element_s[e]:.3g} m (mean {eps[-100:].mean():.3g}):"
+                  f" {spread(eps)}")
 
 
 def _gauge_length(p, sim) -> None:
@@ -106,9 +117,14 @@ def main() -> None:
                     help="tip accelerometers of one blade, gravity case, 3 s: spread per window")
     ap.add_argument("--gauge-length", action="store_true",
                     help="steady gauge_accel signals with gauge elements of h/8, h/16, h/32")
+    ap.add_argument("--prestressed", action="store_true",
+                    help="reference_model.prestressed_start = true for every run")
     args = ap.parse_args()
 
     p = load_problem(args.config)
+    if args.prestressed:
+        p = dataclasses.replace(p, reference=dataclasses.replace(p.reference,
+                                                                 prestressed_start=True))
     if args.transient:
         _transient(p)
         return

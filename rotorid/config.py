@@ -197,6 +197,11 @@ class ReferenceConfig(_Section):
     spectral_radius: float = Field(
         default=0.8, ge=0, le=1, description="Generalized-alpha spectral radius, -."
     )
+    prestressed_start: bool = Field(
+        default=False,
+        description="Start the blades stretched by their centrifugal load (no spin-up axial "
+        "vibration for strain gauges and spanwise accelerometers; docs/sensors.md).",
+    )
 
 
 class UserModelConfig(_Section):
@@ -738,6 +743,7 @@ def to_problem(config: Config) -> spec.Problem:
             nodes_per_blade=c.reference_model.nodes_per_blade,
             aero_gauss_points=c.reference_model.aero_gauss_points,
             spectral_radius=c.reference_model.spectral_radius,
+            prestressed_start=c.reference_model.prestressed_start,
         ),
         simulation=spec.SimulationSpec(
             dt=c.simulation.dt,

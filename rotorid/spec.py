@@ -461,12 +461,18 @@ class ReferenceSpec:
         Gauss points per beam element at which the aerodynamic loads are evaluated.
     spectral_radius : float
         Generalized-alpha spectral radius at infinity.
+    prestressed_start : bool
+        Start the turning blades in the axial equilibrium of their centrifugal load (the
+        beam's own discrete statics) instead of straight and unstressed, so that the
+        spin-up starts no axial vibration (which strain gauges and spanwise
+        accelerometers see; docs/sensors.md).
     """
 
     engine: Literal["exudyn"] = "exudyn"
     nodes_per_blade: int = 5
     aero_gauss_points: int = 4
     spectral_radius: float = 0.8
+    prestressed_start: bool = False
 
 
 @dataclass(frozen=True)

@@ -193,8 +193,13 @@ def rigid_initial_velocity(
     return v, w
 
 
-def add_ep_node(mbs, position, rotation, velocity, angular_velocity) -> int:
-    """Add a ``NodeRigidBodyEP`` at a reference frame with a rigid initial motion."""
+def add_ep_node(mbs, position, rotation, velocity, angular_velocity,
+                displacement=None) -> int:
+    """Add a ``NodeRigidBodyEP`` at a reference frame with a rigid initial motion.
+
+    ``displacement`` (3,), m: an initial displacement from the reference position (the
+    reference configuration stays the unstressed one).
+    """
     exudyn = import_exudyn()
     from exudyn.rigidBodyUtilities import AngularVelocity2EulerParameters_t
 
@@ -206,6 +211,8 @@ def add_ep_node(mbs, position, rotation, velocity, angular_velocity) -> int:
         referenceCoordinates=[*map(float, position), *map(float, ep)],
         initialVelocities=[*map(float, velocity), *map(float, ep_t)],
     )
+    if displacement is not None:
+        item.initialCoordinates = [*map(float, displacement), 0.0, 0.0, 0.0, 0.0]
     return mbs.AddNode(item)
 
 

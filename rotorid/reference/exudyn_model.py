@@ -47,7 +47,7 @@ from rotorid.spec import (
 )
 
 __all__ = ["ReferenceResult", "simulate_reference", "LoadCase", "NodeStates",
-           "StaticSections", "solve_static_sections", "reference_mesh"]
+           "StaticSections", "solve_static_sections", "reference_mesh", "centrifugal_stretch"]
 
 LoadCase = Literal["gravity", "aero"]
 Progress = Callable[[int], None] | None
@@ -247,6 +247,43 @@ def _section_history(mbs, sensors, time: np.ndarray):
     return strain[..., 0], curvature, moment
 
 
+def centrifugal_stretch(node_s: np.ndarray, mass_per_length: np.ndarray, ea: np.ndarray,
+                        root_radius: float, omega: float) -> np.ndarray:
+    """Axial node displacements of the beam in steady rotation (its own discrete statics).
+
+    Parameters
+    ----------
+    node_s : ndarray, shape (n_nodes,), m
+    mass_per_length, ea : ndarray, shape (n_nodes - 1,), kg/m and N
+        Element values (as the ``BeamSection`` s).
+    root_radius : float, m
+        Radius of the root node, held radially by the hinges or the clamp.
+    omega : float, rad/s
+
+    Returns
+    -------
+    ndarray, shape (n_nodes,), m
+        ``u_0 = 0``, ``u_{e+1} = u_e + N_e l_e / EA_e``.
+
+    Notes
+    -----
+    With the axis interpolated linearly, the centrifugal load of element ``e`` on
+    ``[r_a, r_b]`` is consistent: ``m Omega^2 l (r_a / 3 + r_b / 6)`` on its inner node and
+    ``m Omega^2 l (r_a / 6 + r_b / 3)`` on its outer node (Exudyn's consistent mass times
+    the centripetal acceleration). The element's axial force ``N_e`` is the sum of the
+    loads on the nodes outboard of it. The stretch's own contribution to the load (1e-5
+    relative) is left out.
+    """
+    r = root_radius + np.asarray(node_s, dtype=float)
+    length = np.diff(r)
+    w = np.asarray(mass_per_length) * omega**2 * length
+    load = np.zeros(r.size)
+    load[:-1] += w * (r[:-1] / 3.0 + r[1:] / 6.0)
+    load[1:] += w * (r[:-1] / 6.0 + r[1:] / 3.0)
+    tension = np.cumsum(load[::-1])[::-1][1:]  # N_e = sum of the loads on nodes e+1 ...
+    return np.concatenate([[0.0], np.cumsum(tension * length / np.asarray(ea))])
+
+
 def _section(blade, s0: float, s1: float):
     """Exudyn BeamSection with the element mean of the tabulated properties."""
     exudyn = chain.import_exudyn()
@@ -292,17 +329,25 @@ def _build(mbs, rotor: RotorSpec, reference: ReferenceSpec, hinge_rates,
         frames = chain.free_hinge_frames(rotor, psi0)
         rot = chain.blade_section_rotation(rotor, psi0)
         i1 = np.array([np.cos(psi0), np.sin(psi0), 0.0])
+        sections = [_section(rotor.blade, node_s[k], node_s[k + 1]) for k in range(n_nodes - 1)]
+        stretch = np.zeros(n_nodes)
+        if reference.prestressed_start:
+            stretch = centrifugal_stretch(
+                node_s, np.array([sec.massPerLength for sec in sections]),
+                np.array([np.asarray(sec.stiffnessMatrix)[0, 0] for sec in sections]),
+                rotor.root_radius, rotor.omega)
         nodes = []
-        for s in node_s:
+        for s, u in zip(node_s, stretch, strict=True):
             p = (rotor.root_radius + s) * i1
-            v, w = chain.rigid_initial_velocity(p, rotor.omega, frames, hinge_rates)
-            nodes.append(chain.RigidFrame(chain.add_ep_node(mbs, p, rot, v, w), p, rot))
+            v, w = chain.rigid_initial_velocity(p + u * i1, rotor.omega, frames, hinge_rates)
+            node = chain.add_ep_node(mbs, p, rot, v, w, u * i1 if u else None)
+            nodes.append(chain.RigidFrame(node, p, rot))
         beams = []
         for k in range(n_nodes - 1):
             beams.append(mbs.AddObject(ii.ObjectBeamGeometricallyExact(
                 nodeNumbers=[nodes[k].node, nodes[k + 1].node],
                 length=float(node_s[k + 1] - node_s[k]),
-                sectionData=_section(rotor.blade, node_s[k], node_s[k + 1]))))
+                sectionData=sections[k])))
         # A massless rigid body on the root node carries the hinge marker at an offset
         # (MarkerNodeRigid allows no translation in its localHT).
         root_body = mbs.AddObject(ii.ObjectRigidBody(nodeNumber=nodes[0].node, mass=0.0,

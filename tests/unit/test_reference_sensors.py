@@ -267,3 +267,16 @@ def test_config_rejects_a_gauge_the_reference_cannot_resolve(paper_dict, radius,
     # 2 cm outboard of the bearing is a valid root gauge
     paper_dict["sensors"]["layouts"]["gauges"][1]["radius"] = 0.452
     parse_config(paper_dict)
+
+
+def test_centrifugal_stretch_is_the_bar_closed_form():
+    # Linear bar elements with consistent loads are exact at the nodes in 1D:
+    # u(s) = m Omega^2 / (2 EA) [R^2 s - ((r0 + s)^3 - r0^3) / 3], R = r0 + L.
+    from rotorid.reference.exudyn_model import centrifugal_stretch
+
+    r0, L, m, ea, omega = 0.432, 6.988, 11.84, 5.69e8, 2.0 * np.pi
+    node_s = np.array([0.0, 0.3, 1.7, 1.9, 4.0, 6.0, L])
+    u = centrifugal_stretch(node_s, np.full(6, m), np.full(6, ea), r0, omega)
+    R = r0 + L
+    exact = m * omega**2 / (2.0 * ea) * (R**2 * node_s - ((r0 + node_s) ** 3 - r0**3) / 3.0)
+    np.testing.assert_allclose(u, exact, rtol=1e-12, atol=0.0)

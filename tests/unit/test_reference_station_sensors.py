@@ -14,6 +14,7 @@ from rotorid.reference.sensors import (
     interpolate_along_span,
     sample_sensors,
     specific_force,
+    station_signal,
 )
 from rotorid.spec import LayoutSpec, NoiseSpec, ReferenceSpec, SensorSpec, SimulationSpec
 
@@ -245,3 +246,34 @@ def test_node_accelerations_are_exudyns_own_sensor_output(paper):
         np.testing.assert_allclose(d[:, 0], sim.time, rtol=0.0, atol=1e-12)
         np.testing.assert_array_equal(mine[:, i], d[:, 1:])
     assert np.abs(mine[1:, -1, :2]).max() > 100.0  # the tip is pulled inwards: not all zeros
+
+
+def test_prestressed_start_has_no_spin_up_vibration(paper):
+    # Straight and unstressed at t = 0, the turning blade rings axially at about 250 Hz
+    # (tip spanwise specific force +-125 m/s2 in the first 0.2 s); started in its own
+    # centrifugal equilibrium it does not, and its gauges read the steady tension at once.
+    from rotorid.reference.exudyn_model import centrifugal_stretch
+
+    rotor = dataclasses.replace(paper.rotor, n_blades=1, gravity=0.0)  # pure spin
+    R0, L = rotor.root_radius, rotor.blade.length
+    layout = LayoutSpec("a", (SensorSpec(None, "acceleration", "spanwise", "local",
+                                         radius=rotor.radius),))
+    sim = SimulationSpec(dt=1e-3, duration=0.2, gravity_ramp=0.2, aero_ramp=0.2)
+    spread = {}
+    for pre in (False, True):
+        ref = dataclasses.replace(paper.reference, prestressed_start=pre)
+        res = simulate_reference(rotor, paper.aero, ref, sim, "gravity", layouts=[layout])
+        f = station_signal(res, layout.sensors[0])[:, 0]
+        spread[pre] = f[res.time > 0.05].std()
+    assert spread[False] > 50.0
+    # 0.05 m/s2, a tenth of the default accelerometer noise
+    assert spread[True] < 0.05
+    # the tip node sits stretched on its circle: -Omega^2 (R + u_tip)
+    m = rotor.blade.at("mass_per_length", res.element_s)
+    ea = rotor.blade.at("EA", res.element_s)
+    u = centrifugal_stretch(res.node_s, m, ea, R0, rotor.omega)
+    np.testing.assert_allclose(f[res.time > 0.05], -rotor.omega**2 * (R0 + L + u[-1]),
+                               rtol=0.0, atol=0.05)
+    # element strains at t = 0 are the static ones, (u_{e+1} - u_e) / l_e
+    np.testing.assert_allclose(res.axial_strain[0, 0], np.diff(u) / np.diff(res.node_s),
+                               rtol=1e-6, atol=0.0)
