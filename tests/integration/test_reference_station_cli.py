@@ -33,6 +33,7 @@ def run(tmp_path_factory):
     wd = tmp_path_factory.mktemp("stations")
     cfg = yaml.safe_load((ROOT / "configs" / "smoke.yaml").read_text())
     cfg["simulation"].update(duration=0.2, gravity_ramp=0.1, aero_ramp=0.1)
+    cfg["reference_model"]["prestressed_start"] = True  # as gauge layouts should
     cfg["sensors"]["layouts"]["gauges"] = GAUGES + [
         {"body": "elem3", "quantity": "position", "direction": "z"}]
     path = wd / "stations.yaml"
@@ -63,9 +64,10 @@ def test_reference_samples_the_station_channels_with_units(run):
     for r in (1.5, 4.0):
         assert np.min(np.abs(span - (r - root))) < 1e-9
     assert np.min(np.abs(node_s - (6.0 - root))) < 1e-9
-    # spanwise specific force ~ -Omega^2 r once the start-up transient has settled a bit
+    # spanwise specific force -Omega^2 r, without the spin-up vibration of a straight start
+    # (which would spread it by about 100 m/s2 here): the prestressed start got through
     k = names.index("blade0/r4/acceleration/spanwise/local")
-    np.testing.assert_allclose(true[-50:, k].mean(), -(2 * np.pi) ** 2 * 4.0, rtol=0.1)
+    np.testing.assert_allclose(true[:, k], -(2 * np.pi) ** 2 * 4.0, rtol=2e-3)
     assert np.all(np.isfinite(true))
 
 
