@@ -11,7 +11,10 @@ station, the reference mesh is built around the sensors:
   and clear of the other stations;
 * every **accelerometer station** is a node, unless it coincides with a gauge station
   (then it is that gauge element's midpoint, where the accelerometer reads the element's
-  linear interpolation of its two nodes' accelerations, the beam's own kinematics);
+  linear interpolation of its two nodes' accelerations, the beam's own kinematics) or
+  crowds another node (the same interpolation);
+* no element is shorter than ``MIN_GAUGE_LENGTH L / 2``: a gauge element ends exactly at
+  a neighbouring point closer than that;
 * the gaps between these points are split into equal elements no longer than ``h``.
 
 Without station sensors this is the uniform mesh of ``nodes_per_blade`` nodes. See
@@ -36,8 +39,9 @@ __all__ = ["GAUGE_HALF_LENGTH", "BladeMesh", "StationError", "blade_mesh", "sens
 #: the root moment, against 2 % for its 1.75 m base elements (docs/sensors.md).
 GAUGE_HALF_LENGTH = 1.0 / 16.0
 
-#: A gauge element shorter than this fraction of the blade length is refused (a station at
-#: the very root or tip, or two stations closer than that).
+#: A gauge element shorter than this fraction of the blade length (or than half its default
+#: length on a fine base mesh) is refused: a station at the very root or tip, or two
+#: stations closer than that. No element is shorter than half that.
 MIN_GAUGE_LENGTH = 2e-3
 
 #: Two stations closer than this fraction of the blade length are the same station.
@@ -114,6 +118,13 @@ def _merge(values: np.ndarray, tol: float) -> np.ndarray:
     return np.array(out)
 
 
+def _too_close(radius: float, min_len: float) -> str:
+    return (f"a strain or bending-moment station at radius {radius:.6g} m is too close to the "
+            f"blade root, the tip or another station: the beam reference reads section loads "
+            f"at element midpoints and needs an element of at least "
+            f"{min_len:.3g} m centred on it, clear of its neighbours")
+
+
 def blade_mesh(length: float, nodes_per_blade: int, gauge_s=(), accelerometer_s=(),
                root_radius: float = 0.0) -> BladeMesh:
     """The reference mesh of one blade (see the module docstring).
@@ -150,24 +161,38 @@ def blade_mesh(length: float, nodes_per_blade: int, gauge_s=(), accelerometer_s=
                                f"is off the blade (root {root_radius:.6g} m, tip "
                                f"{root_radius + length:.6g} m)")
     accels = np.clip(accels, 0.0, length)
-    # accelerometers at a gauge station sit at its gauge element's midpoint, not on a node
-    node_accels = np.array([a for a in accels if not np.any(np.abs(gauges - a) <= tol)])
-    hard = [0.0, length, *node_accels]
+    # No element shorter than min_gap: a gauge element ends exactly at a neighbouring point
+    # closer than that, and an accelerometer crowded by other points is not made a node (it
+    # then reads the element's interpolated acceleration, the beam's own kinematics).
+    min_len = min(MIN_GAUGE_LENGTH * length, GAUGE_HALF_LENGTH * h)  # fine base meshes
+    min_gap = 0.5 * min_len
+    node_accels: list[float] = []
+    for a in accels:
+        if a <= tol or a >= length - tol or np.any(np.abs(gauges - a) <= tol):
+            continue  # the root or tip node, or a gauge element's midpoint
+        if min(a, length - a, *(abs(a - b) for b in node_accels)) >= min_gap:
+            node_accels.append(float(a))
+    ends: list[float] = []
     for i, g in enumerate(gauges):
-        d = min(GAUGE_HALF_LENGTH * h, g, length - g)
-        others = np.delete(gauges, i)
-        if others.size:
-            d = min(d, 0.5 * float(np.min(np.abs(others - g))))
-        if node_accels.size:
-            d = min(d, float(np.min(np.abs(node_accels - g))))
-        if 2.0 * d < MIN_GAUGE_LENGTH * length:
-            raise StationError(
-                float(g), f"a strain or bending-moment station at radius {root_radius + g:.6g} m is too "
-                f"close to the blade root, the tip or another station: the beam reference "
-                f"reads section loads at element midpoints and needs an element of at least "
-                f"{MIN_GAUGE_LENGTH * length:.3g} m centred on it")
-        hard += [g - d, g + d]
-    points = _merge(np.array(hard), tol)
+        # where the gauge element may end: the root or tip, an accelerometer node, or half
+        # way to another gauge (the two elements then share that node)
+        stops = [g, length - g, *(abs(a - g) for a in node_accels),
+                 *(0.5 * abs(o - g) for o in np.delete(gauges, i))]
+        d = min(GAUGE_HALF_LENGTH * h, min(stops))
+        if min(stops) < d + min_gap:
+            d = min(stops)
+        if 2.0 * d < min_len:
+            raise StationError(float(g), _too_close(root_radius + g, min_len))
+        ends += [g - d, g + d]
+    node_accels = [a for a in node_accels
+                   if all(abs(a - e) <= tol or abs(a - e) >= min_gap for e in ends)]
+    points = _merge(np.array([0.0, length, *ends, *node_accels]), tol)
+    short = np.nonzero(np.diff(points) < min_gap)[0]
+    if short.size and gauges.size:
+        # two stations whose gauge elements leave a sliver between them
+        where = 0.5 * (points[short[0]] + points[short[0] + 1])
+        g = float(gauges[np.argmin(np.abs(gauges - where))])
+        raise StationError(g, _too_close(root_radius + g, min_len))
     nodes = [points[:1]]
     for p, q in zip(points[:-1], points[1:], strict=True):
         m = max(1, int(np.ceil((q - p) / h - 1e-9)))

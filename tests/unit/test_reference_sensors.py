@@ -280,3 +280,27 @@ def test_centrifugal_stretch_is_the_bar_closed_form():
     R = r0 + L
     exact = m * omega**2 / (2.0 * ea) * (R**2 * node_s - ((r0 + node_s) ** 3 - r0**3) / 3.0)
     np.testing.assert_allclose(u, exact, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize(("gauges", "accels"), [
+    ([0.1095], []),                 # a gauge element that would end 1 mm short of the root
+    ([2.0, 2.2195], []),            # two gauges whose default elements leave a 1 mm gap
+    ([3.0], [3.1099]),              # an accelerometer 1 mm outside a gauge element
+    ([], [1e-6, 6.9999, 3.0, 3.0001]),  # accelerometers crowding the root, the tip, each other
+    ([1.0, 1.11], [1.2]),
+])
+def test_mesh_has_no_sliver_elements(gauges, accels):
+    from rotorid.reference.mesh import MIN_GAUGE_LENGTH, blade_mesh
+
+    L = 7.0
+    mesh = blade_mesh(L, 5, gauges, accels)
+    assert np.diff(mesh.node_s).min() >= 0.5 * MIN_GAUGE_LENGTH * L - 1e-12
+    np.testing.assert_allclose(mesh.element_s[mesh.gauge_element], gauges, rtol=0.0, atol=1e-12)
+
+
+def test_fine_base_mesh_still_takes_gauges():
+    from rotorid.reference.mesh import blade_mesh
+
+    mesh = blade_mesh(7.0, 65, [1.0, 3.5], [5.0])
+    np.testing.assert_allclose(mesh.element_s[mesh.gauge_element], [1.0, 3.5], atol=1e-12)
+    assert np.diff(mesh.node_s).max() <= 7.0 / 64 + 1e-12
