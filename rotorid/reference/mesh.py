@@ -172,6 +172,8 @@ def blade_mesh(length: float, nodes_per_blade: int, gauge_s=(), accelerometer_s=
             continue  # the root or tip node, or a gauge element's midpoint
         if min(a, length - a, *(abs(a - b) for b in node_accels)) >= min_gap:
             node_accels.append(float(a))
+    # an accelerometer that would squeeze a gauge element below min_len sits inside it
+    node_accels = [a for a in node_accels if np.all(np.abs(gauges - a) >= 0.5 * min_len)]
     ends: list[float] = []
     for i, g in enumerate(gauges):
         # where the gauge element may end: the root or tip, an accelerometer node, or half

@@ -238,7 +238,6 @@ def test_mesh_puts_gauges_at_element_midpoints_and_accelerometers_on_nodes():
     ([0.0], [], "radius 0.4 m is too close to the blade root"),
     ([7.0], [], "radius 7.4 m is too close"),
     ([3.0, 3.001], [], "radius 3.4 m is too close"),
-    ([3.0], [3.002], "radius 3.4 m is too close"),
     ([7.5], [], "off the blade"),
 ])
 def test_mesh_rejects_unresolvable_stations(gauges, accels, match):
@@ -288,6 +287,7 @@ def test_centrifugal_stretch_is_the_bar_closed_form():
     ([3.0], [3.1099]),              # an accelerometer 1 mm outside a gauge element
     ([], [1e-6, 6.9999, 3.0, 3.0001]),  # accelerometers crowding the root, the tip, each other
     ([1.0, 1.11], [1.2]),
+    ([3.0], [3.002]),               # an accelerometer next to a gauge: inside its element
 ])
 def test_mesh_has_no_sliver_elements(gauges, accels):
     from rotorid.reference.mesh import MIN_GAUGE_LENGTH, blade_mesh
