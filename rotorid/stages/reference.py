@@ -9,7 +9,9 @@ import numpy as np
 from rotorid.progress import progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 
-SCHEMA_VERSION = 2
+# 2: sealed (SHA-256 user block), Fletcher-32, config_sections; 3: node accelerations,
+# element section resultants, gravity, per-channel sensor units (issue 12)
+SCHEMA_VERSION = 3
 OUTPUT = "reference.h5"
 
 
