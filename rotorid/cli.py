@@ -426,7 +426,7 @@ def measurements_export(
             output, pb.simulation.time, names, values,
             comment=f"rotorid {__version__}: measured channels of {src} (config {config}); "
                     "SI units (m, m/s, strain 1, N m, m/s2), one row per time step, "
-                    "empty = dropped sample\nunits: "
+                    "empty = dropped sample; units: "
                     + ",".join(["s", *(units.get(n, "?") for n in names)]),
         )
         ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),

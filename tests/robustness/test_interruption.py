@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from rotorid import artefacts
+from rotorid.report.inputs import SCHEMA_VERSIONS
 from tests.robustness.conftest import ROOT, cli, spawn, tiny_dict, write_yaml
 
 _TEMPS = (".*.tmp.h5", ".report.tmp.*", ".report.old.*")
@@ -260,7 +261,7 @@ def test_kill_9_at_a_random_moment_of_a_run_then_rerun_completes(tmp_path, tiny_
     for name, stage in [("reference.h5", "simulate-reference"), ("user_model.h5",
                         "simulate-user-model"), ("estimate_table2.h5", "estimate"),
                         ("lift_table3.h5", "reconstruct-lift")]:
-        artefacts.read_datasets(wd / name, stage, 2)
+        artefacts.read_datasets(wd / name, stage, SCHEMA_VERSIONS[stage])
 
 
 def test_deferred_interrupt_raises_once_when_the_outermost_section_ends():

@@ -18,6 +18,7 @@ import pytest
 from rotorid import artefacts
 from rotorid import cli as cli_module
 from rotorid.config import ABSENT, parse_config, section_differences, section_values
+from rotorid.report.inputs import SCHEMA_VERSIONS
 from tests.robustness.conftest import ROOT, cli, tiny_dict, write_yaml
 
 
@@ -208,7 +209,8 @@ def test_two_runs_with_different_configs_never_interleave(workdir, tiny_config, 
     assert a.returncode == 0, out_a
     if b.returncode != 0:
         assert f"PID {a.pid}" in out_b, out_b
-    rpm = {artefacts.read_provenance(p, stage, 2).sections["flight"]["rotor_speed_rpm"]
+    rpm = {artefacts.read_provenance(p, stage, SCHEMA_VERSIONS[stage])
+           .sections["flight"]["rotor_speed_rpm"]
            for p, stage in [(workdir / "reference.h5", "simulate-reference"),
                             (workdir / "user_model.h5", "simulate-user-model"),
                             (workdir / "estimate_table2.h5", "estimate"),
