@@ -33,6 +33,7 @@ def run(tmp_path_factory):
     wd = tmp_path_factory.mktemp("stations")
     cfg = yaml.safe_load((ROOT / "configs" / "smoke.yaml").read_text())
     cfg["simulation"].update(duration=0.2, gravity_ramp=0.1, aero_ramp=0.1)
+    cfg["reference_model"]["prestressed_start"] = True  # as gauge layouts should
     cfg["sensors"]["layouts"]["gauges"] = GAUGES + [
         {"body": "elem3", "quantity": "position", "direction": "z"}]
     path = wd / "stations.yaml"
@@ -63,9 +64,10 @@ def test_reference_samples_the_station_channels_with_units(run):
     for r in (1.5, 4.0):
         assert np.min(np.abs(span - (r - root))) < 1e-9
     assert np.min(np.abs(node_s - (6.0 - root))) < 1e-9
-    # spanwise specific force ~ -Omega^2 r once the start-up transient has settled a bit
+    # spanwise specific force -Omega^2 r, without the spin-up vibration of a straight start
+    # (which would spread it by about 100 m/s2 here): the prestressed start got through
     k = names.index("blade0/r4/acceleration/spanwise/local")
-    np.testing.assert_allclose(true[-50:, k].mean(), -(2 * np.pi) ** 2 * 4.0, rtol=0.1)
+    np.testing.assert_allclose(true[:, k], -(2 * np.pi) ** 2 * 4.0, rtol=2e-3)
     assert np.all(np.isfinite(true))
 
 
@@ -78,8 +80,8 @@ def test_measurements_export_writes_the_station_channels(run, tmp_path):
     lines = out.read_text().splitlines()
     header = next(csv.reader([next(x for x in lines if not x.startswith("#"))]))
     assert "blade1/r6/acceleration/normal/local" in header
-    unit_line = next(x for x in lines if x.startswith("# units:"))
-    units = unit_line.removeprefix("# units: ").split(",")
+    unit_line = next(x for x in lines if x.startswith("#") and "; units: " in x)
+    units = unit_line.split("; units: ", 1)[1].split(",")
     assert dict(zip(header, units, strict=True))["blade0/r1.5/bending_moment/flap/local"] == "N m"
     with h5py.File(wd / "reference.h5", "r") as f:
         names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["sensors/names"][()]]

@@ -238,7 +238,6 @@ def test_mesh_puts_gauges_at_element_midpoints_and_accelerometers_on_nodes():
     ([0.0], [], "radius 0.4 m is too close to the blade root"),
     ([7.0], [], "radius 7.4 m is too close"),
     ([3.0, 3.001], [], "radius 3.4 m is too close"),
-    ([3.0], [3.002], "radius 3.4 m is too close"),
     ([7.5], [], "off the blade"),
 ])
 def test_mesh_rejects_unresolvable_stations(gauges, accels, match):
@@ -267,3 +266,41 @@ def test_config_rejects_a_gauge_the_reference_cannot_resolve(paper_dict, radius,
     # 2 cm outboard of the bearing is a valid root gauge
     paper_dict["sensors"]["layouts"]["gauges"][1]["radius"] = 0.452
     parse_config(paper_dict)
+
+
+def test_centrifugal_stretch_is_the_bar_closed_form():
+    # Linear bar elements with consistent loads are exact at the nodes in 1D:
+    # u(s) = m Omega^2 / (2 EA) [R^2 s - ((r0 + s)^3 - r0^3) / 3], R = r0 + L.
+    from rotorid.reference.exudyn_model import centrifugal_stretch
+
+    r0, L, m, ea, omega = 0.432, 6.988, 11.84, 5.69e8, 2.0 * np.pi
+    node_s = np.array([0.0, 0.3, 1.7, 1.9, 4.0, 6.0, L])
+    u = centrifugal_stretch(node_s, np.full(6, m), np.full(6, ea), r0, omega)
+    R = r0 + L
+    exact = m * omega**2 / (2.0 * ea) * (R**2 * node_s - ((r0 + node_s) ** 3 - r0**3) / 3.0)
+    np.testing.assert_allclose(u, exact, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize(("gauges", "accels"), [
+    ([0.1095], []),                 # a gauge element that would end 1 mm short of the root
+    ([2.0, 2.2195], []),            # two gauges whose default elements leave a 1 mm gap
+    ([3.0], [3.1099]),              # an accelerometer 1 mm outside a gauge element
+    ([], [1e-6, 6.9999, 3.0, 3.0001]),  # accelerometers crowding the root, the tip, each other
+    ([1.0, 1.11], [1.2]),
+    ([3.0], [3.002]),               # an accelerometer next to a gauge: inside its element
+])
+def test_mesh_has_no_sliver_elements(gauges, accels):
+    from rotorid.reference.mesh import MIN_GAUGE_LENGTH, blade_mesh
+
+    L = 7.0
+    mesh = blade_mesh(L, 5, gauges, accels)
+    assert np.diff(mesh.node_s).min() >= 0.5 * MIN_GAUGE_LENGTH * L - 1e-12
+    np.testing.assert_allclose(mesh.element_s[mesh.gauge_element], gauges, rtol=0.0, atol=1e-12)
+
+
+def test_fine_base_mesh_still_takes_gauges():
+    from rotorid.reference.mesh import blade_mesh
+
+    mesh = blade_mesh(7.0, 65, [1.0, 3.5], [5.0])
+    np.testing.assert_allclose(mesh.element_s[mesh.gauge_element], [1.0, 3.5], atol=1e-12)
+    assert np.diff(mesh.node_s).max() <= 7.0 / 64 + 1e-12
