@@ -248,6 +248,10 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         if obs is not None:
             # the full per-state list behind the printed warnings (docs/filter.md)
             datasets["observability"] = {
+                "observability_state": coord("observability_state", list(obs.state_names),
+                                             None, "independent augmented state direction"),
+                "observability_target": coord("observability_target", list(obs.target_names),
+                                              None, "quantity the user asked for"),
                 "state_names": labels(list(obs.state_names), "observability_state",
                                       "independent augmented state direction"),
                 "weak_energy": (obs.weak_energy, "1", ("observability_state",),
