@@ -80,8 +80,8 @@ def test_measurements_export_writes_the_station_channels(run, tmp_path):
     lines = out.read_text().splitlines()
     header = next(csv.reader([next(x for x in lines if not x.startswith("#"))]))
     assert "blade1/r6/acceleration/normal/local" in header
-    unit_line = next(x for x in lines if x.startswith("#") and "; units: " in x)
-    units = unit_line.split("; units: ", 1)[1].split(",")
+    unit_line = next(x for x in lines if x.startswith("#") and "units: " in x)
+    units = unit_line.split("units: ", 1)[1].split(",")
     assert dict(zip(header, units, strict=True))["blade0/r1.5/bending_moment/flap/local"] == "N m"
     with h5py.File(wd / "reference.h5", "r") as f:
         names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["sensors/names"][()]]
