@@ -55,7 +55,8 @@ import csv
 import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -677,14 +678,7 @@ def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[st
     are written as the shortest decimal that reads back to the same double, so a round
     trip is exact. UTF-8; nothing is left behind if writing fails.
     """
-    path = Path(path)
-    # A fresh, unpredictable temporary name in the target folder, created exclusively
-    # (O_CREAT | O_EXCL, mode 0600): a planted symlink or file at a guessable name is never
-    # followed or overwritten. The rename then replaces ``path`` itself (a symlink at
-    # ``path`` is replaced, not followed).
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    tmp = Path(tmp_name)
-    try:
+    with _atomic_output(Path(path)) as (fd, _tmp):
         with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
             for line in comment.splitlines():
                 fh.write(f"# {line}\n")
@@ -693,6 +687,23 @@ def write_measurement_csv(path: str | Path, time: np.ndarray, names: Sequence[st
             for t, row in zip(time, values, strict=True):
                 w.writerow([repr(float(t))]
                            + ["" if math.isnan(v) else repr(float(v)) for v in row])
+
+
+@contextmanager
+def _atomic_output(path: Path) -> Iterator[tuple[int, Path]]:
+    """A temporary file next to ``path``, renamed over it when the block succeeds.
+
+    A fresh, unpredictable temporary name in the target folder, created exclusively
+    (O_CREAT | O_EXCL, mode 0600): a planted symlink or file at a guessable name is never
+    followed or overwritten. The rename then replaces ``path`` itself (a symlink at
+    ``path`` is replaced, not followed). Yields the open descriptor and the temporary
+    path; on any exception the temporary is removed and ``path`` is untouched.
+    """
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                                    dir=path.parent or Path("."))
+    tmp = Path(tmp_name)
+    try:
+        yield fd, tmp
         umask = os.umask(0)
         os.umask(umask)
         tmp.chmod(0o666 & ~umask)  # as an ordinary file written by the user
@@ -714,12 +725,8 @@ def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str
     """
     import h5py
 
-    path = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
-                                    dir=path.parent or Path("."))
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    with _atomic_output(Path(path)) as (fd, tmp):
+        os.close(fd)
         with h5py.File(tmp, "w") as f:
             f.create_dataset("time", data=np.asarray(time, dtype=float)).attrs["units"] = "s"
             f.create_dataset("channels", data=np.asarray(values, dtype=float))
@@ -734,10 +741,3 @@ def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str
                 if key not in HUB_SIGNALS:
                     raise ValueError(f"unknown hub signal {key!r} (one of {HUB_SIGNALS})")
                 f.create_dataset(key, data=np.asarray(a, dtype=float))
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o666 & ~umask)  # as an ordinary file written by the user
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
