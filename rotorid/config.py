@@ -334,7 +334,33 @@ class ReferenceConfig(_Section):
     )
 
 
+class ParameterScaleConfig(_Section):
+    """Relative errors of the user's model (the user model, the filter and the lift
+    reconstruction), never the reference: the user believes ``scale x`` the true value."""
+
+    EIyy: float = Field(default=1.0, gt=0, le=10, description="Factor on the flap bending "
+                        "stiffness EIyy (blade and distribution), -.")
+    EIzz: float = Field(default=1.0, gt=0, le=10, description="Factor on the lag bending "
+                        "stiffness EIzz, -.")
+    GJ: float = Field(default=1.0, gt=0, le=10, description="Factor on the torsional "
+                      "stiffness GJ, -.")
+    EA: float = Field(default=1.0, gt=0, le=10, description="Factor on the axial stiffness "
+                      "EA (and the shear stiffness GA), -.")
+    mass: float = Field(default=1.0, gt=0, le=10, description="Factor on the mass per length "
+                        "and the section inertias, -.")
+    lift_slope: float = Field(default=1.0, gt=0, le=10, description="Factor on "
+                              "aero.lift_slope (linear lift model), -.")
+    hinge_damping: float = Field(default=1.0, ge=0, le=100, description="Factor on every "
+                                 "hinge's damping, -.")
+
+
 class UserModelConfig(_Section):
+    parameter_scale: ParameterScaleConfig | None = Field(
+        default=None,
+        description="Model error of the user's model alone (the user model, the filter, the "
+        "lift reconstruction; never the reference), e.g. {EIyy: 1.1} for a 10 % flap "
+        "stiffness error; default none: identical to the reference's parameters.",
+    )
     bodies_per_blade: int = Field(default=4, ge=2, le=64, description="Rigid bodies N_b, -.")
     bdf_order: Literal[1, 2] = Field(default=1, description="BDF order (1 as the seed), -.")
     structural_damping: float = Field(
@@ -1158,6 +1184,7 @@ STAGE_READS: dict[str, tuple[str, ...]] = {
     ),
     "reconstruct-lift": (
         "rotor", "blade", "flight", "aero", "lift", "simulation.aero_ramp", "output",
+        "user_model.parameter_scale",
     ),
     "report": ("report",),
     "modes": ("rotor", "blade", "flight", "aero", "reference_model", "user_model", "modes",
@@ -1552,6 +1579,9 @@ def to_problem(config: Config) -> spec.Problem:
             newton_tolerance=c.user_model.newton_tolerance,
             newton_max_iterations=c.user_model.newton_max_iterations,
             corotating_bdf=c.user_model.corotating_bdf,
+            parameter_scale=(() if c.user_model.parameter_scale is None else tuple(
+                (k, float(v)) for k, v in c.user_model.parameter_scale.model_dump().items()
+                if v != 1.0)),
         ),
         reference=spec.ReferenceSpec(
             engine=c.reference_model.engine,

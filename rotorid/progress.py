@@ -75,6 +75,23 @@ def _enabled(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
 
+def _columns(*extra: TextColumn) -> tuple:
+    """The columns of every bar: description, bar, ``k/N``, ``extra``, elapsed, left.
+
+    The description is printed without markup (it may hold user text: a layout name).
+    """
+    return (
+        TextColumn("{task.description}", style="bold", markup=False),
+        BarColumn(),
+        MofNCompleteColumn(),
+        *extra,
+        TextColumn("elapsed"),
+        TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
+    )
+
+
 @contextmanager
 def progress_bar(description: str, total: int, quiet: bool = False) -> Iterator[Callable[[int], None]]:
     """Yield ``advance_to(k)``: a callable the numerical loop calls with the current step.
@@ -84,17 +101,7 @@ def progress_bar(description: str, total: int, quiet: bool = False) -> Iterator[
     if not _enabled(quiet):
         yield lambda k: None
         return
-    with Progress(
-        TextColumn("{task.description}", style="bold", markup=False),  # may hold user text
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("elapsed"),
-        TimeElapsedColumn(),
-        TextColumn("left"),
-        TimeRemainingColumn(),
-        console=console,
-        transient=False,
-    ) as bar:
+    with Progress(*_columns(), console=console, transient=False) as bar:
         task = bar.add_task(description, total=total)
         stride = max(1, total // 200)
 
@@ -116,19 +123,9 @@ def variants_bar(total: int, quiet: bool = False) -> Iterator[Callable[[int, int
     if not _enabled(quiet):
         yield lambda done, running, failed: None
         return
-    with Progress(
-        TextColumn("variants", style="bold"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[running]} running"),
-        TextColumn("[red]{task.fields[failed]} failed"),
-        TextColumn("elapsed"),
-        TimeElapsedColumn(),
-        TextColumn("left"),
-        TimeRemainingColumn(),
-        console=console,
-        transient=False,
-    ) as bar:
+    extra = (TextColumn("{task.fields[running]} running"),
+             TextColumn("[red]{task.fields[failed]} failed"))
+    with Progress(*_columns(*extra), console=console, transient=False) as bar:
         task = bar.add_task("variants", total=total, running=0, failed=0)
 
         def update(done: int, running: int, failed: int) -> None:

@@ -286,6 +286,10 @@ class UserModelSpec:
         Apply the BDF formula to the states' components in the hub-rotating frame
         (exact for rigid rotation, same order); False is the seed's plain fixed-frame
         formula, whose numerical damping of the rotation biases the lag angle.
+    parameter_scale : tuple of (str, float)
+        Factors on the user's parameters (``user_model.parameter_scale``), applied by
+        :func:`user_rotor` and :func:`user_aero` to the user model, the filter and the lift
+        reconstruction, never to the reference.
     """
 
     bodies_per_blade: int = 4
@@ -294,6 +298,9 @@ class UserModelSpec:
     newton_tolerance: float = 1e-10
     newton_max_iterations: int = 20
     corotating_bdf: bool = True
+    #: ``(name, factor)`` of :data:`PARAMETER_SCALE_KEYS`: the user's model error
+    #: (:func:`user_rotor`, :func:`user_aero`); empty: the reference's parameters.
+    parameter_scale: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -598,3 +605,47 @@ def forward_flight_features(rotor: RotorSpec, aero: AeroSpec) -> tuple[tuple[str
     if aero.inflow_model != "uniform":
         out.append(("aero.inflow.model", aero.inflow_model))
     return tuple(out)
+
+
+#: The user-model parameters ``user_model.parameter_scale`` may scale.
+PARAMETER_SCALE_KEYS = ("EIyy", "EIzz", "GJ", "EA", "mass", "lift_slope", "hinge_damping")
+
+
+def user_rotor(rotor: RotorSpec, scale: tuple[tuple[str, float], ...]) -> RotorSpec:
+    """The rotor as the user's model believes it: structural factors of ``scale`` applied.
+
+    ``EIyy``, ``EIzz``, ``GJ`` scale those stiffnesses, ``EA`` the axial and shear
+    stiffnesses, ``mass`` the mass per length and the section inertias (so the blade's
+    mass and its rotary inertia scale alike), ``hinge_damping`` every hinge's damper.
+    ``lift_slope`` is aerodynamic (:func:`user_aero`). Empty ``scale``: ``rotor`` itself.
+    """
+    if not scale:
+        return rotor
+    import dataclasses
+
+    f = dict(scale)
+    unknown = sorted(set(f) - set(PARAMETER_SCALE_KEYS))
+    if unknown:
+        raise ValueError(f"unknown parameter_scale keys {unknown}")
+    b = rotor.blade
+    m = f.get("mass", 1.0)
+    ea = f.get("EA", 1.0)
+    blade = dataclasses.replace(
+        b, EIyy=b.EIyy * f.get("EIyy", 1.0), EIzz=b.EIzz * f.get("EIzz", 1.0),
+        GJ=b.GJ * f.get("GJ", 1.0), EA=b.EA * ea, GAy=b.GAy * ea, GAz=b.GAz * ea,
+        mass_per_length=b.mass_per_length * m, inertia_x=b.inertia_x * m,
+        inertia_y=b.inertia_y * m, inertia_z=b.inertia_z * m,
+    )
+    hd = f.get("hinge_damping", 1.0)
+    hinges = tuple(dataclasses.replace(h, damping=h.damping * hd) for h in rotor.hinges)
+    return dataclasses.replace(rotor, blade=blade, hinges=hinges)
+
+
+def user_aero(aero: AeroSpec, scale: tuple[tuple[str, float], ...]) -> AeroSpec:
+    """The aerodynamics as the user's model believes them (``lift_slope`` of ``scale``)."""
+    f = dict(scale).get("lift_slope", 1.0)
+    if f == 1.0:
+        return aero
+    import dataclasses
+
+    return dataclasses.replace(aero, lift_slope=aero.lift_slope * f)

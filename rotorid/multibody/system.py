@@ -40,7 +40,7 @@ from rotorid.multibody.quaternion import (
     rotation_matrix,
 )
 from rotorid.multibody.springs import element_stiffness, spring_core
-from rotorid.spec import RotorSpec, UserModelSpec
+from rotorid.spec import RotorSpec, UserModelSpec, user_rotor
 
 __all__ = [
     "UserModel",
@@ -171,6 +171,8 @@ def build_user_model(
     -------
     UserModel
     """
+    # the user's model error (user_model.parameter_scale); the reference never comes here
+    rotor = user_rotor(rotor, spec.parameter_scale)
     bodies = segment_bodies(rotor.blade, spec.bodies_per_blade)
     idx = tuple(
         int(b.removeprefix("elem")) - 1 if isinstance(b, str) else int(b) for b in input_bodies

@@ -13,7 +13,7 @@ from rotorid import artefacts
 from rotorid.band import reconstruct_with_band
 from rotorid.lift import last_revolution_mean
 from rotorid.progress import progress_bar
-from rotorid.spec import c1_ramp
+from rotorid.spec import c1_ramp, user_aero
 from rotorid.stages.base import (
     StageContext,
     StageOutcome,
@@ -81,7 +81,8 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
             """The lift and its band from the estimate under ``pre`` ("" filtered,
             "smoothed/"); the NIS factor is the filter's innovations' either way."""
             return reconstruct_with_band(
-                pb.rotor, pb.aero, pb.lift, t, d["bodies/radius"],
+                pb.rotor, user_aero(pb.aero, pb.user_model.parameter_scale), pb.lift, t,
+                d["bodies/radius"],
                 d[f"{pre}bodies/position_fixed"], d["hub/azimuth"],
                 d[f"{pre}bodies/velocity_rotating"], d[f"{pre}bodies/velocity_cov_rotating"],
                 d[f"{pre}p"], d[f"{pre}P_input"],

@@ -87,6 +87,7 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
     """Modes of both models at every speed ``rpm`` and at ``operating_rpm``."""
     from rotorid.multibody.modes import user_model_modes
     from rotorid.reference.modes import reference_modes
+    from rotorid.spec import user_aero
 
     aero = problem.aero if aerodynamics else None
 
@@ -96,7 +97,9 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
             "reference": reference_modes(problem.rotor, problem.reference, gravity=gravity,
                                          omega=om, n_modes=n_modes),
             "user_model": user_model_modes(problem.rotor, problem.user_model, gravity=gravity,
-                                           aero=aero if om > 0 else None, omega=om,
+                                           aero=(user_aero(aero, problem.user_model.parameter_scale)
+                                                 if om > 0 and aero is not None else None),
+                                           omega=om,
                                            n_modes=n_modes),
         }
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from rotorid.progress import progress_bar
 from rotorid.signals import blade_azimuth
+from rotorid.spec import user_aero
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 from rotorid.stages.coords import (
     ComponentUnits,
@@ -147,7 +148,8 @@ def simulate_user_model_stage(ctx: StageContext) -> StageOutcome:
         for case in ("gravity", "aero"):
             with progress_bar(f"user model [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
                 res = simulate_user_model(
-                    pb.rotor, pb.user_model, pb.simulation, case, pb.aero, adv,
+                    pb.rotor, pb.user_model, pb.simulation, case,
+                    user_aero(pb.aero, pb.user_model.parameter_scale), adv,
                     corotating=pb.user_model.corotating_bdf,
                 )
             datasets[case] = _case_datasets(res, case, pb.rotor.omega)

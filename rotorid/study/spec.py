@@ -355,15 +355,16 @@ def expand(spec: StudyConfig, base: Config, path: str | Path = "<study>") -> tup
         except ValueError as exc:
             raise StudyError(path, [(f"set.{k}", _short(v), str(exc))]) from None
     try:
-        parse_config(copy.deepcopy(dump), f"{path} (base with set)")
+        with_set = parse_config(copy.deepcopy(dump), f"{path} (base with set)")
     except ConfigError as err:
         raise StudyError(path, [(f"set: {loc}", value, reason)
                                 for loc, value, reason in err.problems]) from None
     lays = spec.layouts or []
     for i, lay in enumerate(lays):
-        if lay not in base.sensors.layouts:
+        # a layout the study's set adds (sensors.layouts.<name>) counts
+        if lay not in with_set.sensors.layouts:
             raise StudyError(path, [(f"layouts.{i}", _short(lay), "no such layout in the base "
-                                     f"config (it has {', '.join(base.sensors.layouts)})")])
+                                     f"config (it has {', '.join(with_set.sensors.layouts)})")])
     draws = _draws(spec, dump)
     variants: list[Variant | None] = []  # None: an invalid variant (keeps the indices)
     problems: list[tuple[str, str, str]] = []
