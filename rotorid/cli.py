@@ -122,9 +122,11 @@ def _problem_table(title: str, first: str, problems: list[tuple[str, str, str]])
 
 def render_config_error(err: ConfigError) -> None:
     """Print a short table of offending fields (stderr)."""
+    from rotorid.study.design import DesignError
     from rotorid.study.spec import StudyError
 
-    kind = "study" if isinstance(err, StudyError) else "config"
+    kind = ("design" if isinstance(err, DesignError) else "study"
+            if isinstance(err, StudyError) else "config")
     console.print(_problem_table(f"invalid {kind}: {err.path}", "field", err.problems))
 
 
@@ -792,6 +794,76 @@ def _print_study(spec: Any, rep: Any, paths: dict[str, Any]) -> None:
         table.add_row(f"layout #{i + 1}", Text(f"{lay}: median {HEADLINE[0]} {med:.4g} "
                                                f"(25-75th percentile {q25:.4g} - {q75:.4g})"))
     results.print(table)
+
+
+@app.command("design-sensors")
+def design_sensors_cmd(
+    design: Annotated[Path, typer.Option(
+        "--design", "-d", help="Design YAML file: base config, candidates, k (docs/sensors.md).")],
+    workdir: Annotated[Path | None, typer.Option(
+        "--workdir", "-w", help="Design folder (default data/designs/<design file stem>/).")] = None,
+    verify: Annotated[bool, typer.Option(
+        "--verify/--no-verify", help="Run the Monte Carlo check on Dask (the design "
+                                     "file's verify section).")] = True,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address for the check (default: a LocalCluster).")
+    ] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", "-n", min=0, help="LocalCluster workers of the check (default: the "
+                                       "cores); 0 runs it serially here.")] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Choose K sensors from a candidate set by the steady Riccati covariance of the inputs,
+    verify the layouts by Monte Carlo on Dask, write them as sensors.layouts YAML.
+
+    Exit status 0 on success, 1 when a check's variant failed, 2 for an invalid design file
+    (nothing runs, nothing is written).
+    """
+    from rotorid.stages.design import design_sensors
+    from rotorid.study.design import load_design
+
+    if scheduler is not None and workers is not None:
+        raise _error("give --scheduler or --workers, not both (the cluster has its own "
+                     "workers)", 2)
+    try:
+        load_design(design)
+    except ConfigError as err:  # DesignError too
+        render_config_error(err)
+        raise typer.Exit(2) from None
+    folder = workdir if workdir is not None else Path("data/designs") / design.stem
+    if not quiet:
+        console.print(markup("[bold]design-sensors[/] {}: in {}", design, folder),
+                      soft_wrap=True)
+    out = _guard(lambda: design_sensors(design, folder, verify=verify, workers=workers,
+                                        scheduler=scheduler, quiet=quiet))
+    _print_design(out)
+    if out.result.get("verify", {}).get("layouts", {}).get("_failed"):
+        raise typer.Exit(1)
+
+
+def _print_design(out: Any) -> None:
+    res = out.result
+    table = Table(title=f"rotorid design-sensors ({res['criterion']}: smaller is better)",
+                  title_justify="left")
+    for col in ("layout", "criterion", "input std, N", "sensors", "lift error %, median"):
+        table.add_column(col, overflow="fold")
+    ver = res.get("verify", {}).get("layouts", {})
+
+    def lift(name: str) -> str:
+        m = ver.get(name, {}).get("lift_reconstructed_rel_error_pct")
+        return f"{m['median']:.3g} ({m['q25']:.3g} - {m['q75']:.3g})" if m else "-"
+
+    for name, d in res["designs"].items():
+        table.add_row(Text(name), f"{d['criterion']:.4g}" + ("" if d["detectable"] else " *"),
+                      ", ".join(f"{v:.3g}" for v in d["input_std_N"]),
+                      Text("; ".join(d["sensors"])), lift(name))
+    for name, c in res.get("compare", {}).items():
+        crit = "periodic" if c["criterion"] is None else f"{c['criterion']:.4g}"
+        std = ", ".join(f"{v:.3g}" for v in c.get("input_std_N", []))
+        table.add_row(Text(name), crit, std, Text("(base config)"), lift(name))
+    results.print(table)
+    for key, path in out.paths.items():
+        results.print(Text(f"{key}: {path}"))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -53,6 +53,17 @@ class DesignOutcome:
     paths: dict[str, Path]
 
 
+class _PlainDumper(yaml.SafeDumper):
+    """YAML without anchors and aliases (a layout repeated in full, as a user writes it)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def _yaml(data: Any) -> str:
+    return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False, default_flow_style=None)
+
+
 def _write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(text, encoding="utf-8")
@@ -176,8 +187,7 @@ def design_sensors(design_file: Path, folder: Path, *, verify: bool = True,
     for k in ks:
         head += (f"#   {layout_name(k)}: {design.criterion} = {designs[k].score.value:.6g}"
                  f"{'' if designs[k].score.detectable else ' (undetectable)'}\n")
-    _write_atomic(folder / LAYOUTS, head + yaml.safe_dump(
-        {"sensors": {"layouts": layouts}}, sort_keys=False, default_flow_style=None))
+    _write_atomic(folder / LAYOUTS, head + _yaml({"sensors": {"layouts": layouts}}))
     paths["layouts"] = folder / LAYOUTS
     if verify and design.verify is not None:
         from rotorid.study import run_study
@@ -186,8 +196,7 @@ def design_sensors(design_file: Path, folder: Path, *, verify: bool = True,
         study = verify_study(design, base_path, base, layouts, study_path)
         _write_atomic(study_path, "# the Monte Carlo check of rotorid design-sensors "
                       f"{design_file.name} (rotorid study --study {VERIFY_STUDY})\n"
-                      + yaml.safe_dump(study.spec.model_dump(mode="json", exclude_none=True),
-                                       sort_keys=False, default_flow_style=None))
+                      + _yaml(study.spec.model_dump(mode="json", exclude_none=True)))
         rep, spaths = run_study(study, folder / VERIFY_DIR, scheduler=scheduler,
                                 workers=workers, quiet=quiet)
         result["verify"] = {"draws": design.verify.draws, "engine": rep.engine,
