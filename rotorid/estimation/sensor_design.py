@@ -386,6 +386,13 @@ class HoverLinearisation:
         ``max |G(-Omega h) x_{k+1} - x_k|`` of the relative equilibrium (model units).
     state_names : tuple of str
         Of the independent states.
+    basis : ndarray, shape (n_x + n_p, n)
+        The independent states' directions in the model's augmented coordinates at
+        ``(x, p)`` (``dx_a = basis dxi``).
+    model : BladeFilterModel
+        The blade-0 filter model with the candidates as its sensors.
+    k : int
+        The step the linearisation was taken at (azimuth ``psi``).
     """
 
     system: LinearAugmented
@@ -394,6 +401,9 @@ class HoverLinearisation:
     psi: float
     residual: float
     state_names: tuple[str, ...]
+    basis: np.ndarray | None = None
+    model: object = None
+    k: int = 0
 
 
 def hover_inputs(pb, n_stations: int = 200) -> np.ndarray:
@@ -519,7 +529,10 @@ def steady_hover_linearisation(
     F_a[:n_x, n_x:] = Grot @ st.G
     mr = model.measure(x, p, k)
     H_a = np.hstack((mr.H_x, np.asarray(mr.H_p).reshape(-1, n_p)))
-    T, names = tangent_basis(model, x)
+    # coordinates along the hub-rotating axes: the tangent basis of the state turned to
+    # azimuth 0, turned back (the same system at every azimuth, not only at every step)
+    T0, names = tangent_basis(model, blade_rotation_matrix(nh, N, -psi) @ x)
+    T = blade_rotation_matrix(nh, N, psi) @ T0
     Ta = np.zeros((n_x + n_p, T.shape[1] + n_p))
     Ta[:n_x, : T.shape[1]] = T
     Ta[n_x:, T.shape[1]:] = np.eye(n_p)
@@ -530,5 +543,7 @@ def steady_hover_linearisation(
     system = LinearAugmented(
         F=Tp @ F_a @ Ta, Q=(Tp * q[None, :]) @ Tp.T, P0=Tp @ P0 @ Tp.T, H=H_a @ Ta, R=R,
         n_p=n_p, names=tuple(s.channel_name(0).removeprefix("blade0/") for s in candidates))
+    model._lu = None
     return HoverLinearisation(system, x, p, psi, resid,
-                              tuple(names) + tuple(f"p.{b}" for b in pb.filter.unknown_inputs))
+                              tuple(names) + tuple(f"p.{b}" for b in pb.filter.unknown_inputs),
+                              basis=Ta, model=model, k=k)

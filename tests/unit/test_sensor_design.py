@@ -122,3 +122,64 @@ def test_undetectable_subsets_rank_after_detectable_ones():
     d = greedy_design(sys, 2, swap=True)
     assert set(d.subset) == {1, 2}
     assert d.score.detectable
+
+
+def test_rotor_hover_linearisation_is_steady_in_the_rotating_frame(paper_dict):
+    """The smoke-size paper rotor: the steady state is a relative equilibrium, and the
+    turned linearisation is the same at another azimuth (the model is equivariant under
+    shaft rotations: a missing or wrong turn G(-Omega h) would make F depend on psi)."""
+    from rotorid.config import parse_config, to_problem
+    from rotorid.estimation.sensor_design import steady_hover_linearisation
+    from rotorid.spec import SensorSpec
+
+    sensors = (SensorSpec(None, "strain", "flap", "local", radius=2.0, gauge_offset=0.03),
+               SensorSpec(None, "acceleration", "normal", "local", radius=6.0),
+               SensorSpec("elem4", "position", "z", "fixed"),
+               SensorSpec("elem3", "velocity", "y", "rotating"))
+    lins = []
+    for ramp in (1.0, 1.123):  # the linearisation step sits just past the gravity ramp
+        paper_dict["simulation"]["gravity_ramp"] = ramp
+        lins.append(steady_hover_linearisation(to_problem(parse_config(paper_dict)), sensors))
+    a, b = lins
+    assert a.residual < 1e-9 and b.residual < 1e-9
+    assert abs(a.psi - b.psi) > 0.5  # rad: really another azimuth
+    # F, G exact to ~100 x the Newton tolerance (1e-10) relative: compare at 1e-6
+    scale = np.max(np.abs(a.system.F), axis=0)
+    scale[scale == 0.0] = 1.0
+    np.testing.assert_allclose(a.system.F / scale, b.system.F / scale, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(a.system.H, b.system.H, rtol=1e-6,
+                               atol=1e-9 * np.max(np.abs(a.system.H)))
+    np.testing.assert_allclose(a.p, b.p, rtol=1e-12)
+    # nested subsets: the criterion never gets worse
+    vals = [score_subset(a.system, range(j)).value for j in (2, 3, 4)]
+    assert vals[0] >= vals[1] >= vals[2]
+
+
+def test_rotor_linearisation_equals_finite_differences_of_the_turned_step(paper_dict):
+    """Oracle: the nonlinear filter model stepped from the steady state plus a small
+    perturbation along the independent states, turned back by the hub's rotation over
+    the step, moves by F dxi (central differences of the BDF step itself)."""
+    from rotorid.config import parse_config, to_problem
+    from rotorid.estimation.sensor_design import steady_hover_linearisation
+    from rotorid.multibody.stepper import blade_rotation_matrix
+    from rotorid.spec import SensorSpec
+
+    pb = to_problem(parse_config(paper_dict))
+    lin = steady_hover_linearisation(pb, (SensorSpec("elem4", "position", "z", "fixed"),))
+    m, sysm, Ta = lin.model, lin.system, lin.basis
+    um = m.um
+    n_x = m.n_x
+    G = blade_rotation_matrix(um.n_hinges, um.n_bodies, -um.rotor.omega * pb.simulation.dt)
+    pinv = np.linalg.pinv(Ta)
+    rng = np.random.default_rng(5)
+    d = np.sqrt(np.diagonal(sysm.P0)) * 1e-3 * rng.standard_normal(sysm.F.shape[0])
+    steps = []
+    for sign in (1.0, -1.0):
+        xa = np.concatenate((lin.x, lin.p)) + sign * (Ta @ d)
+        x = m.project(xa[:n_x])
+        m._lu = None
+        st = m.step(x, xa[n_x:], lin.k)
+        steps.append(np.concatenate((G @ np.asarray(st.x_next), xa[n_x:])))
+    fd = pinv @ (steps[0] - steps[1]) / 2.0
+    lin_pred = sysm.F @ d
+    np.testing.assert_allclose(fd, lin_pred, rtol=0, atol=1e-5 * np.max(np.abs(lin_pred)))
