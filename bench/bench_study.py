@@ -84,6 +84,27 @@ def _compile_once() -> None:
                   f"compiled (imports {r['import_s']:.1f} s)")
 
 
+def _extrapolate(cpu: float, wall: float, gap: float, first_extra: float, startup: float,
+                 data: float, ideal: float, n: int = 10_000, cores: int = 100) -> None:
+    """On paper: ``n`` variants on ``cores`` single-thread workers, from the measured
+    per-variant cost (CPU time: a quiet core runs a variant in about its CPU time), the
+    scheduling gap per variant, the first-variant extra per worker and the data per
+    variant."""
+    waves = -(-n // cores)
+    t = waves * (cpu + gap) + max(first_extra, 0.0) + startup
+    print(f"extrapolation, {n} variants on a {cores}-core cluster (on paper):")
+    print(f"  per-variant cost: {cpu:.2f} s CPU ({wall:.2f} s wall on this machine's load), "
+          f"scheduling gap {gap * 1e3:.1f} ms = {100 * gap / max(cpu, 1e-9):.2f} % of it")
+    print(f"  wall time ~ {waves} waves x ({cpu:.2f} + {gap:.3f}) s + first-variant extra "
+          f"{max(first_extra, 0.0):.1f} s + start-up {startup:.1f} s = {t / 60:.1f} min "
+          f"(speed-up ~ {n * cpu / t:.0f} over one core)")
+    print(f"  data: {data / 2**20:.2f} MiB per variant -> {n * data / 2**30:.1f} GiB on the "
+          f"shared file system, {n * data / 2**20 / t:.1f} MiB/s while it runs; the scheduler "
+          f"holds {n} small tasks (the results it gathers are the metrics, kB each)")
+    print(f"  this run's speed-up per worker if the cores were quiet: serial per-variant wall "
+          f"/ (worker per-variant wall + gap) = {ideal:.2f} (x workers for the whole run)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--variants", type=int, default=32)
@@ -115,8 +136,8 @@ def main() -> None:
         for a, b in zip(serial.records, par.records, strict=True))
     c_s = [r["wall_seconds"] for r in serial.records]
     c_p = [r["wall_seconds"] for r in par.records]
-    first = [r["wall_seconds"] for r in par.records if r["process_variant"] == 1]
-    later = [r["wall_seconds"] for r in par.records if r["process_variant"] > 1]
+    first = [r["wall_seconds"] for r in par.records if r.get("process_variant") == 1]
+    later = [r["wall_seconds"] for r in par.records if (r.get("process_variant") or 0) > 1]
     exec_p = t_p - par.startup_seconds - par.compile_seconds
     gaps = _gaps(par.records)
     idle = (par.n_workers * exec_p - sum(c_p)) / n
@@ -136,7 +157,8 @@ def main() -> None:
     print(f"LocalCluster {par.n_workers} workers: {t_p:.1f} s, of which cluster start-up "
           f"{par.startup_seconds:.1f} s and compile-once {par.compile_seconds:.1f} s")
     print(f"speed-up: {t_s / t_p:.2f} (whole run), {t_s / exec_p:.2f} (after start-up)")
-    print(f"per-variant compute on the workers: first on a worker {statistics.mean(first):.2f} s "
+    first_mean = statistics.mean(first) if first else float("nan")
+    print(f"per-variant compute on the workers: first on a worker {first_mean:.2f} s "
           f"(imports, kernel cache load), later {mean_c:.2f} s (median "
           f"{statistics.median(later or c_p):.2f} s)")
     if gaps:
@@ -149,6 +171,11 @@ def main() -> None:
           f"parallel {sum(r['numba_compilations'] for r in par.records)}")
     print(f"data per variant (work directory): {data / 2**20:.2f} MiB; study.h5 and CSV "
           "hold only the metrics")
+    gap = statistics.mean(gaps) if gaps else 0.0
+    cpu_later = [r["cpu_seconds"] for r in par.records if (r.get("process_variant") or 0) > 1]
+    _extrapolate(cpu=statistics.mean(cpu_later or cpu_p), wall=mean_c, gap=gap,
+                 first_extra=(first_mean - mean_c) if first else 0.0,
+                 startup=par.startup_seconds, data=data, ideal=t_s / n / (mean_c + gap))
     if args.compile:
         print("compile once (fresh NUMBA_CACHE_DIR shared by two processes):")
         _compile_once()

@@ -24,7 +24,7 @@ candidates:                  # quantity x directions x stations (radius m from t
     frame: rotating
     bodies: [elem2, elem3, elem4]
 verify:                      # Monte Carlo on Dask through the study engine
-  draws: 8                   # noise seeds, the same for every layout
+  draws: 4                   # noise seeds, the same for every layout
   seed: 3
   compare: [table2, table3, gauges]   # the base config's layouts, run alongside
   set:                       # every variant: a 6 s run (ramps 1 s) instead of the paper's 20 s
