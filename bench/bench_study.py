@@ -85,7 +85,7 @@ def _compile_once() -> None:
 
 
 def _extrapolate(cpu: float, wall: float, gap: float, first_extra: float, startup: float,
-                 data: float, ideal: float, n: int = 10_000, cores: int = 100) -> None:
+                 data: float, n: int = 10_000, cores: int = 100) -> None:
     """On paper: ``n`` variants on ``cores`` single-thread workers, from the measured
     per-variant cost (CPU time: a quiet core runs a variant in about its CPU time), the
     scheduling gap per variant, the first-variant extra per worker and the data per
@@ -93,7 +93,8 @@ def _extrapolate(cpu: float, wall: float, gap: float, first_extra: float, startu
     waves = -(-n // cores)
     t = waves * (cpu + gap) + max(first_extra, 0.0) + startup
     print(f"extrapolation, {n} variants on a {cores}-core cluster (on paper):")
-    print(f"  per-variant cost: {cpu:.2f} s CPU ({wall:.2f} s wall on this machine's load), "
+    print(f"  per-variant cost: {cpu:.2f} s CPU, serial ({wall:.2f} s wall per variant on a "
+          "worker at this machine's load), "
           f"scheduling gap {gap * 1e3:.1f} ms = {100 * gap / max(cpu, 1e-9):.2f} % of it")
     print(f"  wall time ~ {waves} waves x ({cpu:.2f} + {gap:.3f}) s + first-variant extra "
           f"{max(first_extra, 0.0):.1f} s + start-up {startup:.1f} s = {t / 60:.1f} min "
@@ -101,8 +102,6 @@ def _extrapolate(cpu: float, wall: float, gap: float, first_extra: float, startu
     print(f"  data: {data / 2**20:.2f} MiB per variant -> {n * data / 2**30:.1f} GiB on the "
           f"shared file system, {n * data / 2**20 / t:.1f} MiB/s while it runs; the scheduler "
           f"holds {n} small tasks (the results it gathers are the metrics, kB each)")
-    print(f"  this run's speed-up per worker if the cores were quiet: serial per-variant wall "
-          f"/ (worker per-variant wall + gap) = {ideal:.2f} (x workers for the whole run)")
 
 
 def main() -> None:
@@ -172,10 +171,11 @@ def main() -> None:
     print(f"data per variant (work directory): {data / 2**20:.2f} MiB; study.h5 and CSV "
           "hold only the metrics")
     gap = statistics.mean(gaps) if gaps else 0.0
-    cpu_later = [r["cpu_seconds"] for r in par.records if (r.get("process_variant") or 0) > 1]
-    _extrapolate(cpu=statistics.mean(cpu_later or cpu_p), wall=mean_c, gap=gap,
+    # the serial run's CPU per variant: the workers' is inflated by the contention of
+    # two single-thread processes on a shared machine (both printed above)
+    _extrapolate(cpu=statistics.mean(cpu_s), wall=mean_c, gap=gap,
                  first_extra=(first_mean - mean_c) if first else 0.0,
-                 startup=par.startup_seconds, data=data, ideal=t_s / n / (mean_c + gap))
+                 startup=par.startup_seconds, data=data)
     if args.compile:
         print("compile once (fresh NUMBA_CACHE_DIR shared by two processes):")
         _compile_once()

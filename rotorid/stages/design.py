@@ -76,7 +76,7 @@ def _sensor_specs(base, entries: list[dict[str, Any]]):
     return to_problem(parse_config(data, "candidates")).layout(CANDIDATES).sensors
 
 
-def _compare_scores(base, design: DesignConfig, lin_pb, inputs, criterion):
+def _compare_scores(design: DesignConfig, pb, inputs, criterion):
     """The criterion of each compared base-config layout (None where periodic)."""
     from rotorid.estimation.sensor_design import (
         _rotation_invariant,
@@ -86,12 +86,12 @@ def _compare_scores(base, design: DesignConfig, lin_pb, inputs, criterion):
 
     out: dict[str, Any] = {}
     for name in (design.verify.compare if design.verify else []):
-        sensors = lin_pb.layout(name).sensors
+        sensors = pb.layout(name).sensors
         if not all(_rotation_invariant(s) for s in sensors):
             out[name] = {"criterion": None, "note": "fixed-frame x/y sensors: periodic, "
                                                     "no steady criterion"}
             continue
-        lin = steady_hover_linearisation(lin_pb, sensors, inputs)
+        lin = steady_hover_linearisation(pb, sensors, inputs)
         sc = score_subset(lin.system, range(len(sensors)), criterion)
         out[name] = {"criterion": sc.value, "detectable": sc.detectable,
                      "input_std_N": sc.input_std.tolist()}
@@ -178,7 +178,7 @@ def design_sensors(design_file: Path, folder: Path, *, verify: bool = True,
                 "history": [{"action": h.action, "criterion": h.score.value,
                              "detectable": h.score.detectable} for h in d.history],
             } for k, d in designs.items()},
-        "compare": _compare_scores(base, design, pb, lin.p, design.criterion),
+        "compare": _compare_scores(design, pb, lin.p, design.criterion),
     }
     folder.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
