@@ -11,6 +11,11 @@ run of the same config (its time is not counted). Also prints FilterPy's linear
 filter algebra alone. The rotor filter runs one thread per blade when there are several
 cores (``rotorid.estimation.rotor_filter``): the script times the filter pinned to one
 core (the issue's target: >= 5x real time) and on all the cores it may use.
+
+Forward flight (``--config configs/forward.yaml``, issue 14): the filter follows the
+reference run's applied pitch controls (known inputs, as the estimate stage reads them from
+``sensors/controls``) and the tilted shaft's gravity; ``filter.gain: steady`` falls back
+to full there (``docs/filter.md``).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from rotorid.config import load_problem
 from rotorid.estimation.rotor_filter import _usable_cores, run_rotor_filter
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.sensors import sample_sensors
+from rotorid.spec import rotor_out_of_hover
 
 
 def filterpy_step_seconds(n_a: int, n_y: int, n_steps: int = 2000) -> float:
@@ -100,12 +106,17 @@ def _with_gain(pb, gain):
     return dataclasses.replace(pb, filter=dataclasses.replace(pb.filter, gain=gain))
 
 
-def _timed(pb, lay, ys, repeat):
+def _controls(pb, ref):
+    """The reference run's applied pitch controls in forward flight (None in hover)."""
+    return np.asarray(ref.controls, dtype=float) if rotor_out_of_hover(pb.rotor) else None
+
+
+def _timed(pb, lay, ys, repeat, controls=None):
     """Median wall and CPU seconds of ``repeat`` runs, and the last estimate."""
     walls, cpus = [], []
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
-        est = run_rotor_filter(pb, lay, ys)
+        est = run_rotor_filter(pb, lay, ys, controls=controls)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     return float(np.median(walls)), float(np.median(cpus)), est
@@ -113,15 +124,16 @@ def _timed(pb, lay, ys, repeat):
 
 def _bench_layout(pb, sim, lay, ref, args) -> None:
     ys = _measurements(pb, lay, ref)
+    ctrl = _controls(pb, ref)
     n_steps = sim.n_steps
     all_cpus = _affinity()
     runs = {}
     for gain in args.gain:
         pg = _with_gain(pb, gain)
-        run_rotor_filter(pg, lay, ys[:20])  # JIT warm-up
+        run_rotor_filter(pg, lay, ys[:20], controls=None if ctrl is None else ctrl[:20])
         for label, cpus in (("one core", set(sorted(all_cpus)[:1])), ("all cores", all_cpus)):
             _set_affinity(cpus)
-            wall, cpu, est = _timed(pg, lay, ys, args.repeat)
+            wall, cpu, est = _timed(pg, lay, ys, args.repeat, ctrl)
             runs[(gain, label)] = (wall, cpu, min(pb.rotor.n_blades, _usable_cores()), est)
         _set_affinity(all_cpus)
     n_x = est.x.shape[2]

@@ -78,6 +78,35 @@ sensors:
       - {body: elem4, quantity: position, direction: z}
       - {body: elem3, quantity: velocity, direction: z}
       - {body: elem4, quantity: velocity, direction: z}
+    table3:                # seed Table 3 = Table 2 + elem4 y position
+      - {body: elem3, quantity: position, direction: z}
+      - {body: elem4, quantity: position, direction: z}
+      - {body: elem4, quantity: position, direction: y}
+      - {body: elem3, quantity: velocity, direction: z}
+      - {body: elem4, quantity: velocity, direction: z}
+    gauges:                # flap strain at r/R 0.2 0.4 0.6 0.8, lag strain at 0.3 0.6 (docs/sensors.md)
+      - {quantity: strain, direction: flap, radius: 1.484}
+      - {quantity: strain, direction: flap, radius: 2.968}
+      - {quantity: strain, direction: flap, radius: 4.452}
+      - {quantity: strain, direction: flap, radius: 5.936}
+      - {quantity: strain, direction: lag,  radius: 2.226}
+      - {quantity: strain, direction: lag,  radius: 4.452}
+    gauges_accel:          # gauges + normal and chordwise accelerometers at r/R 0.7, 0.9
+      - {quantity: strain, direction: flap, radius: 1.484}
+      - {quantity: strain, direction: flap, radius: 2.968}
+      - {quantity: strain, direction: flap, radius: 4.452}
+      - {quantity: strain, direction: flap, radius: 5.936}
+      - {quantity: strain, direction: lag,  radius: 2.226}
+      - {quantity: strain, direction: lag,  radius: 4.452}
+      - {quantity: acceleration, direction: normal,    radius: 5.194}
+      - {quantity: acceleration, direction: chordwise, radius: 5.194}
+      - {quantity: acceleration, direction: normal,    radius: 6.678}
+      - {quantity: acceleration, direction: chordwise, radius: 6.678}
+    accel:                 # accelerometers only (with dummy measurements, filter.dummy_measurements)
+      - {quantity: acceleration, direction: normal,    radius: 5.194}
+      - {quantity: acceleration, direction: chordwise, radius: 5.194}
+      - {quantity: acceleration, direction: normal,    radius: 6.678}
+      - {quantity: acceleration, direction: chordwise, radius: 6.678}
 
 noise:
   position_std: 1.0e-3     # m
@@ -95,7 +124,7 @@ filter:
   p0_input: 1.0e+4
   initial_input: 0.0
   initial_hinge_angles_deg: {}   # by hinge kind, deg, e.g. {flap: -1.7, lag: -1.8}
-  dummy_measurements: false
+  dummy_measurements: [accel]   # acceleration-only layouts drift without them (docs/filter.md)
   dummy_std: 0.02          # m: elastic offset of elem3/elem4 from the hinged chord line (docs/results.md)
 
 lift:

@@ -482,6 +482,7 @@ def measurements_export(
     own signals, and with it the estimate equals the one from reference.h5.
     """
     from rotorid.measurements import write_measurement_csv
+    from rotorid.spec import rotor_out_of_hover
     from rotorid.stages.estimate import read_measurements
     from rotorid.stages.reference import OUTPUT
 
@@ -502,13 +503,24 @@ def measurements_export(
             lay = pb.layout(layout)
             names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
         values = read_measurements(src, names)
+        # forward flight: the recorded pitch controls go with the channels (known inputs)
+        ctrl = None
+        if rotor_out_of_hover(pb.rotor):
+            from rotorid.measurements import CONTROL_SIGNALS
+            from rotorid.stages.estimate import read_controls
+
+            ctrl = dict(zip(CONTROL_SIGNALS, read_controls(src).T, strict=True))
         if output.suffix.lower() in (".h5", ".hdf5"):
             from rotorid.measurements import write_measurement_h5
 
-            write_measurement_h5(output, pb.simulation.time, names, values)
+            write_measurement_h5(output, pb.simulation.time, names, values, hub=ctrl)
         else:
             units = {s.channel_name(b): s.units for lay in pb.layouts for s in lay.sensors
                      for b in range(pb.rotor.n_blades)}
+            if ctrl is not None:
+                units.update(dict.fromkeys(ctrl, "rad"))
+                values = np.hstack([values, np.stack(list(ctrl.values()), axis=1)])
+                names = [*names, *ctrl]
             write_measurement_csv(
                 output, pb.simulation.time, names, values,
                 comment=f"rotorid {__version__}: measured channels of {src.name} (config "
@@ -516,8 +528,10 @@ def measurements_export(
                         "time step, empty = dropped sample\nunits: "
                         + ",".join(["s", *(units.get(n, "?") for n in names)]),
             )
-        ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),
-                       values.shape[0]))
+        ctx.say(markup("[green]✓[/] wrote {} ({} channels{}, {} samples)", output,
+                       len(names) - (0 if ctrl is None or output.suffix.lower() in
+                                     (".h5", ".hdf5") else len(ctrl)),
+                       "" if ctrl is None else " and the pitch controls", values.shape[0]))
 
     _guard(export, ctx, lock=False)  # writes outside the work directory only
 

@@ -26,6 +26,11 @@ start time, steps need not be uniform), SI units. CSV:
   unwrapping), ``once_per_rev`` (a pulse signal, its rising edge at azimuth 0) and/or
   ``rotor_speed`` (rad/s); without them the hub turns at the config's constant speed from
   azimuth 0 at the first sample;
+* optional pitch controls (forward flight, ``docs/filter.md``): ``theta0``, ``theta1c``,
+  ``theta1s`` (rad), the recorded swashplate commands ``theta0 + theta1c cos psi_b +
+  theta1s sin psi_b`` at each sample (all three or none, complete like the hub signals);
+  the filter's blade pitch follows them. Without them it holds the config's collective and
+  cyclic (a warning says so in forward flight);
 * optional row ``std`` right after the header (the word ``std`` in the time column):
   the noise standard deviation of each channel in its unit, overriding the config's
   ``noise`` for that channel in R (empty = the config's);
@@ -40,7 +45,9 @@ a 2-D dataset ``/channels`` (n_t, n_c) with ``/channel_names`` (n_c,) strings an
 optional ``/channel_std`` (n_c,) (NaN = the config's), or one 1-D dataset per channel at
 its name as a path (``/blade0/elem3/position/z/fixed``) with an optional ``std``
 attribute; the hub signals as 1-D datasets ``/azimuth``, ``/once_per_rev``,
-``/rotor_speed``. NaN is a dropped sample.
+``/rotor_speed``, the controls as ``/theta0``, ``/theta1c``, ``/theta1s`` (a ``units``
+attribute, if any, must be ``rad``). NaN is a dropped sample (not in a hub signal or a
+control).
 
 :func:`read_record` validates a record against a layout's channel names and collects
 every problem (column, row, value, reason) into one :class:`MeasurementError`;
@@ -62,7 +69,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["HUB_SIGNALS", "HubMotion", "MeasurementError", "MeasurementRecord", "hub_motion",
+__all__ = ["CONTROL_SIGNALS", "HUB_SIGNALS", "HubMotion", "MeasurementError", "MeasurementRecord", "hub_motion",
            "read_measurement_csv", "read_record", "write_measurement_csv",
            "write_measurement_h5"]
 
@@ -70,6 +77,11 @@ __all__ = ["HUB_SIGNALS", "HubMotion", "MeasurementError", "MeasurementRecord", 
 _MAX_PROBLEMS = 12
 #: Optional hub-motion columns of a record.
 HUB_SIGNALS = ("azimuth", "once_per_rev", "rotor_speed")
+#: Optional pitch-control columns (rad): collective, cosine and sine cyclic, in the order of
+#: the artefacts' ``control`` coordinate (``rotorid.stages.coords.forward_flight_coords``).
+CONTROL_SIGNALS = ("theta0", "theta1c", "theta1s")
+#: Every optional column that is not a channel (complete signals, no dropped samples).
+_SIGNALS = (*HUB_SIGNALS, *CONTROL_SIGNALS)
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
@@ -112,6 +124,9 @@ class MeasurementRecord:
     azimuth, once_per_rev, rotor_speed : ndarray, shape (n_t,), or None
         The hub signals as read (rad, pulse, rad/s).
     warnings : tuple of str
+    controls : ndarray, shape (n_t, 3), rad, or None
+        The recorded pitch controls ``(theta0, theta1c, theta1s)``, None if the record
+        has none.
     """
 
     path: str
@@ -125,6 +140,7 @@ class MeasurementRecord:
     once_per_rev: np.ndarray | None
     rotor_speed: np.ndarray | None
     warnings: tuple[str, ...]
+    controls: np.ndarray | None = None
 
 
 def _rows(path: Path):
@@ -206,6 +222,7 @@ _UNITS = {
     "bending_moment": ({"Nm", "N.m", "N*m"}, "N m"),
     "acceleration": ({"m/s2", "m/s^2", "ms-2", "m.s-2"}, "m/s2"),
     "azimuth": ({"rad"}, "rad"), "rotor_speed": ({"rad/s", "rads-1", "rad.s-1"}, "rad/s"),
+    **{c: ({"rad"}, "rad") for c in CONTROL_SIGNALS},
     "time": ({"s"}, "s"),
 }
 
@@ -241,7 +258,7 @@ def _parse_csv(path: Path, names: Sequence[str]):
         raise MeasurementError(path, [("header", "", "empty file: expected a header line "
                                                      "'time,<channel>,...'")])
     header_line, header = rows[0]
-    wanted_all = ("time", *HUB_SIGNALS, *names)
+    wanted_all = ("time", *_SIGNALS, *names)
     col: dict[str, int] = {}
     for i, name in enumerate(header):
         if name in col and name in wanted_all:
@@ -278,7 +295,7 @@ def _parse_csv(path: Path, names: Sequence[str]):
                                          "(leave it empty for the config's)"))
                     else:
                         std[name] = v
-    used = ["time", *[n for n in (*HUB_SIGNALS, *names) if n in col]]
+    used = ["time", *[n for n in (*_SIGNALS, *names) if n in col]]
     n_t = len(body)
     out = np.full((n_t, len(used)), np.nan)
     lines = [line_no for line_no, _ in body]
@@ -346,11 +363,11 @@ def _parse_hdf5(path: Path, names: Sequence[str]):
                 problems.append(("/time", "missing", "a 1-D dataset /time (s) is required"))
                 raise MeasurementError(path, problems)
             n_t = time.shape[0]
-            for key in ("time", *HUB_SIGNALS):
+            for key in ("time", *_SIGNALS):
                 if key in f and "units" in f[key].attrs and (
                         bad := _unit_problem(key, f[key].attrs["units"])):
                     problems.append(bad)
-            for key in HUB_SIGNALS:
+            for key in _SIGNALS:
                 if key in f:
                     a = vector(f, key, n_t)
                     if a is not None:
@@ -444,14 +461,21 @@ def _assemble(path, fmt, names, time, columns, std, where, problems) -> Measurem
             problems.append((f"{where(i + 1)}, column time", f"{time[i + 1]:.9g}",
                              f"not after the previous sample (t = {time[i]:.9g} s): times "
                              "must increase strictly"))
-    for key in HUB_SIGNALS:
+    for key in _SIGNALS:
         a = columns.get(key)
         if a is not None:
             gaps = np.flatnonzero(~np.isfinite(a))
+            what = "hub signal" if key in HUB_SIGNALS else "pitch control"
             if gaps.size:
                 problems.append((f"{where(gaps[0])}, column {key}", "empty",
-                                 f"the hub signal {key} must be complete ({gaps.size} empty "
+                                 f"the {what} {key} must be complete ({gaps.size} empty "
                                  "samples)"))
+    have_ctrl = [c for c in CONTROL_SIGNALS if c in columns]
+    if have_ctrl and len(have_ctrl) < len(CONTROL_SIGNALS):
+        missing = [c for c in CONTROL_SIGNALS if c not in columns]
+        problems.append(("columns", ", ".join(have_ctrl),
+                         f"the pitch controls come as all of {', '.join(CONTROL_SIGNALS)} "
+                         f"(rad) or none: {', '.join(missing)} missing"))
     present = np.array([n in columns for n in names], dtype=bool)
     values = np.full((n_t, len(names)), np.nan)
     for j, n in enumerate(names):
@@ -495,6 +519,8 @@ def _assemble(path, fmt, names, time, columns, std, where, problems) -> Measurem
         std=np.array([std.get(n, math.nan) for n in names], dtype=float),
         azimuth=columns.get("azimuth"), once_per_rev=columns.get("once_per_rev"),
         rotor_speed=columns.get("rotor_speed"), warnings=tuple(warnings),
+        controls=(np.stack([columns[c] for c in CONTROL_SIGNALS], axis=1)
+                  if have_ctrl else None),
     )
 
 
@@ -721,7 +747,8 @@ def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str
     ``/time`` (n_t,) s, ``/channels`` (n_t, n_c), ``/channel_names`` (n_c,),
     ``/channel_units`` (n_c,) (SI, from the names), optional ``/channel_std`` (n_c,) and
     hub signals (``azimuth``, ``once_per_rev``,
-    ``rotor_speed``) as 1-D datasets; float64, so a round trip is exact.
+    ``rotor_speed``) and pitch controls (``theta0``, ``theta1c``, ``theta1s``, rad) as 1-D
+    datasets; float64, so a round trip is exact.
     """
     import h5py
 
@@ -738,6 +765,8 @@ def write_measurement_h5(path: str | Path, time: np.ndarray, names: Sequence[str
             if std is not None:
                 f.create_dataset("channel_std", data=np.asarray(std, dtype=float))
             for key, a in (hub or {}).items():
-                if key not in HUB_SIGNALS:
-                    raise ValueError(f"unknown hub signal {key!r} (one of {HUB_SIGNALS})")
-                f.create_dataset(key, data=np.asarray(a, dtype=float))
+                if key not in _SIGNALS:
+                    raise ValueError(f"unknown hub signal {key!r} (one of {_SIGNALS})")
+                d = f.create_dataset(key, data=np.asarray(a, dtype=float))
+                if key in CONTROL_SIGNALS:
+                    d.attrs["units"] = "rad"

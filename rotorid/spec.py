@@ -577,6 +577,14 @@ class Problem:
         raise KeyError(f"unknown sensor layout {name!r}; the config defines: {known}")
 
 
+def rotor_out_of_hover(rotor: RotorSpec) -> bool:
+    """Whether the rotor itself is out of hover (advance ratio, shaft tilt, cyclic pitch or
+    trim: the ``flight.*`` features of :func:`forward_flight_features`; the inflow model is
+    the aerodynamics', which the estimator's model leaves out)."""
+    return (rotor.advance_ratio > 0.0 or rotor.shaft_tilt != 0.0 or rotor.cyclic_cos != 0.0
+            or rotor.cyclic_sin != 0.0 or rotor.trim is not None)
+
+
 def forward_flight_features(rotor: RotorSpec, aero: AeroSpec) -> tuple[tuple[str, str], ...]:
     """The config fields that take the rotor out of the seed's hover case.
 

@@ -27,8 +27,12 @@ from numba import njit
 
 from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.multibody.jacobian import blade_jacobian
-from rotorid.multibody.sensors import measure_with_dynamics
-from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
+from rotorid.multibody.sensors import blade_measure, measure_with_dynamics
+from rotorid.multibody.stepper import (
+    generator_blade_vector,
+    rotate_blade_vector,
+    set_pitch_controls,
+)
 from rotorid.multibody.system import blade_residual_only
 
 STOP_NONE = 0
@@ -215,12 +219,13 @@ def solve_newton(blocks, r, out):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                    beta, chain_par, hinge_damp, P_body, c_ac, a0, h, w, E,
-                   blocks, r, keep, J_keep):  # pragma: no cover
+                   blocks, r, keep, J_keep, g_x=0.0):  # pragma: no cover
     """Exact ``J_new = dr/dz + (a0/h) E + w E K`` at ``zb``, factorised into ``blocks``.
 
     Writes the residual into ``r`` (n,), and with ``keep`` the plain ``dr/dz`` into
     ``J_keep`` (n, n) (the accelerometers' Jacobian). Returns ``dr/dP`` of the bodies,
-    shape (n, N), and False if ``J_new`` is singular.
+    shape (n, N), and False if ``J_new`` is singular. Gravity is ``g_eff`` along ``-z``
+    and ``g_x`` along ``-x`` of the hub (a tilted shaft); it does not enter ``J``.
     """
     N = mass.shape[0]
     n = zb.shape[0]
@@ -230,7 +235,7 @@ def _newton_blocks(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out
                    chain_par, hinge_damp, P_body, c_ac, J, Jp)
     blade_residual_only(zb, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out, kst,
                         beta, chain_par, hinge_damp, P_body, c_ac, np.zeros((N, 3)),
-                        np.zeros(3), False, r)
+                        np.zeros(3), False, r, g_x)
     if keep:
         J_keep[:, :] = J
     for i in range(n):
@@ -254,7 +259,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
                z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev=0.0,
-               jac_free=False):  # pragma: no cover
+               jac_free=False, g_x=0.0):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -301,6 +306,17 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         matrix until a step is below ``tol``, no exact Jacobian unless the iterations
         stall, and then no ``F``, ``G`` (``Phi``, ``Gb``, ``Gg`` and ``blocks`` stay those
         of the last Jacobian, at hub angle ``ref[0]``).
+    g_x : m/s^2
+        Gravity along the hub's ``-x`` at ``t_new`` (a tilted shaft,
+        :func:`rotorid.aero.forward.gravity_hub`; ``g_eff`` is then its ``-z`` part). It
+        breaks the shaft-rotation equivariance of the residual, not of its Jacobian: the
+        Newton matrix is reused as in hover, the predictor is first order in it and
+        Newton converges to the tilted-gravity step. ``Gg`` is then ``dz/dg_eff`` with
+        ``g_x / g_eff`` held (the gravity ramp scales both).
+
+    The pitch controls (collective and cyclic, read by the chain at the blade azimuth
+    ``psi_b``) are those in ``chain_par``: the caller writes the step's controls
+    (:func:`rotorid.multibody.stepper.set_pitch_controls`).
 
     Returns
     -------
@@ -375,7 +391,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         refreshed = True
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, blocks, r, keep, J_keep)
+                                  h, w, E, blocks, r, keep, J_keep, g_x)
         if not good:
             return False
         ref[0] = psi
@@ -390,7 +406,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     for it in range(1, max_iter + 1):
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot)
         blade_residual_only(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in, c_out,
-                            kst, beta, chain_par, hinge_damp, P_body, c_ac, f0, u0, False, r)
+                            kst, beta, chain_par, hinge_damp, P_body, c_ac, f0, u0, False, r,
+                            g_x)
         delta = psi - ref[0]
         rotate_blade_vector(r, nh, N, -delta, work)
         solve_newton(blocks, work, y)
@@ -418,7 +435,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             refreshed = True
             Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                       c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac,
-                                      a0, h, w, E, blocks, r, keep, J_keep)
+                                      a0, h, w, E, blocks, r, keep, J_keep, g_x)
             if not good:
                 ref[1] = 0.0
                 return False
@@ -455,7 +472,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         ref[3] += 1.0
         Jp, good = _newton_blocks(z, zdot, psi_b, omega, g_eff, nh, mass, inertia, c_in,
                                   c_out, kst, beta, chain_par, hinge_damp, P_body, c_ac, a0,
-                                  h, w, E, blocks, r, keep, J_keep)
+                                  h, w, E, blocks, r, keep, J_keep, g_x)
         if not good:
             ref[1] = 0.0
             return False
@@ -481,10 +498,15 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             Jpb[i, j] = Jp[m + i, input_bodies[j]]
     Gb[:, :] = -np.dot(Sinv, Jpb)
     # dz/dg_eff = -J^{-1} dr/dg: dr/dg is the body masses on the vertical force rows
+    # (and, on a tilted shaft, g_x / g_eff of them on the -x rows)
+    tilt = g_x / g_eff if g_x != 0.0 and g_eff != 0.0 else 0.0
     for i in range(m):
         acc = 0.0
         for b in range(N):
             acc += Sinv[i, nh + 6 * b + 2] * mass[b]
+        if tilt != 0.0:
+            for b in range(N):
+                acc += tilt * (Sinv[i, nh + 6 * b] * mass[b])
         Gg[i] = -acc
     return True
 
@@ -962,7 +984,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                  dummy_std, quat, vidx, n_tab, stride, n_agree, periodic, symmetric,
                  steady_tol, floor, n_check, Ktab, Ltab, Ptab, sst,
                  gain_err, rec_k0, rec_z, rec_Pf, rec_Pm, rec_F,
-                 rec_G):  # pragma: no cover
+                 rec_G, g_x, ctrl, use_ctrl):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
     ``ys`` (n_t, n_s) are this blade's measurements; ``X .. Vc`` the records of
@@ -1009,6 +1031,13 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     also writes row ``j = k - rec_k0`` of ``rec_Pf`` (posterior covariance at ``k``),
     ``rec_z`` (prior state at ``k + 1``), ``rec_Pm`` (prior covariance at ``k + 1``) and
     ``rec_F``, ``rec_G`` (the step Jacobians, :func:`full_step_jacobians`).
+
+    Forward flight (``docs/filter.md``): ``g_x`` (n_t,) is gravity along the hub's ``-x``
+    at ``t_k`` (a tilted shaft; ``g_eff`` its ``-z`` part; zeros in hover); with
+    ``use_ctrl`` the known pitch controls ``ctrl`` (n_t, 3) ``(theta_0, theta_1c,
+    theta_1s)`` (rad) at ``t_k`` are written into ``chain_par`` (this blade's own copy)
+    before step ``k``'s model step and measurement, so the blade pitch follows the
+    collective and cyclic at its azimuth.
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
@@ -1114,11 +1143,13 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 dx[i] -= x_prev[i]
             for j in range(n_p):
                 dpv[j] = p[j] - p_prev[j]
+        if use_ctrl:
+            set_pitch_controls(chain_par, ctrl[k + 1])
         ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
                         Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
-                        keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast)
+                        keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -1157,6 +1188,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                     r_acc[ov + a] = -mass[b] * zdot_keep[ov + a]
                     r_acc[ov + 3 + a] = -inertia[b, a] * zdot_keep[ov + 3 + a]
                 r_acc[ov + 2] -= mass[b] * g_eff[k + 1]
+                if g_x[k + 1] != 0.0:
+                    r_acc[ov] -= mass[b] * g_x[k + 1]
         measure_with_dynamics(z, psi_m, nh, mass, inertia, c_in, c_out, kst, chain_par,
                               input_bodies, kinds, sints, sfloats, r_acc, J_keep, Jp_keep,
                               y_pred, Hd, not fast)
@@ -1282,3 +1315,25 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         nis[k + 1] = nis_b
     status[0] = STOP_NONE
     status[1] = k1
+
+
+@njit(cache=True, nogil=True)
+def measure_series_controls(X, Pin, psi, omega, ctrl, nh, mass, inertia, c_in, c_out, kst,
+                            beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints,
+                            floats, out):  # pragma: no cover
+    """:func:`rotorid.multibody.sensors.measure_series` with the pitch controls of each
+    sample: ``ctrl`` (n_t, 3) rad written into ``chain_par`` (a copy, changed in place)
+    before ``out[k] = h(X[k], Pin[k])``; the other arguments are ``measure_series``'s."""
+    N = mass.shape[0]
+    n_s = kinds.shape[0]
+    P_body = np.zeros(N)
+    y = np.empty(n_s)
+    H = np.zeros((1, 1))
+    for k in range(X.shape[0]):
+        set_pitch_controls(chain_par, ctrl[k])
+        for j in range(input_bodies.shape[0]):
+            P_body[input_bodies[j]] = Pin[k, j]
+        blade_measure(X[k], P_body, psi[k], omega[k], nh, mass, inertia, c_in, c_out, kst,
+                      beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints, floats,
+                      y, H, False)
+        out[k] = y

@@ -91,6 +91,7 @@ from rotorid.multibody.sensors import (
     measure_series,
     sensor_table,
 )
+from rotorid.multibody.stepper import set_pitch_controls
 from rotorid.multibody.system import (
     UserModel,
     blade_azimuth,
@@ -99,7 +100,7 @@ from rotorid.multibody.system import (
     initial_state,
     mass_diagonal,
 )
-from rotorid.spec import LayoutSpec, Problem, SensorSpec, c1_ramp
+from rotorid.spec import LayoutSpec, Problem, SensorSpec, c1_ramp, rotor_out_of_hover
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -151,6 +152,15 @@ class BladeFilterModel:
         Sample times, hub azimuth and speed; default ``t_k = k dt`` at the config's
         constant speed. Step ``k`` then has ``h = t_{k+1} - t_k``; the sensors are
         measured at the azimuth and speed of their sample.
+    controls : ndarray, shape (n_t, 3), rad, optional
+        Known pitch controls ``(theta_0, theta_1c, theta_1s)`` at the samples (forward
+        flight: the blade pitch is ``theta_0 + theta_1c cos psi_b + theta_1s sin psi_b`` at
+        its azimuth, :func:`rotorid.aero.forward.cyclic_pitch`); step ``k`` and the
+        measurement at sample ``k + 1`` use row ``k + 1``. Default: the chain's (the
+        config's collective and cyclic, constant).
+    gravity_hub : (float, float), m/s^2, optional
+        Gravity along the hub's ``-x`` and ``-z`` before the ramp (a tilted shaft,
+        :func:`rotorid.aero.forward.gravity_hub`); default ``(0, g)`` along the shaft.
     """
 
     def __init__(
@@ -162,6 +172,8 @@ class BladeFilterModel:
         exc: Excitation,
         dummy_bodies: tuple[int, ...] = (),
         timebase: TimeBase | None = None,
+        controls: np.ndarray | None = None,
+        gravity_hub: tuple[float, float] | None = None,
     ):
         self.um = model
         self.blade = blade
@@ -169,6 +181,12 @@ class BladeFilterModel:
         self.dt = dt
         self.exc = exc
         self.timebase = timebase
+        self.controls = None if controls is None else np.ascontiguousarray(controls, float)
+        gx, gz = (0.0, model.rotor.gravity) if gravity_hub is None else gravity_hub
+        self.gravity_x, self.gravity_z = float(gx), float(gz)
+        # this blade's own chain parameters: the known controls are written into them per
+        # step (blades run on threads of their own)
+        self._chain = model.chain.params.copy()
         self._offset = 2.0 * np.pi * blade / model.n_blades
         self.n_x = model.n_blade_state
         self.n_p = model.n_inputs_per_blade
@@ -184,7 +202,7 @@ class BladeFilterModel:
         self._consts = (
             model.rotor.omega, model.frame_rate, a[0], a[1], nh, model.bodies.mass,
             model.bodies.inertia, model.c_inner, model.c_outer, model.stiffness,
-            model.spec.structural_damping, model.chain.params, model.chain.damping,
+            model.spec.structural_damping, self._chain, model.chain.damping,
             model.c_ac, self._input_bodies, self._E,
         )
         self._tol = model.spec.newton_tolerance
@@ -202,13 +220,13 @@ class BladeFilterModel:
         self._dummy_consts = (
             nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
             model.c_outer, model.stiffness, model.spec.structural_damping,
-            model.chain.params, model.chain.damping, model.c_ac, self._input_bodies,
+            self._chain, model.chain.damping, model.c_ac, self._input_bodies,
             self.dummy.kinds, self.dummy.ints, self.dummy.floats,
         )
         self._meas_consts = (
             nh, model.bodies.mass, model.bodies.inertia, model.c_inner,
             model.c_outer, model.stiffness, model.spec.structural_damping,
-            model.chain.params, model.chain.damping, model.c_ac, self._input_bodies,
+            self._chain, model.chain.damping, model.c_ac, self._input_bodies,
             self.table.kinds, self.table.ints, self.table.floats,
         )
         self.quat_index = (nh + 7 * np.arange(n_b))[:, None] + 3 + np.arange(4)
@@ -242,6 +260,12 @@ class BladeFilterModel:
         return (float(tb.time[-1]) + dt_k,
                 float(tb.psi[-1] + tb.omega[-1] * dt_k) + self._offset, float(tb.omega[-1]))
 
+    def set_controls(self, k: int) -> None:
+        """Write the known pitch controls of sample ``k`` into this blade's chain (none
+        given: the chain keeps the config's; past the last sample: the last row)."""
+        if self.controls is not None:
+            set_pitch_controls(self._chain, self.controls[min(k, self.controls.shape[0] - 1)])
+
     # -- DiscreteModel -----------------------------------------------------------------
     def step(self, x: np.ndarray, p: np.ndarray, k: int) -> StepResult:
         """One BDF1 step from ``t_k`` with ``p`` held; F, G by the implicit function theorem.
@@ -261,10 +285,10 @@ class BladeFilterModel:
         t_new, psi_new, om_new = self._time(k + 1)
         h = t_new - self._time(k)[0]
         t0 = 0.0 if self.timebase is None else float(self.timebase.time[0])
-        g_eff = (
-            um.rotor.gravity * c1_ramp(t_new - t0, self.exc.gravity_ramp)
-            if self.exc.gravity else 0.0
-        )
+        ramp = c1_ramp(t_new - t0, self.exc.gravity_ramp) if self.exc.gravity else 0.0
+        g_eff = self.gravity_z * ramp if self.exc.gravity else 0.0
+        g_x = self.gravity_x * ramp if self.exc.gravity else 0.0
+        self.set_controls(k + 1)
         P_body = np.zeros(um.n_bodies)
         P_body[self._input_bodies] = p
         n, m = self.n_x, self.n_x // 2
@@ -276,7 +300,7 @@ class BladeFilterModel:
             psi_new, g_eff, om_new, *self._consts[1:], self._tol,
             self._max_iter, self._blocks, self._ref, z, Phi, Gb, np.zeros(m), False,
             np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n), False, np.zeros((1, 1)),
-            np.zeros((1, 1)), np.zeros(1),
+            np.zeros((1, 1)), np.zeros(1), 0.0, False, g_x,
         )
         if not ok:
             raise FilterDiverged(f"user-model Newton did not converge (blade {self.blade})", step=k)
@@ -297,6 +321,7 @@ class BladeFilterModel:
         kernel the compiled filter loop calls.
         """
         _, psi, om = self._time(k)
+        self.set_controls(k)
         P_body = np.zeros(self.um.n_bodies)
         P_body[self._input_bodies] = p
         n_s = len(self.sensors)
@@ -309,6 +334,7 @@ class BladeFilterModel:
     def measure_dummy(self, x: np.ndarray, p: np.ndarray, k: int) -> MeasureResult:
         """The dummy pseudo-sensors (elastic offsets of ``dummy_bodies``) and their ``H``."""
         _, psi, om = self._time(k)
+        self.set_controls(k)
         P_body = np.zeros(self.um.n_bodies)
         P_body[self._input_bodies] = p
         n_d = self.dummy.kinds.shape[0]
@@ -382,6 +408,9 @@ class RotorEstimate:
     steady_error: np.ndarray | None = None
     #: The RTS smoother's estimates (``filter.smoother``), None when not smoothed.
     smoothed: SmoothedEstimate | None = None
+    #: (n_t, 3) rad, the known pitch controls the filter's model followed, None when it
+    #: held the config's (hover).
+    controls: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -439,6 +468,7 @@ def run_rotor_filter(
     noise_std: np.ndarray | None = None,
     smooth: bool | None = None,
     segment: int | None = None,
+    controls: np.ndarray | None = None,
 ) -> RotorEstimate:
     """Run the per-blade augmented Kalman filters on the measurements of ``layout``.
 
@@ -466,6 +496,12 @@ def run_rotor_filter(
     segment : int, optional
         Smoother segment (steps, a multiple of 200) between checkpoints; default the
         memory-optimal :func:`rotorid.estimation.smoother.segment_steps`.
+    controls : ndarray, shape (n_t, 3), rad, optional
+        Known pitch controls ``(theta_0, theta_1c, theta_1s)`` at the samples (a rig's or a
+        flight test's recorded swashplate commands; ``docs/filter.md``, "Forward flight"):
+        the filter's blade pitch follows them at each blade's azimuth. Default: the
+        config's collective and cyclic, held. Gravity is along the tilted shaft's hub
+        axes (``flight.shaft_tilt_deg``, :func:`rotorid.aero.forward.gravity_hub`).
 
     Returns
     -------
@@ -481,7 +517,7 @@ def run_rotor_filter(
     # Small dense matrices (~60): a threaded BLAS only adds synchronisation overhead.
     with threadpool_limits(limits=1, user_api="blas"):
         return _run(pb, layout, ys, progress, timebase, present, noise_std,
-                    pb.filter.smoother if smooth is None else smooth, segment)
+                    pb.filter.smoother if smooth is None else smooth, segment, controls)
 
 
 def _usable_cores() -> int:
@@ -496,8 +532,18 @@ def _usable_cores() -> int:
     return max(1, min(n, int(cap))) if cap.isdigit() else n
 
 
+def filter_gravity(pb: Problem) -> tuple[float, float]:
+    """Gravity of the filter's model along the hub's ``-x`` and ``-z`` (m/s^2, before the
+    ramp): :func:`rotorid.aero.forward.gravity_hub` of the shaft tilt (``(0, g)`` in
+    hover, exactly)."""
+    from rotorid.aero.forward import gravity_hub
+
+    gx, _, gz = gravity_hub(pb.rotor.gravity, pb.rotor.shaft_tilt)
+    return -gx, -gz
+
+
 def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
-         smooth=False, segment=None) -> RotorEstimate:
+         smooth=False, segment=None, controls=None) -> RotorEstimate:
     um = build_user_model(
         pb.rotor, pb.user_model, pb.filter.unknown_inputs,
         corotating=pb.user_model.corotating_bdf,
@@ -513,6 +559,12 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
         raise ValueError(f"time base of {tb.time.shape} samples for {n_t} measurement rows")
     if n_t > 1 and not np.all(np.diff(tb.time) > 0.0):
         raise ValueError("the sample times must increase strictly")
+    if controls is not None:
+        controls = np.ascontiguousarray(controls, dtype=float)
+        if controls.shape != (n_t, 3) or not np.all(np.isfinite(controls)):
+            raise ValueError(f"controls of shape {controls.shape} (finite, rad) for {n_t} "
+                             "measurement rows: expected (n_t, 3)")
+    g_hub = filter_gravity(pb)
     pres = np.ones(n_bl * n_s, dtype=bool) if present is None else np.asarray(present, bool)
     # the sensors each blade has (a failed gauge is left out of that blade's filter)
     cols_b = [np.flatnonzero(pres[b * n_s:(b + 1) * n_s]) for b in range(n_bl)]
@@ -526,7 +578,8 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
     slices = blade_state_slices(um)
     dummy_bodies = um.input_bodies if pb.filter.dummy_for(layout.name) else ()
     models = [BladeFilterModel(um, b, tuple(layout.sensors[j] for j in cols_b[b]), dt, exc,
-                               dummy_bodies, timebase=tb) for b in range(n_bl)]
+                               dummy_bodies, timebase=tb, controls=controls,
+                               gravity_hub=g_hub) for b in range(n_bl)]
     v0, mu0 = um.n_q, um.n_q + um.n_v
     Qd, P0, Rd = _covariances(pb, n_x, n_p, v0, mu0, n_s, layout.sensors)
     r_all = np.tile(np.asarray(Rd, dtype=float), n_bl)
@@ -587,7 +640,11 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
     nis_b = [np.full(n_t, np.nan) for _ in range(n_bl)]
     P_b = [np.ascontiguousarray(st.P) for st in states]
     # the gravity ramp starts at the first sample (a record's start time is arbitrary)
-    g_eff = um.rotor.gravity * c1_ramp(tb.time - tb.time[0], exc.gravity_ramp)
+    g_ramp = c1_ramp(tb.time - tb.time[0], exc.gravity_ramp)
+    g_eff = g_hub[1] * g_ramp
+    g_x = np.ascontiguousarray(g_hub[0] * g_ramp, dtype=float)
+    use_ctrl = controls is not None
+    ctrl = controls if use_ctrl else np.zeros((1, 3))
     tt = np.ascontiguousarray(tb.time, dtype=float)
     psi_hub = np.ascontiguousarray(tb.psi, dtype=float)
     om_hub = np.ascontiguousarray(tb.omega, dtype=float)
@@ -602,8 +659,11 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
 
     # Steady-state gain tables per blade (_rotor_kernels.filter_steps, docs/filter.md).
     gain_err = np.full((n_bl, n_t), np.nan)
+    steady_ok = not rotor_out_of_hover(pb.rotor)
+    if pb.filter.gain == "steady" and not steady_ok:
+        warnings = [*warnings, STEADY_FORWARD_FLIGHT]
     tabs = [_steady_tables(pb, layout.sensors, cols_b[b], m.table_all.kinds.shape[0],
-                           n_x + n_p, tb, P0) for b, m in enumerate(models)]
+                           n_x + n_p, tb, P0, allow=steady_ok) for b, m in enumerate(models)]
 
     def python_step(k: int, b: int, rec: sm.Replay = no_rec) -> None:
         """Step ``k`` of blade ``b`` by the Python path (dropouts; the canonical errors)."""
@@ -651,7 +711,7 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
                     m.table_all.kinds, m.table_all.ints, m.table_all.floats,
                     pb.filter.dummy_std,
                     m.quat_index, vidx, *tab, gain_err[b], rec.k0, rec.z, rec.Pf, rec.Pm,
-                    rec.F, rec.G,
+                    rec.F, rec.G, g_x, ctrl, use_ctrl,
                 )
             except Exception:  # a kernel raised at step status[1]: redo it in Python
                 status[0] = rk.STOP_FAILED
@@ -753,8 +813,13 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
         consts = models[0]._meas_consts[:-3] + (full.kinds, full.ints, full.floats)
         out = np.empty((n_t, n_s))
         for b in range(n_bl):
-            measure_series(np.ascontiguousarray(X[:, b]), np.ascontiguousarray(Pp[:, b]),
-                           np.ascontiguousarray(psi[:, b]), om_hub, *consts, out)
+            args = (np.ascontiguousarray(X[:, b]), np.ascontiguousarray(Pp[:, b]),
+                    np.ascontiguousarray(psi[:, b]), om_hub)
+            if use_ctrl:  # the pitch of each sample (a copy of the chain: threads done)
+                c_ = consts[:7] + (consts[7].copy(),) + consts[8:]
+                rk.measure_series_controls(*args, controls, *c_, out)
+            else:
+                measure_series(*args, *consts, out)
             for j in station:
                 ypost[1:, b * n_s + j] = out[1:, j]
     n_blade_steps = n_bl * max(n_t - 1, 1)
@@ -784,7 +849,7 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
         newton_iterations_per_step=sum(newton[0]) / n_blade_steps,
         jacobians_per_step=sum(newton[1]) / n_blade_steps, smoothed=smoothed_estimate,
         r_diag=np.where(pres, r_all, np.nan), present=pres, timebase=tb,
-        gain=pb.filter.gain,
+        gain=pb.filter.gain if steady_ok else "full", controls=controls,
         steady_fraction=float(sum(s_[rk.SST_FAST] for s_ in sst)) / n_blade_steps,
         steady_checks=int(sum(s_[rk.SST_CHECKS] for s_ in sst)),
         steady_failed_checks=int(sum(s_[rk.SST_FAILED] for s_ in sst)),
@@ -808,8 +873,15 @@ STEADY_TABLE_BYTES = 64 * 2**20
 STEADY_FLOOR = 1e-3
 
 
+#: Why ``filter.gain: steady`` falls back to the full gain in forward flight (logged).
+STEADY_FORWARD_FLIGHT = (
+    "filter.gain: steady is not valid in forward flight yet (the cyclic pitch, the tilted "
+    "gravity and the azimuthally varying inputs make the blade problem neither "
+    "time-invariant nor periodic at a fixed gain): the full gain is used")
+
+
 def _steady_tables(pb: Problem, sensors, cols: np.ndarray, m: int, n_a: int, tb: TimeBase,
-                   P0: np.ndarray):
+                   P0: np.ndarray, allow: bool = True):
     """The steady-gain arguments of ``filter_steps`` for one blade: ``(n_tab, stride,
     n_agree, periodic, symmetric, steady_tol, floor, n_check, Ktab, Ltab, Ptab, sst)``; ``n_tab = 0`` leaves the
     covariance propagated at every step (``symmetric``: in the cheaper update form).
@@ -826,7 +898,7 @@ def _steady_tables(pb: Problem, sensors, cols: np.ndarray, m: int, n_a: int, tb:
                    and sensors[j].direction in ("x", "y") for j in cols)
     n_tab, stride, n_agree = 0, 1, 1
     # the smoother records full steps: no table while smoothing (docs/filter.md)
-    if f.gain == "steady" and not f.smoother and tb.time.shape[0] > 1:
+    if f.gain == "steady" and allow and not f.smoother and tb.time.shape[0] > 1:
         if not periodic:
             n_tab, stride, n_agree = 1, STEADY_LAG, STEADY_AGREE
         else:
@@ -837,7 +909,8 @@ def _steady_tables(pb: Problem, sensors, cols: np.ndarray, m: int, n_a: int, tb:
             n_tab = 0
     size = max(n_tab, 1)
     n_check = max(STEADY_CHECK_STEPS, n_tab) if periodic else STEADY_CHECK_STEPS
-    return (n_tab, stride, n_agree, periodic, f.gain == "steady", float(f.steady_tolerance),
+    return (n_tab, stride, n_agree, periodic, f.gain == "steady" and allow,
+            float(f.steady_tolerance),
             STEADY_FLOOR * np.ascontiguousarray(np.diagonal(P0)), n_check,
             np.zeros((size, m, n_a)),
             np.zeros((size, m, m)), np.zeros((size, n_a, n_a)), np.zeros(rk.SST_SIZE))

@@ -24,9 +24,9 @@ from rotorid.artefacts import ArtefactError, Provenance, file_sha256, read_datas
 
 #: Schema version of each stage's artefact that this report reads.
 SCHEMA_VERSIONS: dict[str, int] = {
-    "simulate-reference": 5,
+    "simulate-reference": 6,
     "simulate-user-model": 4,
-    "estimate": 6,
+    "estimate": 7,
     "reconstruct-lift": 6,
     "modes": 1,
 }

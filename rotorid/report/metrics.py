@@ -570,3 +570,73 @@ def flat_items(sub: Mapping[str, Any]) -> list[tuple[str, float]]:
         else:
             out.append((name, value))
     return out
+
+
+def input_harmonics_metrics(layout: str, time: np.ndarray, psi: np.ndarray, p: np.ndarray,
+                            input_bodies: tuple[str, ...] | list[str],
+                            body_lift: np.ndarray, n_harmonics: int = 2
+                            ) -> dict[str, dict[str, float]]:
+    """Tracking of the azimuthally varying inputs, per harmonic (forward flight, issue 14).
+
+    The estimated inputs ``p`` against the reference's lift integrated over the same body
+    (``aero/body_lift``), each decomposed into its azimuthal harmonics ``0 ..
+    n_harmonics`` over the last whole revolution (:func:`rotorid.harmonics.
+    harmonic_analysis`, on each blade's own azimuth); per harmonic the signed amplitude
+    error and the phase lag of the estimate (:func:`rotorid.harmonics.compare_harmonics`),
+    of the blade with the largest absolute value.
+
+    Parameters
+    ----------
+    layout : str
+    time : ndarray, shape (n_t,), s
+        The common time grid of the estimate and the reference.
+    psi : ndarray, shape (n_t, n_bl), rad
+        Each blade's azimuth.
+    p : ndarray, shape (n_t, n_bl, n_p), N
+        Estimated inputs.
+    input_bodies : sequence of str, length n_p
+        Body of each input (``elem3``).
+    body_lift : ndarray, shape (n_t, n_bl, n_b), N
+        Reference lift per user-model body.
+    n_harmonics : int
+
+    Returns
+    -------
+    dict
+        ``{"input_harmonics_error_pct": {"<layout>.<input>.<h>": %},
+        "input_harmonics_lag_deg": {...: deg}}``; the lag of harmonic 0 is left out
+        (a mean has no phase).
+
+    Raises
+    ------
+    MetricError
+        An input body the reference does not have, or a record shorter than a revolution.
+    """
+    from rotorid.harmonics import compare_harmonics, harmonic_analysis, last_revolution
+
+    err: dict[str, float] = {}
+    lag: dict[str, float] = {}
+    n_bl = p.shape[1]
+    for j, name in enumerate(input_bodies):
+        b = body_index(name)
+        if not 0 <= b < body_lift.shape[2]:
+            raise MetricError(f"input_harmonics_error_pct: input body {name!r} not in reference")
+        e_bl, l_bl = [], []
+        for bl in range(n_bl):
+            try:
+                mask = last_revolution(time, psi[:, bl])
+            except ValueError as exc:
+                raise MetricError(f"input_harmonics_error_pct: {exc}") from None
+            est = harmonic_analysis(time, psi[:, bl], p[:, bl, j], n_harmonics, mask)
+            ref = harmonic_analysis(time, psi[:, bl], body_lift[:, bl, b], n_harmonics, mask)
+            c = compare_harmonics(est, ref)
+            e_bl.append(c.amplitude_error_pct)
+            l_bl.append(c.phase_lag_deg)
+        e, lg = np.array(e_bl), np.array(l_bl)  # (n_bl, H + 1)
+        for h in range(n_harmonics + 1):
+            worst = int(np.nanargmax(np.abs(e[:, h]))) if np.isfinite(e[:, h]).any() else 0
+            err[f"{layout}.{name}.{h}"] = float(e[worst, h])
+            if h > 0:
+                worst = int(np.nanargmax(np.abs(lg[:, h]))) if np.isfinite(lg[:, h]).any() else 0
+                lag[f"{layout}.{name}.{h}"] = float(lg[worst, h])
+    return {"input_harmonics_error_pct": err, "input_harmonics_lag_deg": lag}

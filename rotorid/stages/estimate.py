@@ -1,7 +1,8 @@
 """Stage ``estimate``: the augmented Kalman filter on one sensor layout (seed 5.2).
 
 The stage reads only the *measurement* datasets of ``reference.h5`` (``sensors/names``
-and ``sensors/measured``), exactly what a test rig would deliver; the reference's true
+and ``sensors/measured``, and in forward flight the recorded pitch controls
+``sensors/controls``), exactly what a test rig would deliver; the reference's true
 kinematics and loads are never read here. With ``measurements`` it reads a measurement
 record instead (CSV or HDF5, :mod:`rotorid.measurements`: your own signals on their own
 time base, with the hub azimuth/speed they carry) and needs no reference.
@@ -17,11 +18,11 @@ import numpy as np
 
 from rotorid import artefacts
 from rotorid.progress import markup, progress_bar
+from rotorid.spec import rotor_out_of_hover
 from rotorid.stages.base import (
     StageContext,
     StageOutcome,
     check_sections,
-    refuse_forward_flight,
     run_cached,
 )
 from rotorid.stages.coords import (
@@ -30,6 +31,7 @@ from rotorid.stages.coords import (
     channel_units,
     component_unit,
     coord,
+    forward_flight_coords,
     labels,
     rotor_coords,
     squared,
@@ -43,7 +45,9 @@ from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 #: 4: observability/ group, per-channel units of the station sensors (issue 12).
 #: 5: hinge_angles_std (issue 15: the hinge band survives a summary store).
 #: 6: smoothed/ group (RTS smoother, ``filter.smoother``), ``extra.smoothed``.
-SCHEMA_VERSION = 6
+#: 7: forward flight (issue 14): ``controls`` (time, control), the known pitch controls the
+#: filter's model followed (absent in hover).
+SCHEMA_VERSION = 7
 
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
@@ -146,6 +150,11 @@ def _estimate_datasets(pb: Any, est: Any, names: list[str], ys: np.ndarray) -> d
     }
     if est.smoothed is not None:
         out["smoothed"] = _smoothed_datasets(est.smoothed, i_angle, i_rate, n_x)
+    if est.controls is not None:
+        out.update(forward_flight_coords())
+        out["controls"] = (est.controls, "rad", ("time", "control"),
+                           {"long_name": "known pitch controls theta0, theta1c, theta1s the "
+                                         "filter's model followed"})
     return out
 
 
@@ -218,6 +227,22 @@ def read_measurements(path: Path, names: list[str]) -> np.ndarray:
     return d["sensors/measured"][:, [have[n] for n in names]]
 
 
+def read_controls(path: Path) -> np.ndarray:
+    """The recorded pitch controls ``sensors/controls`` of ``reference.h5``, (n_t, 3) rad.
+
+    Known inputs on the measurement side (a rig's swashplate commands), not the
+    reference's truth.
+
+    Raises
+    ------
+    ArtefactError
+        If the file is missing/foreign or lacks them.
+    """
+    d = artefacts.read_datasets(path, "simulate-reference", REFERENCE_SCHEMA,
+                                ["sensors/controls"])
+    return np.asarray(d["sensors/controls"], dtype=float)
+
+
 def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = None
                    ) -> StageOutcome:
     """Run the augmented Kalman filter for ``layout`` and write ``estimate_<layout>.h5``.
@@ -229,7 +254,6 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
     column and row).
     """
     lay = ctx.problem.layout(layout)
-    refuse_forward_flight(ctx, "estimate")
     if ctx.problem.user_model.bdf_order != 1:
         from rotorid.config import ConfigError
 
@@ -259,11 +283,16 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         rec = read_record(src, names)  # fails before writing
         hub = hub_motion(src, rec, rec.time, pb.rotor.omega)
 
+    forward = rotor_out_of_hover(pb.rotor)
+
     def compute():
         from rotorid.estimation.rotor_filter import TimeBase, run_rotor_filter
 
+        controls = None
         if rec is None:
             ys = read_measurements(src, names)
+            if forward:  # the known pitch controls (hover: the config's collective, held)
+                controls = read_controls(src)
             n_steps = pb.simulation.n_steps
             if ys.shape[0] != n_steps + 1:
                 raise artefacts.ArtefactError(
@@ -278,6 +307,13 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             n_steps = ys.shape[0] - 1
             tb = TimeBase(rec.time, hub.psi, hub.omega)
             extra_warnings = [*rec.warnings, *hub.warnings]
+            controls = rec.controls
+            if forward and controls is None:
+                extra_warnings.append(
+                    "the record has no pitch controls (columns theta0, theta1c, theta1s, "
+                    "rad): the filter's blade pitch holds the config's collective and cyclic"
+                    + (", which a trimmed flight does not" if pb.rotor.trim is not None
+                       else ""))
         present = None if rec is None else rec.present
         noise_std_rec = None if rec is None else rec.std
         # Compile every kernel of the filter (or load it from numba's on-disk cache) on a
@@ -287,13 +323,14 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
         n_w = min(3, ys.shape[0])
         tb_w = None if tb is None else TimeBase(tb.time[:n_w], tb.psi[:n_w], tb.omega[:n_w])
         run_rotor_filter(pb, lay, ys[:n_w], timebase=tb_w, present=present,
-                         noise_std=noise_std_rec)
+                         noise_std=noise_std_rec,
+                         controls=None if controls is None else controls[:n_w])
         compile_seconds = time.perf_counter() - t0
         t0 = time.perf_counter()
         with progress_bar(f"filter [{layout}]", n_steps, ctx.quiet) as adv:
             est = run_rotor_filter(
                 pb, lay, ys, progress=adv, timebase=tb,
-                present=present, noise_std=noise_std_rec,
+                present=present, noise_std=noise_std_rec, controls=controls,
             )
         # the forward pass alone (the smoother's backward pass is timed apart)
         wall = time.perf_counter() - t0 - (0.0 if est.smoothed is None
@@ -353,6 +390,8 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             "absent_channels": [n for n, p in zip(names, est.present, strict=True) if not p],
             "warnings": warnings,
             "smoothed": est.smoothed is not None,
+            "controls_source": ("none (config)" if est.controls is None else
+                                "reference.h5 sensors/controls" if rec is None else "record"),
         }
         if est.smoothed is not None:
             attrs.update({

@@ -25,7 +25,8 @@ from rotorid.stages.coords import (
 #: 4: station sensors (issue 12): node accelerations, element resultants, gravity.
 #: 5: forward flight (issue 13): applied controls and blade pitch, inflow states, hub load
 #: coefficients per case; trim result in the root attributes.
-SCHEMA_VERSION = 5
+#: 6: ``sensors/controls`` (issue 14): the recorded pitch controls on the measurement side.
+SCHEMA_VERSION = 6
 OUTPUT = "reference.h5"
 
 
@@ -169,6 +170,12 @@ def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
             "measured": (np.stack([channels[n][1] for n in names], axis=1), per_channel,
                          ("time", "channel"), {"long_name": "true + Gaussian noise"}),
             "units": labels(units, "channel", "UDUNITS unit of each channel"),
+            # known inputs, not truth: a rig or a flight test records its swashplate /
+            # pitch commands (the estimate stage reads them, docs/filter.md)
+            "controls": (results["aero"].controls, "rad", ("time", "control"),
+                         {"long_name": "recorded pitch controls theta0, theta1c, theta1s",
+                          "comment": "the commands applied to the blades (known inputs of "
+                                     "the estimator)"}),
         }
         attrs = {
             "noise_seed": pb.noise.seed,

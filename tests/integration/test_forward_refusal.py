@@ -1,4 +1,5 @@
-"""Identification stages refuse forward-flight configs (issue 14 lifts it): exit 2, nothing written."""
+"""The lift and report stages refuse forward-flight configs (issue 14 lifts it; the estimate
+stage runs in forward flight): exit 2, nothing written."""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ runner = CliRunner()
 @pytest.mark.parametrize(
     ("command", "flight", "inflow", "field"),
     [
-        ("estimate", {"advance_ratio": 0.2}, "uniform", "flight.advance_ratio"),
-        ("estimate", {"cyclic_deg": {"cos": 0.0, "sin": -1.0}}, "uniform", "flight.cyclic_deg"),
-        ("estimate", {"shaft_tilt_deg": 3.0}, "uniform", "flight.shaft_tilt_deg"),
+        ("reconstruct-lift", {"advance_ratio": 0.2}, "uniform", "flight.advance_ratio"),
+        ("report", {"cyclic_deg": {"cos": 0.0, "sin": -1.0}}, "uniform", "flight.cyclic_deg"),
+        ("reconstruct-lift", {"shaft_tilt_deg": 3.0}, "uniform", "flight.shaft_tilt_deg"),
         ("reconstruct-lift", {}, "drees", "aero.inflow.model"),
         ("report", {"trim": {}}, "uniform", "flight.trim"),
         ("run", {"advance_ratio": 0.1}, "pitt_peters", "aero.inflow.model"),
