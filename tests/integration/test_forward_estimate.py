@@ -87,3 +87,33 @@ def test_forward_estimate_tracks_the_reference(forward_run, layout):
     print(f"{layout}: hinge error {worst:.2e} rad, velocity i3 RMS error {rel:.2f} %")
     assert worst < HINGE_BOUND_RAD[layout]
     assert rel < VELOCITY_BOUND_PCT[layout]
+
+
+def test_exported_record_carries_the_controls_and_gives_the_same_estimate(forward_run,
+                                                                          tmp_path):
+    """`rotorid measurements export` writes the recorded controls in forward flight; the
+    estimate from that CSV (no reference in its work directory) equals the one from
+    reference.h5. Without the control columns it warns and holds the config's controls."""
+    cfg, wd = forward_run
+    csv_path = tmp_path / "rig.csv"
+    res = runner.invoke(app, ["measurements", "export", str(csv_path), "--config", str(cfg),
+                              "--workdir", str(wd), "--layout", "table3"])
+    assert res.exit_code == 0, res.output
+    header = next(ln for ln in csv_path.read_text().splitlines() if not ln.startswith("#"))
+    assert header.split(",")[-3:] == ["theta0", "theta1c", "theta1s"]
+    own = tmp_path / "own"
+    res = runner.invoke(app, ["estimate", "--layout", "table3", "--config", str(cfg),
+                              "--workdir", str(own), "--measurements", str(csv_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    with h5py.File(own / "estimate_table3.h5") as a, h5py.File(wd / "estimate_table3.h5") as b:
+        np.testing.assert_array_equal(a["p"][()], b["p"][()])
+        np.testing.assert_array_equal(a["controls"][()], b["controls"][()])
+        assert json.loads(a.attrs["extra"])["controls_source"] == "record"
+    lines = csv_path.read_text().splitlines()
+    cut = [",".join(ln.split(",")[:-3]) if not ln.startswith("#") else ln for ln in lines]
+    bare = tmp_path / "bare.csv"
+    bare.write_text("\n".join(cut) + "\n")
+    res = runner.invoke(app, ["estimate", "--layout", "table3", "--config", str(cfg),
+                              "--workdir", str(tmp_path / "bare"), "--measurements", str(bare)])
+    assert res.exit_code == 0, res.output
+    assert "no pitch controls" in " ".join(res.output.split())
