@@ -91,8 +91,9 @@ def describe_differences(diffs: list[tuple[str, Any, Any]], there: str, here: st
 def refuse_forward_flight(ctx: StageContext, stage: str, reason: str | None = None) -> None:
     """Refuse (ConfigError, exit 2) a forward-flight config for a hover-only stage.
 
-    The augmented filter and the lift reconstruction model hover with uniform inflow (the
-    seed's case); in forward flight they would run silently wrong. Issue 14 lifts this.
+    The lift reconstruction and the report model hover with uniform inflow (the seed's
+    case); in forward flight they would run silently wrong. Issue 14 lifts this (the
+    estimate stage already runs in forward flight: ``docs/filter.md``).
     Raised before the stage reads or writes anything, one row per forward-flight field.
     ``reason``: the message (default: the identification stages').
     """
