@@ -52,7 +52,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rotorid.lift import LiftReconstruction, reconstruct_lift
+from rotorid.lift import FlightInputs, LiftReconstruction, reconstruct_lift
 from rotorid.spec import AeroSpec, LiftSpec, RotorSpec
 
 __all__ = [
@@ -461,6 +461,7 @@ def reconstruct_with_band(
     progress: Callable[[int], None] | None = None,
     hinge_angles: np.ndarray | None = None,
     hinge_names: tuple[str, ...] = (),
+    controls: np.ndarray | None = None,
 ) -> BandedLift:
     """Reconstruct the lift (seed 5.3) and every band with its model error (module doc).
 
@@ -489,6 +490,9 @@ def reconstruct_with_band(
         The estimated hinge angles (the lag angle's model error needs them).
     hinge_names : tuple of str
         Kind of each hinge column (``"lag"``, ``"flap"``).
+    controls : ndarray, shape (n_t, 3), rad, optional
+        Forward flight: the applied pitch controls ``theta0, theta1c, theta1s`` (known
+        inputs), for :class:`rotorid.lift.FlightInputs`.
     """
     om = rotor.omega
     win = revolution_samples(time, om)
@@ -498,9 +502,14 @@ def reconstruct_with_band(
         pos_rot = rotating_positions(position_fixed, hub_azimuth)
         cov_model = model_error_covariance(
             velocity_model_error(pos_rot, velocity_rot, om, win))
+    flight = None
+    if controls is not None:
+        flight = FlightInputs(np.asarray(time, dtype=float), np.asarray(hub_azimuth, dtype=float),
+                              np.asarray(controls, dtype=float),
+                              rotating_positions(position_fixed, hub_azimuth))
     rec = reconstruct_lift(rotor, aero, r_bodies, velocity_rot, velocity_cov,
                            lift_spec.n_stations, progress, load_scale=load_scale,
-                           v_cov_model=cov_model)
+                           v_cov_model=cov_model, flight=flight)
     s_f = rec.lift_std
     s_m = rec.lift_std_model if rec.lift_std_model is not None else np.zeros_like(s_f)
     total = np.sqrt(kappa * s_f**2 + s_m**2)

@@ -27,15 +27,32 @@ Nothing here reads the reference model: the inputs are the estimator's output on
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 
+from rotorid.aero.airfoil import airfoil_tables
 from rotorid.aero.bemt import station_loads
-from rotorid.aero.inflow import solve_uniform_inflow, solve_uniform_inflow_batch
+from rotorid.aero.forward import (
+    PITT_PETERS_M11,
+    air_velocity_hub,
+    cyclic_pitch,
+    drees_gains,
+    hub_load_coefficients,
+    inflow_ratio,
+    pitt_peters_step,
+)
+from rotorid.aero.inflow import (
+    glauert_newton_step,
+    solve_uniform_inflow,
+    solve_uniform_inflow_batch,
+)
+from rotorid.aero.sections import strip_force
 from rotorid.signals import last_revolution_mean  # noqa: F401  (re-exported)
-from rotorid.spec import AeroSpec, RotorSpec
+from rotorid.spec import AeroSpec, RotorSpec, forward_flight_features
 
 
 @dataclass(frozen=True)
@@ -62,6 +79,16 @@ class LiftReconstruction:
         Reconstructed uniform inflow ratio.
     thrust : ndarray, shape (n_t,), N
         Rotor thrust of the reconstructed distribution.
+    inflow : ndarray, shape (n_t, 3), optional
+        Forward flight: the induced inflow ``lambda_0, lambda_c, lambda_s`` of every step
+        (Pitt-Peters: its states ``nu0, nu_c, nu_s``); None in hover.
+    coefficients : ndarray, shape (n_t, 3), optional
+        Forward flight: ``C_T, C_L, C_M`` of the reconstructed distribution
+        (:func:`rotorid.aero.forward.hub_load_coefficients`).
+    pitch : ndarray, shape (n_t, n_blades), rad, optional
+        Forward flight: the blade pitch from the known controls.
+    force_hub : ndarray, shape (n_t, n_blades, n_s, 3), N/m, optional
+        Forward flight: the aerodynamic force per unit span on the hub axes.
     """
 
     r: np.ndarray
@@ -73,6 +100,10 @@ class LiftReconstruction:
     thrust: np.ndarray
     lift_std_model: np.ndarray | None = None
     inplane_force: np.ndarray | None = None
+    inflow: np.ndarray | None = None
+    coefficients: np.ndarray | None = None
+    pitch: np.ndarray | None = None
+    force_hub: np.ndarray | None = None
 
 
 def fit_matrix(r_bodies: np.ndarray, r_stations: np.ndarray) -> np.ndarray:
@@ -114,6 +145,9 @@ def reconstruct_lift(
     progress: Callable[[int], None] | None = None,
     load_scale: np.ndarray | None = None,
     v_cov_model: np.ndarray | None = None,
+    flight: FlightInputs | None = None,
+    stations: np.ndarray | None = None,
+    station_weights: np.ndarray | None = None,
 ) -> LiftReconstruction:
     """Reconstruct dL(r, t) from estimated body velocities (seed Section 5.3).
 
@@ -137,12 +171,40 @@ def reconstruct_lift(
     v_cov_model : ndarray, shape (n_t, n_blades, 2 n_b, 2 n_b), optional, m^2/s^2
         Model-error covariance of the same velocities (:mod:`rotorid.band`), propagated
         through the same linearisation into :attr:`LiftReconstruction.lift_std_model`.
+    flight : FlightInputs, optional
+        The known inputs of forward flight (time, azimuth, controls, body positions): given,
+        the forward-flight path reconstructs (module docstring); required when the config
+        has a forward-flight feature (:func:`rotorid.spec.forward_flight_features`).
+    stations : ndarray, shape (n_s,), m, optional
+        Station radii instead of ``n_stations`` evenly spaced ones (forward flight only).
+    station_weights : ndarray, shape (n_s,), m, optional
+        Quadrature weights of the stations in the rotor loads (default: the trapezoidal
+        rule on ``stations``; forward flight only).
 
     Returns
     -------
     LiftReconstruction
     """
     n_t, n_bl, n_b, _ = v_rot.shape
+    fwd = forward_flight_features(rotor, aero)
+    if flight is None and fwd:
+        raise ValueError("lift reconstruction in forward flight ("
+                         + ", ".join(f"{k} {v}" for k, v in fwd) + ") needs the flight "
+                         "inputs (time, azimuth, controls, body positions)")
+    s_t = np.ones(n_t) if load_scale is None else np.asarray(load_scale, dtype=float)
+    if s_t.shape != (n_t,) or not np.all(np.isfinite(s_t)) or np.any(s_t < 0):
+        raise ValueError(f"load_scale must be finite, >= 0, shape ({n_t},); got shape "
+                         f"{s_t.shape}")
+    if flight is not None:
+        r = (np.linspace(rotor.root_radius, rotor.radius, n_stations) if stations is None
+             else np.asarray(stations, dtype=float))
+        w = (_trapezoid_weights(r) if station_weights is None
+             else np.asarray(station_weights, dtype=float))
+        if r.ndim != 1 or r.size < 1 or w.shape != r.shape:
+            raise ValueError(f"stations {r.shape} and station_weights {w.shape} must be one "
+                             "non-empty vector each of the same length")
+        return _reconstruct_forward(rotor, aero, r_bodies, v_rot, v_cov, v_cov_model, r, w,
+                                    np.ascontiguousarray(s_t), flight, progress)
     r = np.linspace(rotor.root_radius, rotor.radius, n_stations)
     chord = rotor.blade.at("chord", r - rotor.root_radius)
     A = fit_matrix(np.asarray(r_bodies, dtype=float), r)
@@ -159,10 +221,6 @@ def reconstruct_lift(
     f_in = np.empty((n_t, n_bl, n_stations))
     lam_t = np.empty(n_t)
     thrust_t = np.empty(n_t)
-    s_t = np.ones(n_t) if load_scale is None else np.asarray(load_scale, dtype=float)
-    if s_t.shape != (n_t,) or not np.all(np.isfinite(s_t)) or np.any(s_t < 0):
-        raise ValueError(f"load_scale must be finite, >= 0, shape ({n_t},); got shape "
-                         f"{s_t.shape}")
     lam_prev: float | None = None
     for k0 in range(0, n_t, _CHUNK):
         ks = slice(k0, min(n_t, k0 + _CHUNK))
@@ -245,13 +303,18 @@ def _scaled(loads, s: np.ndarray):
     )
 
 
-def _lift_std(loads, vin, vout, lam, base, w_r, A, covs, scale, mu, shape) -> list[np.ndarray]:
+def _lift_std(loads, vin, vout, lam, base, w_r, A, covs, scale, mu, shape, lambda_inf=0.0,
+              static_inflow=False) -> list[np.ndarray]:
     """First-order standard deviation of dL/dr for a chunk of steps, one per covariance.
 
     ``dL_s = f(v_in_s, v_out_s, lambda)`` with ``v = A v_bodies`` and ``lambda`` implicit
     in seed eq. 18 (``g = 2 lambda sqrt(mu^2 + lambda^2) - C_T(lambda, v) = 0``), so
     ``dlambda/dv = (dC_T/dv) / (dg/dlambda)``. Station partials by central differences
     (the station model is smooth; steps of 1e-6 relative).
+
+    In forward flight ``lambda_inf`` enters the balance (``sqrt(mu^2 + (lambda_inf +
+    lambda)^2)``); with ``static_inflow`` (Pitt-Peters, whose states do not answer the
+    step's loads) ``dlambda/dv = 0``.
 
     Shapes: each of ``covs`` (m, n_bl, 2 n_b, 2 n_b); returns a list of (m, n_bl, n_s).
     """
@@ -271,13 +334,16 @@ def _lift_std(loads, vin, vout, lam, base, w_r, A, covs, scale, mu, shape) -> li
     dT_din = d(p_in, m_in, h, "thrust_per_length") * w_r
     dT_dout = d(p_out, m_out, h, "thrust_per_length") * w_r
     dT_dlam = np.einsum("tbs,s->t", base.dthrust_dlambda_per_length.reshape(shape), w_r)
-    s = np.hypot(mu, lam)
+    s = np.hypot(mu, lambda_inf + lam)
     safe = np.where(s > 0, s, 1.0)
-    dg_dlam = 2.0 * s + np.where(s > 0, 2.0 * lam * lam / safe, 0.0) - dT_dlam / scale
+    dg_dlam = (2.0 * s + np.where(s > 0, 2.0 * lam * (lambda_inf + lam) / safe, 0.0)
+               - dT_dlam / scale)
     # Sensitivity of lambda to each blade's body velocities: (m, n_bl, 2 n_b).
     # dg/dlambda = 0 only without load (lambda = 0, s(t) = 0): no lift, no sensitivity.
     dg_safe = np.where(dg_dlam != 0.0, dg_dlam, np.inf)
     dlam = np.concatenate([dT_din @ A, dT_dout @ A], axis=2) / (scale * dg_safe[:, None, None])
+    if static_inflow:
+        dlam = np.zeros_like(dlam)
     # Own-blade Jacobian of dL (m, n_bl, n_s, 2 n_b) and the lambda path to every blade.
     J_own = np.concatenate([dL_din[..., None] * A, dL_dout[..., None] * A], axis=3)
     # var_b = J_bb C_b J_bb^T + sum_b' (c_b dlam_b') C_b' (c_b dlam_b')^T, J_bb = J_own + c dlam_b
@@ -289,3 +355,341 @@ def _lift_std(loads, vin, vout, lam, base, w_r, A, covs, scale, mu, shape) -> li
         var += dL_dlam**2 * (quad.sum(axis=1)[:, None, None] - quad[:, :, None])
         out.append(np.sqrt(np.maximum(var, 0.0)))
     return out
+
+
+# --------------------------------------------------------------------------------------
+# Forward flight (issue 14)
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FlightInputs:
+    """The known inputs the forward-flight reconstruction needs besides the velocities.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n_t,), s
+    hub_azimuth : ndarray, shape (n_t,), rad
+        Azimuth of blade 0 (blade ``b`` is ``2 pi b / n_blades`` ahead,
+        ``docs/forward_flight.md``).
+    controls : ndarray, shape (n_t, 3), rad
+        Applied pitch controls ``theta0, theta1c, theta1s`` (known inputs: the
+        measurement side's record, never the reference's truth).
+    position_rot : ndarray, shape (n_t, n_blades, n_b, 3), m
+        Estimated body-centre positions on each blade's hub-rotating axes.
+    """
+
+    time: np.ndarray
+    hub_azimuth: np.ndarray
+    controls: np.ndarray
+    position_rot: np.ndarray
+
+
+@njit(cache=True)
+def _blade_pitch(psi, controls, out):  # pragma: no cover
+    """``theta_b = theta0 + theta1c cos psi_b + theta1s sin psi_b`` (``cyclic_pitch``) into
+    ``out`` (n_t, n_bl); ``psi`` (n_t, n_bl) rad, ``controls`` (n_t, 3) rad."""
+    for k in range(psi.shape[0]):
+        for b in range(psi.shape[1]):
+            out[k, b] = cyclic_pitch(psi[k, b], controls[k, 0], controls[k, 1], controls[k, 2])
+
+
+@njit(cache=True)
+def _step_loads(k, xh, yh, vs, cps, sps, ys, zs, lam0, lamc, lams, kx, ky, s_k, omega, radius,
+                mu, lam_inf, half_rho_c, lift_kind, slope, drag_kind, cd0, px, pcl, pcd,
+                lift, thrust, dthrust, inplane, fhub):  # pragma: no cover
+    """Station loads of step ``k`` (every blade and station) in the inflow ``lam0, lamc,
+    lams``: the user model's formula (:func:`rotorid.multibody.loads.strip_loads`).
+
+    Relative air velocity on the section axes ``w = (u_air(x) - v)`` with ``u_air`` of
+    :func:`rotorid.aero.forward.air_velocity_hub` at the station's hub ``x, y``, then seed
+    eq. 12-13 by :func:`rotorid.aero.sections.strip_force`; every force times the load
+    schedule ``s_k``. ``dthrust``: ``dF_z/dlambda_0`` with the inflow gradients moving with
+    ``lambda_0`` (``lambda_c = k_x lambda_0``, gains held), as the user model's Newton.
+    Shapes: ``xh, yh`` (n_t, n_bl, n_s) m; ``vs`` (n_t, n_bl, n_s, 3) m/s on the rotating
+    axes; ``cps, sps`` (n_t, n_bl) ``cos, sin psi_b``; ``ys, zs`` (n_t, n_bl, 3) the chord and
+    normal axes of the sections on the rotating axes; ``half_rho_c`` (n_s,) kg/m^2.
+    """
+    nbl, ns = xh.shape[1], xh.shape[2]
+    vt = omega * radius
+    for b in range(nbl):
+        c, s = cps[k, b], sps[k, b]
+        y0, y1, y2 = ys[k, b, 0], ys[k, b, 1], ys[k, b, 2]
+        z0, z1, z2 = zs[k, b, 0], zs[k, b, 1], zs[k, b, 2]
+        for j in range(ns):
+            x, y = xh[k, b, j], yh[k, b, j]
+            ux, uy, uz = air_velocity_hub(x, y, omega, radius, mu, lam_inf, lam0, lamc, lams)
+            r0 = c * ux + s * uy - vs[k, b, j, 0]
+            r1 = -s * ux + c * uy - vs[k, b, j, 1]
+            r2 = uz - vs[k, b, j, 2]
+            wy = r0 * y0 + r1 * y1 + r2 * y2
+            wz = r0 * z0 + r1 * z1 + r2 * z2
+            fy, fz, d11, d12, d21, d22, cl, _, _, v = strip_force(
+                wy, wz, half_rho_c[j], lift_kind, slope, drag_kind, cd0, px, pcl, pcd)
+            f0, f1, f2 = fy * y0 + fz * z0, fy * y1 + fz * z1, fy * y2 + fz * z2
+            lift[k, b, j] = s_k * half_rho_c[j] * v * v * cl
+            thrust[k, b, j] = s_k * f2
+            inplane[k, b, j] = s_k * f1
+            fhub[k, b, j, 0] = s_k * (c * f0 - s * f1)
+            fhub[k, b, j, 1] = s_k * (s * f0 + c * f1)
+            fhub[k, b, j, 2] = s_k * f2
+            # d u_air / d lambda_0 = (0, 0, -Omega R (1 + k_x x/R + k_y y/R))
+            g = -vt * inflow_ratio(x, y, radius, 0.0, 1.0, kx, ky)
+            dwy, dwz = g * y2, g * z2
+            dthrust[k, b, j] = s_k * (y2 * (d11 * dwy + d12 * dwz) + z2 * (d21 * dwy + d22 * dwz))
+
+
+@njit(cache=True)
+def _step_coefficients(k, xh, yh, zh, fhub, w_r, rho, omega, radius, pos, frc):  # pragma: no cover
+    """``(C_T, C_L, C_M)`` of step ``k``'s station loads (``hub_load_coefficients``) with the
+    spanwise quadrature weights ``w_r`` (n_s,) m; ``pos``, ``frc`` (n_bl n_s, 3) buffers."""
+    nbl, ns = xh.shape[1], xh.shape[2]
+    for b in range(nbl):
+        for j in range(ns):
+            i = b * ns + j
+            pos[i, 0], pos[i, 1], pos[i, 2] = xh[k, b, j], yh[k, b, j], zh[k, b, j]
+            for a in range(3):
+                frc[i, a] = w_r[j] * fhub[k, b, j, a]
+    return hub_load_coefficients(pos, frc, rho, omega, radius)
+
+
+@njit(cache=True)
+def _solve_forward(k0, k1, kind, time, xh, yh, zh, vs, cps, sps, ys, zs, s_t, w_r, omega,
+                   radius, mu, lam_inf, rho, scale, tol, max_iter, tau, m11, half_rho_c,
+                   lift_kind, slope, drag_kind, cd0, px, pcl, pcd, state, inflow, gains,
+                   coef, lift, thrust, dthrust, inplane, fhub):  # pragma: no cover
+    """The inflow and the station loads of steps ``k0 .. k1-1``, in time order.
+
+    ``kind`` 0 uniform, 1 Drees: ``lambda_0`` from Glauert's balance with the thrust of the
+    reconstructed distribution (Newton on :func:`rotorid.aero.inflow.glauert_newton_step`,
+    Drees' gains at the current total inflow, the user model's algorithm), then the optional
+    first-order lag ``tau`` (s); 2 Pitt-Peters: the states of the step load the stations, then
+    advance by :func:`rotorid.aero.forward.pitt_peters_step` forced by the step's ``C_T, C_L,
+    C_M``. ``state`` (3,) carries the inflow between calls (in: the previous step's; NaN
+    before the first). Writes ``inflow`` (n_t, 3), ``gains`` (n_t, 2), ``coef`` (n_t, 3) and
+    the loads. Returns the first step whose inflow did not converge, or ``k1``.
+    """
+    nbl, ns = xh.shape[1], xh.shape[2]
+    pos = np.empty((nbl * ns, 3))
+    frc = np.empty((nbl * ns, 3))
+    for k in range(k0, k1):
+        h = time[k] - time[k - 1] if k > 0 else 0.0
+        if kind == 2:
+            if not math.isfinite(state[0]):
+                state[0], state[1], state[2] = 0.0, 0.0, 0.0
+            l0, lc, ls = state[0], state[1], state[2]
+            kx, ky = 0.0, 0.0
+            _step_loads(k, xh, yh, vs, cps, sps, ys, zs, l0, lc, ls, kx, ky, s_t[k], omega,
+                        radius, mu, lam_inf, half_rho_c, lift_kind, slope, drag_kind, cd0, px,
+                        pcl, pcd, lift, thrust, dthrust, inplane, fhub)
+            ct, cl, cm = _step_coefficients(k, xh, yh, zh, fhub, w_r, rho, omega, radius, pos,
+                                            frc)
+            h_next = time[k + 1] - time[k] if k + 1 < time.shape[0] else 0.0
+            if h_next > 0.0:
+                n0, nc, nsn = pitt_peters_step(l0, lc, ls, ct, cl, cm, mu, lam_inf, m11,
+                                               omega * h_next)
+                if not (math.isfinite(n0) and math.isfinite(nc) and math.isfinite(nsn)):
+                    return k
+                state[0], state[1], state[2] = n0, nc, nsn
+        else:
+            if math.isfinite(state[0]):
+                lam = state[0]
+            else:
+                _step_loads(k, xh, yh, vs, cps, sps, ys, zs, 0.0, 0.0, 0.0, 0.0, 0.0, s_t[k],
+                            omega, radius, mu, lam_inf, half_rho_c, lift_kind, slope,
+                            drag_kind, cd0, px, pcl, pcd, lift, thrust, dthrust, inplane, fhub)
+                t0 = 0.0
+                for b in range(nbl):
+                    for j in range(ns):
+                        t0 += w_r[j] * thrust[k, b, j]
+                lam = math.sqrt(max(t0 / scale, 0.0) / 2.0)
+            target = math.nan
+            for _ in range(max_iter):
+                kx, ky = 0.0, 0.0
+                if kind == 1:
+                    kx, ky = drees_gains(mu, lam_inf + lam)
+                _step_loads(k, xh, yh, vs, cps, sps, ys, zs, lam, kx * lam, ky * lam, kx, ky,
+                            s_t[k], omega, radius, mu, lam_inf, half_rho_c, lift_kind, slope,
+                            drag_kind, cd0, px, pcl, pcd, lift, thrust, dthrust, inplane, fhub)
+                tt, dtt = 0.0, 0.0
+                for b in range(nbl):
+                    for j in range(ns):
+                        tt += w_r[j] * thrust[k, b, j]
+                        dtt += w_r[j] * dthrust[k, b, j]
+                step = glauert_newton_step(lam, tt, dtt, scale, mu, lam_inf)
+                if not math.isfinite(step):
+                    break
+                lam += step
+                if abs(step) <= tol:
+                    target = lam
+                    break
+            if not math.isfinite(target):
+                return k
+            lam = target
+            if tau > 0.0 and math.isfinite(state[0]):
+                lam = target + (state[0] - target) * math.exp(-h / tau)
+            kx, ky = 0.0, 0.0
+            if kind == 1:
+                kx, ky = drees_gains(mu, lam_inf + lam)
+            l0, lc, ls = lam, kx * lam, ky * lam
+            _step_loads(k, xh, yh, vs, cps, sps, ys, zs, l0, lc, ls, kx, ky, s_t[k], omega,
+                        radius, mu, lam_inf, half_rho_c, lift_kind, slope, drag_kind, cd0, px,
+                        pcl, pcd, lift, thrust, dthrust, inplane, fhub)
+            ct, cl, cm = _step_coefficients(k, xh, yh, zh, fhub, w_r, rho, omega, radius, pos,
+                                            frc)
+            state[0], state[1], state[2] = l0, lc, ls
+        inflow[k, 0], inflow[k, 1], inflow[k, 2] = l0, lc, ls
+        gains[k, 0], gains[k, 1] = kx, ky
+        coef[k, 0], coef[k, 1], coef[k, 2] = ct, cl, cm
+    return k1
+
+
+@njit(cache=True)
+def _loads_at(xh, yh, vs, cps, sps, ys, zs, inflow, gains, s_t, omega, radius, mu, lam_inf,
+              half_rho_c, lift_kind, slope, drag_kind, cd0, px, pcl, pcd, lift, thrust,
+              dthrust, inplane, fhub):  # pragma: no cover
+    """:func:`_step_loads` at every step of a chunk in a given inflow (n_t, 3) with gains
+    (n_t, 2): the linearisation of the band evaluates it at perturbed velocities."""
+    for k in range(xh.shape[0]):
+        _step_loads(k, xh, yh, vs, cps, sps, ys, zs, inflow[k, 0], inflow[k, 1], inflow[k, 2],
+                    gains[k, 0], gains[k, 1], s_t[k], omega, radius, mu, lam_inf, half_rho_c,
+                    lift_kind, slope, drag_kind, cd0, px, pcl, pcd, lift, thrust, dthrust,
+                    inplane, fhub)
+
+
+@dataclass(frozen=True)
+class _FwdLoads:
+    """Flattened station loads of a chunk (the attributes :func:`_lift_std` reads)."""
+
+    lift_per_length: np.ndarray
+    thrust_per_length: np.ndarray
+    dthrust_dlambda_per_length: np.ndarray
+
+
+def section_axes(span: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chord and normal axes of the sections on the hub-rotating axes.
+
+    Parameters
+    ----------
+    span : ndarray, shape (..., 3)
+        Direction of the blade axis (any length > 0) on the rotating axes ``i1, i2, i3``.
+    pitch : ndarray, shape (...), rad
+        Pitch about the blade axis, nose up positive.
+
+    Returns
+    -------
+    y_s, z_s : ndarray, shape (..., 3)
+        ``R_z(zeta) R_y(-beta) R_x(theta)``'s second and third columns, with the lag
+        ``zeta = atan2(e_2, e_1)`` and the flap ``beta = atan2(e_3, |e_12|)`` of the span
+        direction: the user model's chain (lag, flap, then the pitch bearing). At zero flap
+        and lag it is :func:`rotorid.aero.bemt.station_velocities_to_w`'s frame.
+    """
+    zeta = np.arctan2(span[..., 1], span[..., 0])
+    beta = np.arctan2(span[..., 2], np.hypot(span[..., 0], span[..., 1]))
+    cz, sz, cb, sb = np.cos(zeta), np.sin(zeta), np.cos(beta), np.sin(beta)
+    a2 = np.stack([-sz, cz, np.zeros_like(cz)], axis=-1)
+    a3 = np.stack([-sb * cz, -sb * sz, cb], axis=-1)
+    c, s = np.cos(pitch)[..., None], np.sin(pitch)[..., None]
+    return c * a2 + s * a3, -s * a2 + c * a3
+
+
+def _reconstruct_forward(rotor, aero, r_bodies, v_rot, v_cov, v_cov_model, r, w_r, s_t,
+                         flight: FlightInputs, progress) -> LiftReconstruction:
+    """The forward-flight path of :func:`reconstruct_lift` (module docstring)."""
+    n_t, n_bl, n_b, _ = v_rot.shape
+    n_s = r.size
+    for name, arr, shape in (("time", flight.time, (n_t,)),
+                             ("hub_azimuth", flight.hub_azimuth, (n_t,)),
+                             ("controls", flight.controls, (n_t, 3)),
+                             ("position_rot", flight.position_rot, (n_t, n_bl, n_b, 3))):
+        if np.shape(arr) != shape or not np.all(np.isfinite(arr)):
+            raise ValueError(f"flight inputs: {name} must be finite with shape {shape}; got "
+                             f"{np.shape(arr)}")
+    rb = np.asarray(r_bodies, dtype=float)
+    A = fit_matrix(rb, r)
+    vs = np.ascontiguousarray(np.einsum("sb,tlbc->tlsc", A, v_rot))
+    xs = np.einsum("sb,tlbc->tlsc", A, flight.position_rot)
+    ends = fit_matrix(rb, np.array([rotor.root_radius, rotor.radius]))
+    span = np.einsum("sb,tlbc->tlsc", ends, flight.position_rot)
+    span = span[:, :, 1] - span[:, :, 0]
+    psi = flight.hub_azimuth[:, None] + 2.0 * np.pi * np.arange(n_bl)[None, :] / n_bl
+    pitch = np.empty((n_t, n_bl))
+    _blade_pitch(np.ascontiguousarray(psi), np.ascontiguousarray(flight.controls, dtype=float),
+                 pitch)
+    ys, zs = (np.ascontiguousarray(a) for a in section_axes(span, pitch))
+    cps, sps = np.ascontiguousarray(np.cos(psi)), np.ascontiguousarray(np.sin(psi))
+    xh = np.ascontiguousarray(cps[..., None] * xs[..., 0] - sps[..., None] * xs[..., 1])
+    yh = np.ascontiguousarray(sps[..., None] * xs[..., 0] + cps[..., None] * xs[..., 1])
+    zh = np.ascontiguousarray(xs[..., 2])
+    chord = rotor.blade.at("chord", r - rotor.root_radius)
+    om, R, rho = rotor.omega, rotor.radius, rotor.air_density
+    mu, lam_inf = rotor.advance_ratio, rotor.lambda_inf
+    half_rho_c = np.ascontiguousarray(0.5 * rho * np.broadcast_to(chord, (n_s,)), dtype=float)
+    tb = airfoil_tables(aero)
+    air = (tb.lift_kind, tb.slope, tb.drag_kind, tb.cd0, tb.x, tb.cl, tb.cd)
+    kind = {"uniform": 0, "drees": 1, "pitt_peters": 2}[aero.inflow_model]
+    scale = rho * rotor.disk_area * (om * R) ** 2
+    shape = (n_t, n_bl, n_s)
+    lift, thrust, dthrust, inplane = (np.zeros(shape) for _ in range(4))
+    fhub = np.zeros((*shape, 3))
+    inflow, gains, coef = np.zeros((n_t, 3)), np.zeros((n_t, 2)), np.zeros((n_t, 3))
+    state = np.full(3, np.nan)
+    time = np.ascontiguousarray(flight.time, dtype=float)
+    lift_std = np.full(shape, np.nan)
+    lift_std_m = np.full(shape, np.nan)
+    for k0 in range(0, n_t, _CHUNK):
+        k1 = min(n_t, k0 + _CHUNK)
+        done = _solve_forward(k0, k1, kind, time, xh, yh, zh, vs, cps, sps, ys, zs, s_t, w_r,
+                              om, R, mu, lam_inf, rho, scale, aero.inflow_tolerance,
+                              aero.inflow_max_iterations, aero.inflow_time_constant,
+                              PITT_PETERS_M11, half_rho_c, *air, state, inflow, gains, coef,
+                              lift, thrust, dthrust, inplane, fhub)
+        if done != k1:
+            raise ValueError(f"lift reconstruction: the {aero.inflow_model} inflow did not "
+                             f"converge at t = {time[done]:.6g} s (step {done}; "
+                             f"aero.inflow.tolerance {aero.inflow_tolerance:g}, "
+                             f"max_iterations {aero.inflow_max_iterations})")
+        covs = [c[k0:k1] for c in (v_cov, v_cov_model) if c is not None]
+        if covs:
+            ks = slice(k0, k1)
+            m = k1 - k0
+            sub = (m, n_bl, n_s)
+            geo = tuple(np.ascontiguousarray(a[ks]) for a in (xh, yh))
+            rot = tuple(np.ascontiguousarray(a[ks]) for a in (cps, sps, ys, zs))
+            g_k = np.ascontiguousarray(gains[ks])
+            inf_k = np.ascontiguousarray(inflow[ks])
+            s_k = np.ascontiguousarray(s_t[ks])
+
+            def loads(vin_, vout_, lam_, geo=geo, rot=rot, g_k=g_k, inf_k=inf_k, s_k=s_k,
+                      vs_k=vs[ks], sub=sub):
+                v = vs_k.copy()
+                v[..., 1] = vin_.reshape(sub)
+                v[..., 2] = vout_.reshape(sub)
+                inf = inf_k.copy()
+                if kind != 2:  # the gradients move with lambda_0 (Drees' gains held)
+                    inf[:, 0] = lam_
+                    inf[:, 1] = g_k[:, 0] * lam_
+                    inf[:, 2] = g_k[:, 1] * lam_
+                else:
+                    inf[:, 0] = lam_
+                out = [np.zeros(sub) for _ in range(4)]
+                fh = np.zeros((*sub, 3))
+                _loads_at(*geo, v, *rot, inf, g_k, s_k, om, R, mu, lam_inf, half_rho_c,
+                          *air, *out, fh)
+                return _FwdLoads(out[0].ravel(), out[1].ravel(), out[2].ravel())
+
+            vin, vout = vs[ks, :, :, 1].ravel(), vs[ks, :, :, 2].ravel()
+            base = loads(vin, vout, inflow[ks, 0])
+            stds = _lift_std(loads, vin, vout, inflow[ks, 0], base, w_r, A, covs, scale, mu,
+                             sub, lambda_inf=lam_inf, static_inflow=kind == 2)
+            if v_cov is not None:
+                lift_std[ks] = stds.pop(0)
+            if v_cov_model is not None:
+                lift_std_m[ks] = stds.pop(0)
+        if progress is not None:
+            progress(k1 - 1)
+    total_thrust = np.einsum("tbs,s->t", thrust, w_r)
+    return LiftReconstruction(
+        r, lift, lift_std, vs[..., 1].copy(), vs[..., 2].copy(), inflow[:, 0].copy(),
+        total_thrust, None if v_cov_model is None else lift_std_m, inplane,
+        inflow=inflow, coefficients=coef, pitch=pitch, force_hub=fhub)
