@@ -3,6 +3,11 @@
 The loads follow the config's C1 aerodynamic ramp (``simulation.aero_ramp``, the user's
 own load schedule, recorded as ``extra.aero_ramp``): see :mod:`rotorid.lift`. A record
 whose loads are not ramped needs ``simulation.aero_ramp: 0``.
+
+In forward flight (issue 14) the reconstruction takes the known pitch controls of the
+estimate (``controls``, the measurement side's record) and the estimated body positions and
+azimuth (:class:`rotorid.lift.FlightInputs`), and also writes the reconstructed inflow, the
+hub load coefficients and the blade pitch (``forward/``).
 """
 
 from __future__ import annotations
@@ -13,15 +18,14 @@ from rotorid import artefacts
 from rotorid.band import reconstruct_with_band
 from rotorid.lift import last_revolution_mean
 from rotorid.progress import progress_bar
-from rotorid.spec import c1_ramp
+from rotorid.spec import c1_ramp, forward_flight_features
 from rotorid.stages.base import (
     StageContext,
     StageOutcome,
     check_sections,
-    refuse_forward_flight,
     run_cached,
 )
-from rotorid.stages.coords import coord, labels, rotor_coords
+from rotorid.stages.coords import coord, forward_flight_coords, labels, rotor_coords
 from rotorid.stages.estimate import SCHEMA_VERSION as ESTIMATE_SCHEMA
 from rotorid.stages.estimate import estimate_output
 
@@ -31,7 +35,8 @@ from rotorid.stages.estimate import estimate_output
 #: terms, direct/p_std, hinge band.
 #: 6: from the smoothed estimate when the estimate has one (``extra.estimate``), with the
 #: filtered estimate's lift in ``filtered/``.
-SCHEMA_VERSION = 6
+#: 7: forward flight (issue 14): ``forward/`` (inflow, hub coefficients, blade pitch).
+SCHEMA_VERSION = 7
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
 SUMMARY_DROP = ("fit/*", "filtered/fit/*")
@@ -45,7 +50,6 @@ def lift_output(ctx: StageContext, layout: str):
 def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
     """Read ``estimate_<layout>.h5``, reconstruct dL(r, t) with its band, write."""
     ctx.problem.layout(layout)  # unknown layout: KeyError naming the known ones
-    refuse_forward_flight(ctx, "reconstruct-lift")
     src = estimate_output(ctx, layout)
     prov = artefacts.read_provenance(src, "estimate", ESTIMATE_SCHEMA, layout=layout)
     check_sections(
@@ -55,6 +59,7 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
     )
 
     smoothed = bool(prov.extra.get("smoothed", False))
+    forward = bool(forward_flight_features(ctx.problem.rotor, ctx.problem.aero))
 
     def compute():
         pb = ctx.problem
@@ -67,7 +72,7 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
             ["time", "p", "P_input", "nis", "input_bodies", "bodies/radius",
              "bodies/velocity_rotating", "bodies/velocity_cov_rotating",
              "bodies/position_fixed", "hub/azimuth", "hinge", "hinge_angles",
-             "hinge_angles_std", *sm],
+             "hinge_angles_std", *sm, *(["controls"] if forward else [])],
             layout=layout,
         )
         t = d["time"]
@@ -88,7 +93,7 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                 [int(b.removeprefix("elem")) - 1 for b in inputs], d["nis"], n_y,
                 d[f"{pre}hinge_angles_std"], progress=adv,
                 hinge_angles=d[f"{pre}hinge_angles"], hinge_names=tuple(hinges),
-                load_scale=load_scale,
+                load_scale=load_scale, controls=d["controls"] if forward else None,
             )
 
         # the smoothed estimate when there is one (offline identification); the filtered
@@ -158,6 +163,19 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                     "long_name": "reconstructed lift integrated over the input body"}),
             },
         }
+        if forward:
+            datasets["forward"] = {
+                "inflow": (rec.inflow, "1", ("time", "inflow_state"), {
+                    "long_name": "reconstructed induced inflow lambda_0, lambda_c, lambda_s "
+                                 "(Pitt-Peters nu0, nu_c, nu_s)"}),
+                "hub_coefficients": (rec.coefficients, "1", ("time", "coefficient"), {
+                    "long_name": "C_T, C_L, C_M of the reconstructed distribution"}),
+                "pitch": (rec.pitch, "rad", ("time", "blade"), {
+                    "long_name": "blade pitch from the known controls"}),
+                "controls": (d["controls"], "rad", ("time", "control"), {
+                    "long_name": "known pitch controls (from the estimate)"}),
+            }
+            datasets.update(forward_flight_coords())
         if rec_f is not None:
             filt = {"comment": "from the filtered (causal) estimate, for comparison"}
             datasets["filtered"] = {
