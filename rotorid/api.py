@@ -122,9 +122,8 @@ def run_stages(
     lays = list(layouts) if layouts is not None else [lay.name for lay in ctx.problem.layouts]
     for lay in lays:
         ctx.problem.layout(lay)  # KeyError naming the known layouts, before any stage runs
-    for stage in ("estimate", "reconstruct-lift", "report"):
-        if stage in stages:  # forward flight: refused before any stage runs (issue 14)
-            refuse_forward_flight(ctx, stage)
+    if "estimate" in stages:  # forward flight: refused before any stage runs (issue 14)
+        refuse_forward_flight(ctx, "estimate")
     own = Path(measurements) if measurements is not None else None
     out: dict[str, Any] = {}
     if "simulate-reference" in stages:

@@ -537,6 +537,8 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
             f"Layout {lay}: innovations (measured minus predicted) of every channel, one panel "
             "per sensor with every blade; thin: per step, thick: moving mean over 1/16 "
             "revolution (a bias, steady or periodic, shows as a mean away from zero).", sec)
+        if lift is not None and lift.forward:
+            _forward_figures(inputs, lay, omega, style, add, name, sec)
 
     if inputs.lifts:
         add(_rotor_figure(inputs, style), "rotor_thrust_inflow.png",
@@ -545,6 +547,45 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
             "Rotor")
     return out
 
+
+def _forward_figures(inputs: ReportInputs, lay: str, omega: float, style: ReportStyle, add,
+                     name, sec: str) -> None:
+    """The forward-flight figures of one layout (:mod:`rotorid.report.forward`)."""
+    from rotorid.report.forward import (
+        AIRLOAD_STATIONS,
+        azimuth_figure,
+        disk_figure,
+        inputs_azimuth_figure,
+    )
+
+    lift, est = inputs.lifts[lay], inputs.estimates[lay]
+    fig = disk_figure(inputs, lift, omega)
+    fig.suptitle(f"Layout {lay}: lift on the rotor disk, last revolution, blade 0",
+                 fontsize=10)
+    add(fig, name("lift_disk"),
+        f"Layout {lay}: lift per unit span on the rotor disk over the last revolution of "
+        "blade 0, seen from above with the flight direction up (ψ = 180°) and the advancing "
+        "side (ψ = 90°) on the right, radius from the first to the last reference station: "
+        "the reference (its aero stations interpolated to the reconstruction's), the "
+        "reconstruction (one colour scale for both) and their difference (own scale). "
+        "Metric lift_disk_rms_error_pct.", sec)
+    fig = azimuth_figure(inputs, lift, omega, style)
+    fig.suptitle(f"Layout {lay}: lift against azimuth", fontsize=10)
+    stations = ", ".join(f"{x:g}" for x in AIRLOAD_STATIONS)
+    add(fig, name("lift_azimuth"),
+        f"Layout {lay}: lift per unit span against the blade azimuth at r/R = {stations} over "
+        f"the last revolution, reference (solid) and reconstruction (dashed), every blade; "
+        f"{BAND_NOTE}. Metric lift_harmonics_error_pct at r/R = 0.865.", sec)
+    fig = inputs_azimuth_figure(inputs, est, omega, style)
+    fig.suptitle(f"Layout {lay}: unknown inputs over one revolution", fontsize=10)
+    add(fig, name("inputs_azimuth"),
+        f"Layout {lay}: estimated inputs p against the reference lift integrated over each "
+        "input body, against the blade azimuth over the last revolution, every blade."
+        + _smoothed_note(est), sec)
+
+
+#: Forward-flight figure kinds per layout (after :data:`LAYOUT_FIGURE_KINDS`).
+FORWARD_FIGURE_KINDS: tuple[str, ...] = ("lift_disk", "lift_azimuth", "inputs_azimuth")
 
 #: Figure kinds per layout and the seed's numbers (for docs and tests).
 LAYOUT_FIGURE_KINDS: tuple[str, ...] = (

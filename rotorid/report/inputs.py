@@ -27,7 +27,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "simulate-reference": 5,
     "simulate-user-model": 4,
     "estimate": 6,
-    "reconstruct-lift": 6,
+    "reconstruct-lift": 7,
     "modes": 1,
 }
 
@@ -259,6 +259,8 @@ class LiftData:
         (``extra.estimate``).
     filtered : LiftData or None
         The lift of the filtered estimate (``filtered/``) when this one is smoothed.
+    forward : bool
+        The reconstruction is in forward flight (the artefact has ``forward/``, issue 14).
     """
 
     layout: str
@@ -278,6 +280,7 @@ class LiftData:
     nis_factor: float | None = None
     estimate: str = "filtered"
     filtered: LiftData | None = None
+    forward: bool = False
 
     def as_filtered(self) -> LiftData:
         """The lift of the filtered estimate (this one if it is)."""
@@ -514,7 +517,7 @@ def _load_lift(path: Path, layout: str, schema: int,
     names = ["stations/radius", "steady/lift", "steady/lift_std", "time", "lift", "lift_std",
              "thrust", "lambda_i"]
     names += _present(path, ["direct/p_std", "hinge", "band/hinge_angles",
-                             "band/hinge_angles_std"])
+                             "band/hinge_angles_std", "forward/inflow"])
     smoothed = (extra or {}).get("estimate") == "smoothed"
     f_names = ["filtered/steady/lift", "filtered/steady/lift_std", "filtered/lift",
                "filtered/lift_std", "filtered/thrust"]
@@ -555,6 +558,7 @@ def _load_lift(path: Path, layout: str, schema: int,
         nis_factor=None if kappa is None else float(kappa),  # type: ignore[arg-type]
         estimate="smoothed" if smoothed else "filtered",
         filtered=filtered,
+        forward="forward/inflow" in d,
     )
 
 

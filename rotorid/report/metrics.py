@@ -384,8 +384,9 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
     Returns
     -------
     dict
-        ``{key: {sub-key: float}}`` with exactly the keys of :data:`METRIC_KEYS`; every
-        value a finite float.
+        ``{key: {sub-key: float}}`` with exactly the keys of :data:`METRIC_KEYS` (then
+        :data:`rotorid.report.forward.FORWARD_METRIC_KEYS` when a lift is in forward
+        flight); every value a finite float.
 
     Raises
     ------
@@ -501,6 +502,13 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
         m["nis_mean"][lay] = s.mean
         m["nis_fraction_in_95pct_bounds"][lay] = s.fraction_inside
     m["smoother"] = smoother_comparison(inputs, omega, m)
+    if any(lift.forward for lift in inputs.lifts.values()):
+        from rotorid.report.forward import forward_metrics  # forward.py imports this module
+
+        try:
+            m.update(forward_metrics(inputs, omega))
+        except ValueError as exc:
+            raise MetricError(f"lift_disk_rms_error_pct: {exc}") from None
     return check_finite(m)
 
 

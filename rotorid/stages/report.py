@@ -21,7 +21,7 @@ from rotorid.report.figures import ReportStyle
 from rotorid.report.inputs import discover_layouts
 from rotorid.report.planform import planform_from_rotor
 from rotorid.stages import estimate, lift, modes, reference, user_model
-from rotorid.stages.base import StageContext, check_sections, refuse_forward_flight
+from rotorid.stages.base import StageContext, check_sections
 
 REPORT_DIR = "report"
 
@@ -102,7 +102,6 @@ def report_stage(ctx: StageContext, layouts: list[str] | None = None) -> ReportR
     The provenance chain is checked first (:func:`check_report_provenance`).
     """
     t0 = time.perf_counter()
-    refuse_forward_flight(ctx, "report")  # it compares the identification with the truth
     check_report_provenance(ctx, layouts)
     config_yaml = Path(ctx.config_path).read_text(encoding="utf-8")
     res = build_report(

@@ -1,4 +1,5 @@
-"""Identification stages refuse forward-flight configs (issue 14 lifts it): exit 2, nothing written."""
+"""The estimate stage refuses forward-flight configs (issue 14 lifts it; reconstruct-lift
+and report take forward flight): exit 2, nothing written."""
 
 from __future__ import annotations
 
@@ -16,8 +17,6 @@ runner = CliRunner()
         ("estimate", {"advance_ratio": 0.2}, "uniform", "flight.advance_ratio"),
         ("estimate", {"cyclic_deg": {"cos": 0.0, "sin": -1.0}}, "uniform", "flight.cyclic_deg"),
         ("estimate", {"shaft_tilt_deg": 3.0}, "uniform", "flight.shaft_tilt_deg"),
-        ("reconstruct-lift", {}, "drees", "aero.inflow.model"),
-        ("report", {"trim": {}}, "uniform", "flight.trim"),
         ("run", {"advance_ratio": 0.1}, "pitt_peters", "aero.inflow.model"),
     ],
 )
