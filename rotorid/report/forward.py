@@ -112,43 +112,35 @@ def _at_station(r: np.ndarray, values: np.ndarray, radius: float) -> np.ndarray:
     return _interp(np.array([radius]), r, values)[..., 0]
 
 
-def lift_harmonics_error_pct(time: np.ndarray, omega: float, r: np.ndarray,
-                             reference: np.ndarray, reconstructed: np.ndarray,
-                             radius: float, n_harmonics: int = 2) -> dict[str, float]:
-    """Amplitude error of the 0 .. ``n_harmonics``/rev lift harmonics at one radius, %.
+def lift_harmonics_error_pct(time: np.ndarray, omega: float, reference: np.ndarray,
+                             reconstructed: np.ndarray, n_harmonics: int = 2
+                             ) -> dict[str, float]:
+    """Amplitude error of the 0 .. ``n_harmonics``/rev harmonics of the lift at a station, %.
 
     Parameters
     ----------
     time : ndarray, shape (n_t,), s
-        The samples of ``reference`` and ``reconstructed`` (one whole revolution or more:
-        the last one is fitted).
+        The whole record (the last whole revolution is fitted,
+        :func:`rotorid.harmonics.last_revolution`).
     omega : float, rad/s
-    r : ndarray, shape (n_s,), m
-    reference, reconstructed : ndarray, shape (n_t, n_bl, n_s), N/m
-    radius : float, m
-        Where the lift is analysed (interpolated linearly).
+    reference, reconstructed : ndarray, shape (n_t, n_bl), N/m
+        The lift at the station, every blade.
 
     Returns
     -------
     dict
-        ``{"0": e0, "1": e1, ...}``: ``100 (A_rec - A_ref) / |A_ref|`` with each amplitude
-        the mean over the blades of the blade's harmonic in its own azimuth (signed).
+        ``{"0": e0, "1": e1, ...}``: ``100 (A_rec - A_ref) / |A_ref|`` (signed) with each
+        amplitude the mean over the blades of the blade's harmonic in its own azimuth.
     """
     n_bl = reference.shape[1]
     psi = blade_azimuth(time, omega, n_bl)
-    a_ref = []
-    a_rec = []
-    for b in range(n_bl):
-        h_ref = harmonic_analysis(time, psi[:, b], _at_station(r, reference[:, b], radius),
-                                  n_harmonics)
-        h_rec = harmonic_analysis(time, psi[:, b], _at_station(r, reconstructed[:, b], radius),
-                                  n_harmonics)
-        a_ref.append(h_ref)
-        a_rec.append(h_rec)
+    h_ref = [harmonic_analysis(time, psi[:, b], reference[:, b], n_harmonics)
+             for b in range(n_bl)]
+    h_rec = [harmonic_analysis(time, psi[:, b], reconstructed[:, b], n_harmonics)
+             for b in range(n_bl)]
     mean = lambda hs: np.mean([h.amplitude for h in hs], axis=0)  # noqa: E731
-    ref_h, rec_h = a_ref[0], a_rec[0]
-    cmp = compare_harmonics(replace(rec_h, amplitude=mean(a_rec)),
-                            replace(ref_h, amplitude=mean(a_ref)))
+    cmp = compare_harmonics(replace(h_rec[0], amplitude=mean(h_rec)),
+                            replace(h_ref[0], amplitude=mean(h_ref)))
     return {str(int(h)): float(e) for h, e in zip(cmp.order, cmp.amplitude_error_pct,
                                                    strict=True)}
 
@@ -156,14 +148,16 @@ def lift_harmonics_error_pct(time: np.ndarray, omega: float, r: np.ndarray,
 def forward_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict]:
     """The forward-flight metrics of every layout whose lift is in forward flight."""
     out: dict[str, dict] = {k: {} for k in FORWARD_METRIC_KEYS}
+    ref = inputs.reference
     for lay, lift in inputs.lifts.items():
         if not lift.forward:
             continue
-        R = float(lift.station_radius[-1])
-        r, sel, ref, rec = disk_lift(inputs, lift, omega)
-        out["lift_disk_rms_error_pct"][lay] = lift_disk_rms_error_pct(ref, rec)
+        _, _, ref_disk, rec_disk = disk_lift(inputs, lift, omega)
+        out["lift_disk_rms_error_pct"][lay] = lift_disk_rms_error_pct(ref_disk, rec_disk)
+        rr = HARMONIC_STATION * float(lift.station_radius[-1])
         out["lift_harmonics_error_pct"][lay] = lift_harmonics_error_pct(
-            lift.time[sel], omega, r, ref, rec, HARMONIC_STATION * R)
+            lift.time, omega, _at_station(ref.station_radius, ref.lift, rr),
+            _at_station(lift.station_radius, lift.lift, rr))
     return out
 
 
@@ -182,7 +176,7 @@ def _polar(ax, psi: np.ndarray, r: np.ndarray, values: np.ndarray, vmin: float, 
     v = values[order]
     mesh = ax.pcolormesh(p, r, v.T, vmin=vmin, vmax=vmax, cmap=cmap, shading="nearest")
     ax.set_theta_zero_location("S")
-    ax.set_theta_direction(-1)  # psi grows clockwise on the page: advancing side on the right
+    ax.set_theta_direction(1)  # counter-clockwise from the tail: advancing side on the right
     ax.set_rticks([])
     ax.set_xticks(np.radians([0, 90, 180, 270]))
     ax.set_xticklabels(["0°", "90°\nadv.", "180°", "270°\nret."], fontsize=7)
@@ -198,15 +192,17 @@ def disk_figure(inputs: ReportInputs, lift: LiftData, omega: float, blade: int =
     lo, hi = float(min(a.min(), b.min())), float(max(a.max(), b.max()))
     d = b - a
     dm = float(np.max(np.abs(d))) or 1.0
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4.4), subplot_kw={"projection": "polar"})
+    fig = plt.figure(figsize=(13, 4.6))
+    gs = fig.add_gridspec(1, 5, width_ratios=[1, 1, 0.05, 1, 0.05])
+    axes = [fig.add_subplot(gs[0, i], projection="polar") for i in (0, 1, 3)]
     m1 = _polar(axes[0], psi, r, a, lo, hi, "viridis")
     _polar(axes[1], psi, r, b, lo, hi, "viridis")
     m3 = _polar(axes[2], psi, r, d, -dm, dm, "RdBu_r")
     axes[0].set_title("reference", fontsize=9)
     axes[1].set_title("reconstructed", fontsize=9)
     axes[2].set_title("reconstructed − reference", fontsize=9)
-    fig.colorbar(m1, ax=axes[:2].tolist(), shrink=0.8, label="dL/dr [N/m]")
-    fig.colorbar(m3, ax=axes[2], shrink=0.8, label="[N/m]")
+    fig.colorbar(m1, cax=fig.add_subplot(gs[0, 2]), label="dL/dr [N/m] (both left)")
+    fig.colorbar(m3, cax=fig.add_subplot(gs[0, 4]), label="difference [N/m]")
     return fig
 
 

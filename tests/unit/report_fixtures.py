@@ -155,12 +155,17 @@ def _station_signals(t: np.ndarray) -> tuple[list[str], np.ndarray, list[str]]:
 
 
 def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", "table3"),
-                  station_layouts: tuple[str, ...] = (), warnings: dict | None = None) -> Knobs:
+                  station_layouts: tuple[str, ...] = (), warnings: dict | None = None,
+                  forward: dict[str, tuple[float, float, float]] | None = None) -> Knobs:
     """Write the six synthetic artefacts into ``workdir``; return the knobs used.
 
     ``station_layouts``: layouts whose channels are strain, bending-moment and acceleration
     sensors at radial stations (:data:`STATION_SENSORS`) instead of body-centre kinematics.
     ``warnings``: ``{layout: list of str}`` recorded as the estimate's ``extra.warnings``.
+    ``forward``: ``{layout: (a0, a1, a2)}``: that layout's lift is a forward-flight one
+    (``forward/`` group), ``L(r) (a0 + a1 0.1 sin psi + a2 0.05 cos 2 psi)`` against the
+    reference's ``L(r) (1 + 0.1 sin psi + 0.05 cos 2 psi)`` (so the 0, 1 and 2/rev amplitude
+    errors are ``100 (a_h - 1)`` %).
     """
     k = knobs or Knobs()
     workdir = Path(workdir)
@@ -191,7 +196,8 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
             "bodies": {"radius": (rb, "m"), "displacement_z": (pb[..., 2], "m")},
         }
     psi = azimuth(t)[..., None]
-    lift_t = reference_lift(rs)[None, None, :] * (1.0 + 0.1 * np.sin(psi))
+    shape_2 = 0.05 * np.cos(2.0 * psi) if forward else 0.0
+    lift_t = reference_lift(rs)[None, None, :] * (1.0 + 0.1 * np.sin(psi) + shape_2)
     ref["aero"].update(
         {
             "stations": {"radius": (rs, "m"), "span": (rs - ROOT, "m")},
@@ -312,6 +318,12 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
         lift_s = k.lift_scale.get(lay, 1.0) * reference_lift(rl)
         std = np.where(np.arange(N_S) % 2 == 0, k.lift_std_rel * np.abs(lift_s) / 2.0, 0.0)
         lift_series = np.broadcast_to(lift_s, (n_t, N_BL, N_S)).copy()
+        fwd_group = {}
+        if forward and lay in forward:
+            a0, a1, a2 = forward[lay]
+            lift_series = reference_lift(rl)[None, None, :] * (
+                a0 + a1 * 0.1 * np.sin(psi) + a2 * 0.05 * np.cos(2.0 * psi))
+            fwd_group = {"forward": {"inflow": (np.full((n_t, 3), 0.01), "1")}}
         lft = {
             "time": (t, "s"),
             "stations": {"radius": (rl, "m")},
@@ -336,6 +348,7 @@ def write_workdir(workdir: Path, knobs: Knobs | None = None, layouts=("table2", 
                 "hinge_angles": (x[..., :2], "rad"),
                 "hinge_angles_std": (np.full((n_t, N_BL, 2), HINGE_STD), "rad"),
             },
+            **fwd_group,
         }
         write_artefact(
             workdir / f"lift_{lay}.h5", stage="reconstruct-lift",
