@@ -92,3 +92,66 @@ def test_forward_flight_without_flight_inputs_is_refused():
     v = np.zeros((3, pb.rotor.n_blades, 4, 3))
     with pytest.raises(ValueError, match="advance_ratio"):
         reconstruct_lift(pb.rotor, pb.aero, np.linspace(1, 7, 4), v)
+
+
+def _rigid_forward(rotor, n_t, r_b, beta=0.0, e=0.289, t0=0.0):
+    """A rigid blade turning at Omega with coning ``beta`` about a hinge at ``e``: positions
+    and velocities on the rotating axes, and its azimuth."""
+    t = t0 + np.arange(n_t) * 1e-3
+    pos = np.zeros((n_t, rotor.n_blades, r_b.size, 3))
+    rho = r_b - e
+    pos[..., 0] = e + rho * np.cos(beta)
+    pos[..., 2] = rho * np.sin(beta)
+    vel = np.zeros_like(pos)
+    vel[..., 1] = rotor.omega * pos[..., 0]
+    return t, pos, vel
+
+
+def test_hover_through_the_forward_path_is_the_seed_reconstruction():
+    """mu = 0, no tilt, no cyclic, uniform inflow, an unconed rigid blade: the forward path
+    (air_velocity_hub, strip_force, Glauert Newton) equals the seed's hover path
+    (station_loads, eq. 18) at every station."""
+    pb = load_problem(Path(__file__).resolve().parents[2] / "configs" / "paper.yaml")
+    rot, aero = pb.rotor, pb.aero
+    r_b = rot.root_radius + (np.arange(4) + 0.5) * rot.blade.length / 4
+    t, pos, vel = _rigid_forward(rot, 3, r_b)
+    ctrl = np.tile([rot.collective, 0.0, 0.0], (t.size, 1))
+    hover = reconstruct_lift(rot, aero, r_b, vel, n_stations=20)
+    fwd = reconstruct_lift(rot, aero, r_b, vel, n_stations=20,
+                           flight=FlightInputs(t, rot.omega * t, ctrl, pos))
+    np.testing.assert_allclose(fwd.lift, hover.lift, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(fwd.lambda_i, hover.lambda_i, rtol=1e-9)
+    np.testing.assert_allclose(fwd.thrust, hover.thrust, rtol=1e-9)
+
+
+def test_forward_band_matches_monte_carlo():
+    """The linearised band in forward flight (Drees inflow, coned blade, cyclic) equals the
+    spread of reconstructions of velocity samples from the same covariance (each step is
+    its own Glauert fixed point, so the samples can be time steps; 4000 samples: ~2 %
+    sampling error on a standard deviation; 2 % agreement measured)."""
+    pb = load_problem(CONFIG)
+    rot = dataclasses.replace(pb.rotor, trim=None, cyclic_sin=np.deg2rad(-1.5))
+    aero = pb.aero
+    rng = np.random.default_rng(3)
+    n_b = 4
+    r_b = rot.root_radius + (np.arange(n_b) + 0.5) * rot.blade.length / n_b
+    L = rng.normal(size=(2 * n_b, 2 * n_b)) * 0.05
+    cov_blade = L @ L.T + 0.01 * np.eye(2 * n_b)
+    n_mc = 4000
+    t, pos, vel = _rigid_forward(rot, n_mc, r_b, beta=0.02)
+    # one azimuth for every sample, so that they are draws of the same state
+    flight = FlightInputs(t, np.full(t.size, 0.7),
+                          np.tile([rot.collective, 0.0, rot.cyclic_sin], (t.size, 1)), pos)
+    cov = np.broadcast_to(cov_blade, (n_mc, rot.n_blades, 2 * n_b, 2 * n_b))
+    rec = reconstruct_lift(rot, aero, r_b, vel, cov, n_stations=12, flight=flight)
+    chol = np.linalg.cholesky(cov_blade)
+    samples = vel.copy()
+    for b in range(rot.n_blades):
+        d = rng.normal(size=(n_mc, 2 * n_b)) @ chol.T
+        samples[:, b, :, 1] += d[:, :n_b]
+        samples[:, b, :, 2] += d[:, n_b:]
+    mc = reconstruct_lift(rot, aero, r_b, samples, n_stations=12, flight=flight)
+    # atol 1 % of the largest band: where the first-order sensitivity nearly cancels (the
+    # retreating blade near the root, sigma 0.2 N/m) the second order shows (+13 %)
+    np.testing.assert_allclose(mc.lift.std(axis=0), rec.lift_std[0], rtol=0.05,
+                               atol=0.01 * rec.lift_std[0].max())
