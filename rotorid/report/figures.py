@@ -543,7 +543,10 @@ def report_figures(inputs: ReportInputs, omega: float, style: ReportStyle, out_d
     if inputs.lifts:
         add(_rotor_figure(inputs, style), "rotor_thrust_inflow.png",
             "Rotor thrust and uniform inflow ratio against time: reference, open-loop user "
-            f"model and the reconstruction of every layout (seed eq. 18). {_ramp_note(inputs)}",
+            f"model and the reconstruction of every layout (seed eq. 18). {_ramp_note(inputs)}"
+            + (" Forward flight: the inflow shown is the mean induced inflow lambda_0 of the "
+               "configured inflow model (uniform, Drees or Pitt-Peters' nu0), each from its "
+               "own loads." if any(lf.forward for lf in inputs.lifts.values()) else ""),
             "Rotor")
     return out
 
