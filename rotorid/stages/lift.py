@@ -12,12 +12,13 @@ hub load coefficients and the blade pitch (``forward/``).
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 
 from rotorid import artefacts
 from rotorid.band import reconstruct_with_band
 from rotorid.lift import last_revolution_mean
-from rotorid.progress import progress_bar
+from rotorid.progress import markup, progress_bar
 from rotorid.spec import c1_ramp, forward_flight_features
 from rotorid.stages.base import (
     StageContext,
@@ -60,6 +61,8 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
 
     smoothed = bool(prov.extra.get("smoothed", False))
     forward = bool(forward_flight_features(ctx.problem.rotor, ctx.problem.aero))
+    with h5py.File(src, "r") as fh:  # the file was verified by read_provenance above
+        has_controls = forward and "controls" in fh
 
     def compute():
         pb = ctx.problem
@@ -72,7 +75,7 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
             ["time", "p", "P_input", "nis", "input_bodies", "bodies/radius",
              "bodies/velocity_rotating", "bodies/velocity_cov_rotating",
              "bodies/position_fixed", "hub/azimuth", "hinge", "hinge_angles",
-             "hinge_angles_std", *sm, *(["controls"] if forward else [])],
+             "hinge_angles_std", *sm, *(["controls"] if has_controls else [])],
             layout=layout,
         )
         t = d["time"]
@@ -81,6 +84,20 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
         n_y = int(prov.extra.get("n_measurements", 0))
         load_scale = np.asarray(c1_ramp(np.asarray(t, dtype=float), pb.simulation.aero_ramp),
                                 dtype=float)
+        controls = None
+        controls_source = None
+        if forward:
+            if has_controls:
+                controls, controls_source = np.asarray(d["controls"], dtype=float), "estimate"
+            else:
+                # the estimate held the config's controls (no recorded ones): so does the lift
+                rot = pb.rotor
+                controls = np.tile([rot.collective, rot.cyclic_cos, rot.cyclic_sin],
+                                   (np.size(t), 1))
+                controls_source = "config (the estimate has no recorded controls)"
+                ctx.say(markup("[yellow]![/] reconstruct-lift [{}]: {} has no pitch controls; "
+                               "the config's collective and cyclic are held", layout,
+                               src.name))
 
         def with_band(pre: str, adv):
             """The lift and its band from the estimate under ``pre`` ("" filtered,
@@ -93,7 +110,7 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                 [int(b.removeprefix("elem")) - 1 for b in inputs], d["nis"], n_y,
                 d[f"{pre}hinge_angles_std"], progress=adv,
                 hinge_angles=d[f"{pre}hinge_angles"], hinge_names=tuple(hinges),
-                load_scale=load_scale, controls=d["controls"] if forward else None,
+                load_scale=load_scale, controls=controls,
             )
 
         # the smoothed estimate when there is one (offline identification); the filtered
@@ -172,8 +189,8 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                     "long_name": "C_T, C_L, C_M of the reconstructed distribution"}),
                 "pitch": (rec.pitch, "rad", ("time", "blade"), {
                     "long_name": "blade pitch from the known controls"}),
-                "controls": (d["controls"], "rad", ("time", "control"), {
-                    "long_name": "known pitch controls (from the estimate)"}),
+                "controls": (controls, "rad", ("time", "control"), {
+                    "long_name": "known pitch controls", "source": controls_source}),
             }
             datasets.update(forward_flight_coords())
         if rec_f is not None:
