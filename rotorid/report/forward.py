@@ -10,7 +10,9 @@ over the disk, ``r`` by ``psi``, over the last revolution:
   reconstruction's stations) over the RMS of the reference, %; and
   ``lift_harmonics_error_pct.<layout>.{0,1,2}``, the amplitude error of the 0, 1 and 2/rev
   harmonics of the lift at ``r/R = 0.865`` (:mod:`rotorid.harmonics`, amplitudes averaged
-  over the blades, each blade fitted in its own azimuth), %;
+  over the blades, each blade fitted in its own azimuth), %; and the tracking of the
+  unknown inputs per harmonic (``input_harmonics_error_pct``, ``input_harmonics_lag_deg``,
+  :func:`rotorid.report.metrics.input_harmonics_metrics`);
 * figures: the rotor disk (polar, reference, reconstruction and their difference, one
   colour scale for the first two), the lift against azimuth at ``r/R = 0.675, 0.865,
   0.965`` (the stations flight-test airloads are usually shown at) with the 95 % band, and
@@ -50,7 +52,8 @@ AIRLOAD_STATIONS = (0.675, 0.865, 0.965)
 #: r/R of the harmonic metric.
 HARMONIC_STATION = 0.865
 #: Metric keys added to ``metrics.json`` when a layout is in forward flight.
-FORWARD_METRIC_KEYS = ("lift_disk_rms_error_pct", "lift_harmonics_error_pct")
+FORWARD_METRIC_KEYS = ("lift_disk_rms_error_pct", "lift_harmonics_error_pct",
+                       "input_harmonics_error_pct", "input_harmonics_lag_deg")
 #: Half-width of the drawn bands in standard deviations (nominal 95 %).
 _Z95 = 1.959963984540054
 
@@ -158,6 +161,14 @@ def forward_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict]:
         out["lift_harmonics_error_pct"][lay] = lift_harmonics_error_pct(
             lift.time, omega, _at_station(ref.station_radius, ref.lift, rr),
             _at_station(lift.station_radius, lift.lift, rr))
+        est = inputs.estimates[lay]
+        from rotorid.report.metrics import input_harmonics_metrics
+
+        tracking = input_harmonics_metrics(
+            lay, est.time, blade_azimuth(est.time, omega, est.p.shape[1]), est.p,
+            est.input_bodies, ref.body_lift)
+        for key, sub in tracking.items():
+            out[key].update(sub)
     return out
 
 
