@@ -4,4 +4,4 @@
 base: ../../configs/forward.yaml
 layouts: [table3, gauges_accel]
 grid:
-  flight.advance_ratio: [0.1, 0.2, 0.3]
+  flight.advance_ratio: [0.2, 0.1, 0.3]   # mu = 0.2 (the targets) first

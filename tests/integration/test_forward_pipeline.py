@@ -35,6 +35,9 @@ def forward_run(tmp_path_factory):
     layouts = cfg["sensors"]["layouts"]
     name = "table3" if "table3" in layouts else next(iter(layouts))
     cfg["sensors"]["layouts"] = {name: layouts[name]}
+    dummy = cfg["filter"].get("dummy_measurements")
+    if isinstance(dummy, list):  # only the layouts kept
+        cfg["filter"]["dummy_measurements"] = [x for x in dummy if x == name] or False
     cfg.setdefault("report", {})["figures"] = False
     tmp = tmp_path_factory.mktemp("forward")
     path = tmp / "forward_smoke.yaml"
