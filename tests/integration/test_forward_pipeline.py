@@ -1,6 +1,6 @@
 """Forward flight end to end on a smoke-size record: estimate -> reconstruct-lift -> report.
 
-``configs/forward.yaml`` (mu = 0.2, Drees inflow) shortened to 3 s with the controls held
+``configs/forward.yaml`` (mu = 0.2, Drees inflow) shortened to 1.5 s with the controls held
 (no trim, a fixed cyclic), one layout, no figures: the identification stages take forward
 flight, the lift artefact carries the reconstructed inflow and hub coefficients, and the
 report's forward metrics are present and sane. The accuracy targets are measured on the
@@ -31,7 +31,7 @@ def forward_run(tmp_path_factory):
     cfg = read_yaml(ROOT / "configs" / "forward.yaml")
     cfg["flight"]["trim"] = None
     cfg["flight"]["cyclic_deg"] = {"cos": 0.5, "sin": -1.0}
-    cfg["simulation"].update({"duration": 3.0, "aero_ramp": 1.0, "gravity_ramp": 1.0})
+    cfg["simulation"].update({"duration": 1.5, "aero_ramp": 0.25, "gravity_ramp": 0.25})
     layouts = cfg["sensors"]["layouts"]
     name = "table3" if "table3" in layouts else next(iter(layouts))
     cfg["sensors"]["layouts"] = {name: layouts[name]}
@@ -57,7 +57,7 @@ def test_forward_metrics_exist_and_are_sane(forward_run):
     for key in FORWARD_METRIC_KEYS:
         assert lay in m[key], key
     disk = m["lift_disk_rms_error_pct"][lay]
-    assert 0.0 < disk < 50.0  # a 3 s record: the filter has barely converged
+    assert 0.0 < disk < 50.0  # a 1.5 s record: the filter has barely converged
     h = m["lift_harmonics_error_pct"][lay]
     assert set(h) == {"0", "1", "2"}
     assert all(np.isfinite(v) for v in h.values())
@@ -71,7 +71,7 @@ def test_lift_artefact_carries_the_forward_flight_reconstruction(forward_run):
                                 ["forward/inflow", "forward/hub_coefficients", "forward/pitch",
                                  "forward/controls", "thrust", "time"], layout=lay)
     t = d["time"]
-    late = t > t[-1] - 1.0
+    late = t > t[-1] - 0.5
     # the reconstructed mean inflow and thrust are those of a loaded rotor, C_T = T / q
     assert np.all(d["forward/inflow"][late, 0] > 0.0)
     pb = read_yaml(ROOT / "configs" / "forward.yaml")
