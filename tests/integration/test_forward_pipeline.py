@@ -71,7 +71,7 @@ def test_lift_artefact_carries_the_forward_flight_reconstruction(forward_run):
                                 ["forward/inflow", "forward/hub_coefficients", "forward/pitch",
                                  "forward/controls", "thrust", "time"], layout=lay)
     t = d["time"]
-    late = t > t[-1] - 0.5
+    late = t > t[-1] - 1.0  # the last revolution, after the ramps
     # the reconstructed mean inflow and thrust are those of a loaded rotor, C_T = T / q
     assert np.all(d["forward/inflow"][late, 0] > 0.0)
     pb = read_yaml(ROOT / "configs" / "forward.yaml")
