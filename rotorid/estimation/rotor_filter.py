@@ -57,6 +57,14 @@ out of that blade's filter; ``R`` may be given per channel
 (a record's noise std overrides the per-quantity noise of ``R``). The sensors of every
 kind are measured at the record's azimuth ``psi_{k+1}`` and speed ``Omega_{k+1}``.
 
+Forward flight
+--------------
+The blade pitch follows known pitch controls ``(theta_0, theta_1c, theta_1s)`` per sample
+at each blade's azimuth (``run_rotor_filter(..., controls=)``: a rig's recorded commands),
+and gravity is along the tilted shaft's hub axes (:func:`filter_gravity`); both in the
+compiled loop and in the Python path. ``filter.gain: steady`` falls back to full there
+(:data:`STEADY_FORWARD_FLIGHT`). ``docs/filter.md``, "Forward flight".
+
 Constraints
 -----------
 The only position-level constraints are the Euler-parameter norms. The prediction
