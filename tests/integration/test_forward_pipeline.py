@@ -54,8 +54,8 @@ def forward_run(tmp_path_factory):
 def test_forward_metrics_exist_and_are_sane(forward_run):
     wd, lay = forward_run
     m = json.loads((wd / "report" / "metrics.json").read_text())
-    for key in FORWARD_METRIC_KEYS:
-        assert lay in m[key], key
+    for key in FORWARD_METRIC_KEYS:  # per layout, or flat "<layout>.<input>.<h>" keys
+        assert lay in m[key] or any(k.startswith(f"{lay}.") for k in m[key]), key
     disk = m["lift_disk_rms_error_pct"][lay]
     assert 0.0 < disk < 50.0  # a 1.5 s record: the filter has barely converged
     h = m["lift_harmonics_error_pct"][lay]
