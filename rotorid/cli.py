@@ -423,6 +423,11 @@ def estimate_cmd(
     from rotorid.stages.estimate import estimate_stage
 
     ctx = _context(config, workdir, force, quiet)
+    if smooth and ctx.config.filter.input_model == "harmonic":
+        from rotorid.config import HARMONIC_SMOOTHER_REASON, ConfigError
+
+        _guard(lambda: _raise(ConfigError(ctx.config_path, [
+            ("filter.smoother", "true (--smooth)", HARMONIC_SMOOTHER_REASON)])))
     if smooth and not ctx.config.filter.smoother:
         # the switch enters the config (and so the estimate's cache key and provenance)
         cfg = ctx.config.model_copy(
@@ -431,6 +436,11 @@ def estimate_cmd(
     if measurements is not None:
         _check_input_file(measurements)
     _guard(lambda: estimate_stage(ctx, layout, measurements), ctx)
+
+
+def _raise(err: Exception) -> None:
+    """Raise ``err`` (inside :func:`_guard`, which renders it)."""
+    raise err
 
 
 def _check_input_file(path: Path) -> None:

@@ -492,6 +492,11 @@ class NoiseConfig(_Section):
     seed: int = Field(default=20201, ge=0, description="Seed of the noise generator, -.")
 
 
+#: Why ``filter.smoother`` is refused with ``filter.input_model: harmonic``.
+HARMONIC_SMOOTHER_REASON = ("the RTS smoother does not support input_model harmonic yet: "
+                            "set smoother false (and no --smooth) or input_model random_walk")
+
+
 class FilterConfig(_Section):
     unknown_inputs: list[BodyName] = Field(
         default=["elem3", "elem4"], min_length=1,
@@ -551,10 +556,39 @@ class FilterConfig(_Section):
         "the lift and report use the smoothed one. `rotorid estimate --smooth` sets it.",
     )
 
+    input_model: Literal["random_walk", "harmonic"] = Field(
+        default="random_walk",
+        description="Model of the unknown inputs: random_walk (seed eq. 10-11, each input "
+        "a random walk) or harmonic (each input a Fourier series in the blade azimuth up "
+        "to input_harmonics, a random walk on its coefficients: follows the 1/rev, 2/rev "
+        "lift of forward flight without lag, docs/filter.md, 'Input model').",
+    )
+    input_harmonics: int = Field(
+        default=2, ge=1, le=8,
+        description="Highest azimuthal harmonic of the harmonic input model (per rev), -.",
+    )
+    q_input_harmonics: list[Annotated[float, Field(gt=0)]] | None = Field(
+        default=None,
+        description="Q per step of the harmonic model's coefficients, harmonic 0 (mean), "
+        "1, ..., input_harmonics (cosine and sine alike), N^2; default q_input for all.",
+    )
+
     @model_validator(mode="after")
     def _inputs(self) -> FilterConfig:
         if len(set(self.unknown_inputs)) != len(self.unknown_inputs):
             raise _FieldError(("unknown_inputs",), self.unknown_inputs, "lists a body twice")
+        if self.input_model == "harmonic":
+            q = self.q_input_harmonics
+            if q is not None and len(q) != self.input_harmonics + 1:
+                raise _FieldError(("q_input_harmonics",), q,
+                                  f"needs input_harmonics + 1 = {self.input_harmonics + 1} "
+                                  "values (harmonic 0 to input_harmonics)")
+            if self.gain == "steady":
+                raise _FieldError(("gain",), self.gain,
+                                  "the steady gain is not available with input_model "
+                                  "harmonic (its input model is time-varying): use gain full")
+            if self.smoother:
+                raise _FieldError(("smoother",), self.smoother, HARMONIC_SMOOTHER_REASON)
         return self
 
 
@@ -1591,6 +1625,13 @@ def to_problem(config: Config) -> spec.Problem:
             gain=f.gain,
             steady_tolerance=f.steady_tolerance,
             smoother=f.smoother,
+            input_model=f.input_model,
+            input_harmonics=f.input_harmonics if f.input_model == "harmonic" else 0,
+            q_input_harmonics=(
+                () if f.input_model != "harmonic"
+                else tuple(f.q_input_harmonics) if f.q_input_harmonics is not None
+                else (f.q_input,) * (f.input_harmonics + 1)
+            ),
         ),
         lift=spec.LiftSpec(n_stations=c.lift.n_stations,
                            band_nis_calibration=c.lift.band_nis_calibration,

@@ -24,9 +24,12 @@ Frames and sign conventions (see ``docs/model.md``)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rotorid.estimation.input_model import InputModel
 
 HingeKind = Literal["lag", "flap", "pitch"]
 Quantity = Literal["position", "velocity", "strain", "bending_moment", "acceleration"]
@@ -483,6 +486,12 @@ class FilterSpec:
         Convergence test of the steady gain (see ``docs/filter.md``).
     smoother : bool
         Also run the fixed-interval RTS smoother (:mod:`rotorid.estimation.smoother`).
+    input_model : {"random_walk", "harmonic"}
+        The unknown inputs' model (:mod:`rotorid.estimation.input_model`).
+    input_harmonics : int
+        ``H`` of the harmonic model (0 for the random walk).
+    q_input_harmonics : tuple of float, N^2
+        Random-walk variance per step of the harmonic coefficients of harmonic 0 .. H.
     """
 
     unknown_inputs: tuple[str, ...] = ("elem3", "elem4")
@@ -500,6 +509,15 @@ class FilterSpec:
     gain: str = "full"
     steady_tolerance: float = 1e-3
     smoother: bool = False
+    input_model: str = "random_walk"
+    input_harmonics: int = 0
+    q_input_harmonics: tuple[float, ...] = ()
+
+    def inputs(self) -> InputModel:
+        """The input model as :class:`rotorid.estimation.input_model.InputModel`."""
+        from rotorid.estimation.input_model import InputModel
+
+        return InputModel(self.input_model, self.input_harmonics, self.q_input_harmonics)
 
     def dummy_for(self, layout: str) -> bool:
         """True if layout ``layout`` gets the dummy measurements."""

@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from rotorid.estimation._kernels import symmetrise_and_scan
+from rotorid.estimation.input_model import expand_columns, expand_inputs, harmonic_basis
 from rotorid.multibody.jacobian import blade_jacobian
 from rotorid.multibody.sensors import measure_with_dynamics
 from rotorid.multibody.stepper import generator_blade_vector, rotate_blade_vector
@@ -962,7 +963,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                  dummy_std, quat, vidx, n_tab, stride, n_agree, periodic, symmetric,
                  steady_tol, floor, n_check, Ktab, Ltab, Ptab, sst,
                  gain_err, rec_k0, rec_z, rec_Pf, rec_Pm, rec_F,
-                 rec_G):  # pragma: no cover
+                 rec_G, n_harm=-1):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
     ``ys`` (n_t, n_s) are this blade's measurements; ``X .. Vc`` the records of
@@ -1009,10 +1010,22 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     also writes row ``j = k - rec_k0`` of ``rec_Pf`` (posterior covariance at ``k``),
     ``rec_z`` (prior state at ``k + 1``), ``rec_Pm`` (prior covariance at ``k + 1``) and
     ``rec_F``, ``rec_G`` (the step Jacobians, :func:`full_step_jacobians`).
+
+    Input model (``filter.input_model``, :mod:`rotorid.estimation.input_model`):
+    ``n_harm = -1`` the random walk, the state's inputs are the forces; ``n_harm = H >= 0``
+    the harmonic model, the state's inputs (and ``Pp``, ``Pin`` and the input part of
+    ``Pdiag``) are the coefficients ``c`` (n_p (2H + 1)): the step uses
+    ``p = T(psi) c`` at the step's end, ``G_c = G T``, and the measurement ``D_c = D T``
+    (no steady gain, ``n_tab = 0``).
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
-    n_p = n_a - n_x
+    n_c = n_a - n_x  # the state's inputs: forces, or their harmonic coefficients
+    harm = n_harm >= 0
+    n_p = input_bodies.shape[0] if harm else n_c  # physical forces
+    tb_h = np.empty(2 * n_harm + 1 if harm else 1)  # the basis t(psi) of T(psi)
+    pf = np.empty(n_p)  # the forces the step and the measurement use
+    Gc = np.empty((n_x // 2, n_c)) if harm else np.empty((1, 1))
     N = mass.shape[0]
     n_s = ys.shape[1]
     n_d = kinds.shape[0] - n_s  # the table's rows beyond the channels: dummies
@@ -1044,7 +1057,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         r_diag[i] = Rd[i]
     for i in range(n_d):
         r_diag[n_s + i] = dummy_std**2
-    Hd = np.zeros((m, n_a))
+    Hd = np.zeros((m, n_x + n_p))
+    Hc = np.zeros((m, n_a)) if harm else Hd  # [C, D T] of the harmonic model
     y_pred = np.empty(m)
     keep = False
     for i in range(n_s):
@@ -1106,14 +1120,19 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
             # a full step from the table's covariance of the previous phase
             materialize(Ptab, sst, nh, N, n_x, P)
         # -- prediction: one model step with p held (akf.predict)
+        if harm:
+            harmonic_basis(psi_new, n_harm, tb_h)
+            expand_inputs(p, tb_h, pf)  # p = T(psi_{k+1}) c
+        else:
+            pf[:] = p
         for j in range(n_p):
-            P_body[input_bodies[j]] = p[j]
+            P_body[input_bodies[j]] = pf[j]
         if have_pred:
             rotate_blade_vector(x, nh, N, -omega * h, dx)
             for i in range(n_x):
                 dx[i] -= x_prev[i]
             for j in range(n_p):
-                dpv[j] = p[j] - p_prev[j]
+                dpv[j] = pf[j] - p_prev[j]
         ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
@@ -1125,18 +1144,21 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
             status[0] = STOP_FAILED
             return
         x_prev[:] = x
-        p_prev[:] = p
+        p_prev[:] = pf
         z_prev[:] = z
         have_pred = True
+        if harm:
+            expand_columns(Gb, tb_h, Gc)  # G_c = G T(psi_{k+1})
+        Gs = Gc if harm else Gb
         if not fast:
-            Pn, total, dmin, dmax = propagate_structured(P, Phi, Gb, blocks, c_hist, w, h,
+            Pn, total, dmin, dmax = propagate_structured(P, Phi, Gs, blocks, c_hist, w, h,
                                                          nh, N, Qd)
             if rec_k0 >= 0:  # the smoother runs with the full gain: every step is full
                 j_rec = k - rec_k0
                 rec_Pf[j_rec] = P
                 rec_z[j_rec] = z
                 rec_Pm[j_rec] = Pn
-                full_step_jacobians(blocks, Phi, Gb, c_hist, w, h, nh, N, rec_F[j_rec],
+                full_step_jacobians(blocks, Phi, Gs, c_hist, w, h, nh, N, rec_F[j_rec],
                                     rec_G[j_rec])
             if not (np.isfinite(np.dot(z, z) + np.dot(p, p)) and np.isfinite(total)) or (
                 dmin < -_DIAG_RTOL * dmax
@@ -1160,6 +1182,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         measure_with_dynamics(z, psi_m, nh, mass, inertia, c_in, c_out, kst, chain_par,
                               input_bodies, kinds, sints, sfloats, r_acc, J_keep, Jp_keep,
                               y_pred, Hd, not fast)
+        if harm:
+            # [C, D] -> [C, D T(psi_{k+1})] (the measurement is at the step's end)
+            Hc[:, :n_x] = Hd[:, :n_x]
+            expand_columns(Hd[:, n_x:], tb_h, Hc[:, n_x:])
         for i in range(m):
             nu[i] = (ys[k + 1, i] if i < n_s else 0.0) - y_pred[i]
         if fast:
@@ -1197,11 +1223,11 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                     # kinematic rows of the original kernel, same sums)
                     for a in range(3):
                         hi[i, a] = sints[i, 0] + a
-                        hv[i, a] = Hd[i, sints[i, 0] + a]
+                        hv[i, a] = Hc[i, sints[i, 0] + a]
                     cc = 3
                 else:
                     for c in range(n_a):
-                        v_ = Hd[i, c]
+                        v_ = Hc[i, c]
                         if v_ != 0.0:
                             hi[i, cc] = c
                             hv[i, cc] = v_

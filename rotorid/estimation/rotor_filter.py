@@ -81,6 +81,7 @@ from rotorid.estimation import smoother as sm
 from rotorid.estimation._rotor_kernels import blade_step, full_step_jacobians
 from rotorid.estimation.akf import FilterState, check_covariance, predict, update
 from rotorid.estimation.errors import FilterDiverged
+from rotorid.estimation.input_model import HarmonicInputModel, physical_inputs
 from rotorid.estimation.model import MeasureResult, StepResult
 from rotorid.estimation.observability import modal_observability, observability_report
 from rotorid.multibody.integrator import BDF_COEFFICIENTS, Excitation
@@ -382,6 +383,14 @@ class RotorEstimate:
     steady_error: np.ndarray | None = None
     #: The RTS smoother's estimates (``filter.smoother``), None when not smoothed.
     smoothed: SmoothedEstimate | None = None
+    #: ``filter.input_model`` and its ``H`` (0 for the random walk); with the harmonic
+    #: model the coefficients ``c`` (n_t, n_blades, n_p (2H + 1)) N, input-major
+    #: (:mod:`rotorid.estimation.input_model`), and their covariance (..., n_c, n_c) N^2
+    #: (``p`` and ``P_input`` are then ``T(psi_b) c`` and ``T P_c T^T``).
+    input_model: str = "random_walk"
+    input_harmonics: int = 0
+    input_coefficients: np.ndarray | None = None
+    input_coefficients_cov: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -556,10 +565,29 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
             models[b], states[b], Qd, Rd_b[b], layout, pb).warnings
             if w not in warnings]
 
+    # The input model (filter.input_model, estimation.input_model): with the harmonic
+    # model the filter's input states are the coefficients c (n_c), p = T(psi_b) c; the
+    # observability check above is the random walk's (the same sensors and forces).
+    im = pb.filter.inputs()
+    n_harm = im.n_harmonics if im.harmonic else -1
+    n_c = im.n_states(n_p)
+    pmodels: list = models
+    if im.harmonic:
+        if smooth:
+            from rotorid.config import HARMONIC_SMOOTHER_REASON
+
+            raise ValueError(f"filter.smoother: {HARMONIC_SMOOTHER_REASON}")
+        c0 = np.zeros(n_c)
+        c0[:: im.n_terms] = pb.filter.initial_input
+        P0 = np.diag(np.concatenate((np.diagonal(P0)[:n_x], np.full(n_c, pb.filter.p0_input))))
+        Qd = np.concatenate((np.asarray(Qd, dtype=float)[:n_x], im.q_diag(n_p)))
+        states = [FilterState(st.x, c0.copy(), P0.copy()) for st in states]
+        pmodels = [HarmonicInputModel(m, (lambda k, m=m: m._time(k)[1]), im.n_harmonics)
+                   for m in models]
     X = np.empty((n_t, n_bl, n_x))
-    Pp = np.empty((n_t, n_bl, n_p))
-    Pdiag = np.empty((n_t, n_bl, n_x + n_p))
-    Pin = np.empty((n_t, n_bl, n_p, n_p))
+    Pp = np.empty((n_t, n_bl, n_c))
+    Pdiag = np.empty((n_t, n_bl, n_x + n_c))
+    Pin = np.empty((n_t, n_bl, n_c, n_c))
     ypred = np.full((n_t, n_bl * n_s), np.nan)
     innov = np.full((n_t, n_bl * n_s), np.nan)
     nis = np.full(n_t, np.nan)
@@ -603,11 +631,11 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
     # Steady-state gain tables per blade (_rotor_kernels.filter_steps, docs/filter.md).
     gain_err = np.full((n_bl, n_t), np.nan)
     tabs = [_steady_tables(pb, layout.sensors, cols_b[b], m.table_all.kinds.shape[0],
-                           n_x + n_p, tb, P0) for b, m in enumerate(models)]
+                           n_x + n_c, tb, P0) for b, m in enumerate(models)]
 
     def python_step(k: int, b: int, rec: sm.Replay = no_rec) -> None:
         """Step ``k`` of blade ``b`` by the Python path (dropouts; the canonical errors)."""
-        m = models[b]
+        m = pmodels[b]
         st = FilterState(X[k, b].copy(), Pp[k, b].copy(), P_b[b].copy())
         tap = sm.StepRecorder(m)
         prior = predict(st, tap, Qd, k)
@@ -651,7 +679,7 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
                     m.table_all.kinds, m.table_all.ints, m.table_all.floats,
                     pb.filter.dummy_std,
                     m.quat_index, vidx, *tab, gain_err[b], rec.k0, rec.z, rec.Pf, rec.Pm,
-                    rec.F, rec.G,
+                    rec.F, rec.G, n_harm,
                 )
             except Exception:  # a kernel raised at step status[1]: redo it in Python
                 status[0] = rk.STOP_FAILED
@@ -721,6 +749,13 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
     finally:
         if pool is not None:
             pool.shutdown()
+    coefficients = None
+    if im.harmonic:
+        # the physical inputs p = T(psi_b) c and T P_c T^T (estimation.input_model)
+        coefficients = (Pp, Pin)
+        Pp, Pin = physical_inputs(Pp, Pin, psi_b_all, im.n_harmonics)
+        Pdiag = np.concatenate((Pdiag[..., :n_x], np.diagonal(Pin, axis1=-2, axis2=-1)),
+                               axis=-1)
     sst = [t[-1] for t in tabs]
     for b in range(n_bl):
         cols = b * n_s + cols_b[b]
@@ -789,6 +824,9 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
         steady_checks=int(sum(s_[rk.SST_CHECKS] for s_ in sst)),
         steady_failed_checks=int(sum(s_[rk.SST_FAILED] for s_ in sst)),
         steady_error=gain_err.T,
+        input_model=im.kind, input_harmonics=im.n_harmonics,
+        input_coefficients=None if coefficients is None else coefficients[0],
+        input_coefficients_cov=None if coefficients is None else coefficients[1],
     )
 
 
