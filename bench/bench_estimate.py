@@ -2,7 +2,8 @@
 
 Plain script: prints a table per layout, asserts nothing. Run
 ``.venv/bin/python bench/bench_estimate.py [--duration 2.0] [--layout table3 gauges_accel]
-[--gain full steady] [--scaling]`` (strain gauges and accelerometers: dense measurement
+[--gain full steady] [--scaling] [--input-model harmonic:2]`` (``--input-model``: the
+filter's ``filter.input_model``, the harmonic one with ``--gain full`` only; strain gauges and accelerometers: dense measurement
 rows, input feed-through; ``filter.gain`` full and steady side by side; ``--scaling``: the
 cost per step against the bodies per blade N_b in {4, 8, 16, 32} with the exponent of its
 growth and FilterPy's predict + update at each size, one core). The measurements come from a short Exudyn reference
@@ -70,6 +71,9 @@ def main() -> None:
     ap.add_argument("--scaling", action="store_true",
                     help="per-step cost against N_b (one core, --scaling-duration s)")
     ap.add_argument("--scaling-duration", type=float, default=0.3)
+    ap.add_argument("--input-model", default="random_walk",
+                    help="filter.input_model: random_walk, or harmonic[:H] (default H = 2, "
+                         "q_input for every coefficient)")
     args = ap.parse_args()
     if args.scaling:
         _bench_scaling(args)
@@ -81,6 +85,7 @@ def main() -> None:
         aero_ramp=min(pb.simulation.aero_ramp, args.duration / 2),
     )
     pb = dataclasses.replace(pb, simulation=sim)
+    pb = _with_input_model(pb, args.input_model)
     lays = [pb.layout(name) for name in args.layout]
     ref = simulate_reference(pb.rotor, pb.aero, pb.reference, sim, "aero",
                              bodies_per_blade=pb.user_model.bodies_per_blade, layouts=lays)
@@ -94,6 +99,17 @@ def _measurements(pb, lay, ref):
                         np.random.default_rng(pb.noise.seed))
     names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
     return np.stack([ch[n][1] for n in names], axis=1)
+
+
+def _with_input_model(pb, spec: str):
+    """``pb`` with ``filter.input_model`` ``random_walk`` or ``harmonic[:H]``."""
+    kind, _, h = spec.partition(":")
+    if kind == "random_walk":
+        return pb
+    H = int(h) if h else 2
+    return dataclasses.replace(pb, filter=dataclasses.replace(
+        pb.filter, input_model="harmonic", input_harmonics=H,
+        q_input_harmonics=(pb.filter.q_input,) * (H + 1)))
 
 
 def _with_gain(pb, gain):
@@ -127,7 +143,8 @@ def _bench_layout(pb, sim, lay, ref, args) -> None:
     n_x = est.x.shape[2]
     n_p = est.p.shape[2]
     fp = filterpy_step_seconds(n_x + n_p, len(lay.sensors))
-    table = Table(title=f"rotor filter, {args.config}, layout {lay.name}, dt = {sim.dt} s, "
+    table = Table(title=f"rotor filter, {args.config}, layout {lay.name}, input model "
+                        f"{args.input_model}, dt = {sim.dt} s, "
                         f"{args.duration} s (median of {args.repeat}; load average "
                         f"{os.getloadavg()[0]:.1f})")
     table.add_column("quantity")

@@ -577,6 +577,9 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
             from rotorid.config import HARMONIC_SMOOTHER_REASON
 
             raise ValueError(f"filter.smoother: {HARMONIC_SMOOTHER_REASON}")
+        if pb.filter.gain == "steady":
+            raise ValueError("filter.gain: steady is not available with input_model "
+                             "harmonic (its input model is time-varying): use gain full")
         c0 = np.zeros(n_c)
         c0[:: im.n_terms] = pb.filter.initial_input
         P0 = np.diag(np.concatenate((np.diagonal(P0)[:n_x], np.full(n_c, pb.filter.p0_input))))

@@ -586,3 +586,33 @@ def test_wrong_stiffness_widens_the_band_of_what_it_spoils(workdir, tmp_path):
     assert wrong["p_std"] > 1.5 * right["p_std"]  # ... and their band says so
     assert wrong["p_cov"] >= 0.9
     assert wrong["lift_std"] == pytest.approx(right["lift_std"], rel=0.1)
+
+
+def test_harmonic_input_model_in_hover_is_the_random_walk(workdir):
+    """In hover (smoke reference, table3) the harmonic input model's mean over the last
+    revolution equals the random walk's within the filter's own input standard deviation,
+    and its 1/rev coefficients vanish within their standard deviation (the lift is steady)."""
+    import dataclasses
+
+    from rotorid.estimation.rotor_filter import run_rotor_filter
+    from rotorid.stages.estimate import read_measurements
+
+    pb = load_problem(SMOKE)
+    lay = pb.layout("table3")
+    names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
+    ys = read_measurements(workdir / "reference.h5", names)
+    rw = run_rotor_filter(pb, lay, ys)
+    pv = dataclasses.replace(pb, filter=dataclasses.replace(
+        pb.filter, input_model="harmonic", input_harmonics=2, q_input_harmonics=(1.0,) * 3))
+    hm = run_rotor_filter(pv, lay, ys)
+    n_rev = int(round(2 * np.pi / pb.rotor.omega / pb.simulation.dt))
+    sd_rw = np.sqrt(np.diagonal(rw.P_input[-1], axis1=-2, axis2=-1))  # (blade, input) N
+    mean_rw, mean_h = rw.p[-n_rev:].mean(0), hm.p[-n_rev:].mean(0)
+    assert np.all(np.abs(mean_h - mean_rw) < sd_rw), (mean_h, mean_rw, sd_rw)
+    assert np.all(mean_rw > 3 * sd_rw)  # a lift well above the noise: the test can fail
+    c = hm.input_coefficients[-1]  # (blade, input x [0, 1c, 1s, 2c, 2s]) N
+    var = np.diagonal(hm.input_coefficients_cov[-1], axis1=-2, axis2=-1)
+    # 1/rev amplitude against its standard deviation (chi with 2 dof: 3 sd is p < 1.2 %)
+    amp1 = np.hypot(c[:, 1::5], c[:, 2::5])
+    sd1 = np.sqrt(0.5 * (var[:, 1::5] + var[:, 2::5]))
+    assert np.all(amp1 < 3 * sd1), (amp1, sd1)

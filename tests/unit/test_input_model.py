@@ -262,3 +262,62 @@ def test_random_walk_lag_equals_the_steady_state_kalman_filter(q_input):
     np.testing.assert_allclose(np.hypot(a, b) / 10.0, gain, rtol=1e-3, atol=0)
     np.testing.assert_allclose(np.arctan2(b, a), lag, rtol=0, atol=1e-3)
     assert lag > 0.01  # a real lag (0.6 deg or more) at these tunings
+
+
+# -- config: the option, its refusals ---------------------------------------------------
+
+
+def _problems(data):
+    from rotorid.config import ConfigError, parse_config
+
+    with pytest.raises(ConfigError) as exc:
+        parse_config(data)
+    return {loc: reason for loc, _v, reason in exc.value.problems}
+
+
+@pytest.mark.parametrize(("change", "field", "words"), [
+    ({"smoother": True}, "filter.smoother", "smoother does not support input_model harmonic"),
+    ({"gain": "steady"}, "filter.gain", "use gain full"),
+    ({"q_input_harmonics": [1.0, 0.1]}, "filter.q_input_harmonics", "needs input_harmonics + 1"),
+    ({"input_harmonics": 0}, "filter.input_harmonics", ""),
+])
+def test_harmonic_config_refusals_name_the_field(paper_dict, change, field, words):
+    paper_dict["filter"].update({"input_model": "harmonic", **change})
+    problems = _problems(paper_dict)
+    assert field in problems, problems
+    assert words in problems[field]
+
+
+def test_harmonic_config_reaches_the_filter(paper_dict):
+    from rotorid.config import parse_config, to_problem
+
+    paper_dict["filter"].update({"input_model": "harmonic", "input_harmonics": 3,
+                                 "q_input_harmonics": [1.0, 0.1, 0.01, 0.001]})
+    f = to_problem(parse_config(paper_dict)).filter
+    assert (f.input_model, f.input_harmonics) == ("harmonic", 3)
+    np.testing.assert_array_equal(f.inputs().q_diag(1), [1.0, .1, .1, .01, .01, .001, .001])
+    del paper_dict["filter"]["q_input_harmonics"]
+    paper_dict["filter"]["q_input"] = 2.0
+    f = to_problem(parse_config(paper_dict)).filter
+    assert f.q_input_harmonics == (2.0,) * 4  # default: q_input for every harmonic
+    assert to_problem(parse_config(read_default())).filter.inputs().harmonic is False
+
+
+def read_default():
+    from rotorid.config import read_yaml
+
+    return read_yaml(ROOT / "configs" / "smoke.yaml")
+
+
+def test_estimate_smooth_flag_with_harmonic_exits_2(tmp_path, paper_dict, write_config):
+    from typer.testing import CliRunner
+
+    from rotorid.cli import app
+
+    paper_dict["filter"]["input_model"] = "harmonic"
+    cfg = write_config(paper_dict)
+    res = CliRunner().invoke(app, ["estimate", "--layout", "table3", "--config", str(cfg), "--workdir",
+                                   str(tmp_path / "wd"), "--smooth"])
+    assert res.exit_code == 2, res.output
+    assert "filter.smoother" in res.output
+    assert not (tmp_path / "wd" / "estimate_table3.h5").exists()
