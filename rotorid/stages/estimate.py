@@ -42,7 +42,9 @@ from rotorid.stages.reference import SCHEMA_VERSION as REFERENCE_SCHEMA
 #: (dimension scales, coordinates, per-component units, azimuth, config_yaml).
 #: 4: observability/ group, per-channel units of the station sensors (issue 12).
 #: 5: hinge_angles_std (issue 15: the hinge band survives a summary store).
-#: 6: smoothed/ group (RTS smoother, ``filter.smoother``), ``extra.smoothed``.
+#: 6: smoothed/ group (RTS smoother, ``filter.smoother``), ``extra.smoothed``; an
+#: ``input_model/`` group (coefficients) only with ``filter.input_model: harmonic``
+#: (additive: a random-walk estimate's layout is unchanged).
 SCHEMA_VERSION = 6
 
 
@@ -146,7 +148,30 @@ def _estimate_datasets(pb: Any, est: Any, names: list[str], ys: np.ndarray) -> d
     }
     if est.smoothed is not None:
         out["smoothed"] = _smoothed_datasets(est.smoothed, i_angle, i_rate, n_x)
+    if est.input_coefficients is not None:
+        out["input_model"] = _input_model_datasets(pb, est)
     return out
+
+
+def _input_model_datasets(pb: Any, est: Any) -> dict[str, Any]:
+    """The ``input_model/`` group of ``filter.input_model: harmonic``: the coefficients
+    the filter estimated (``p`` and ``P_input`` above are ``T(psi_b) c`` and
+    ``T P_c T^T``, :mod:`rotorid.estimation.input_model`)."""
+    names = pb.filter.inputs().coefficient_names(list(pb.filter.unknown_inputs))
+    std = np.sqrt(np.maximum(np.diagonal(est.input_coefficients_cov, axis1=-2, axis2=-1),
+                             0.0))
+    dims = ("time", "blade", "input_coefficient")
+    return {
+        "input_coefficient": coord(
+            "input_coefficient", names, None,
+            "p.<body>.0: mean, .<h>c/.<h>s: cos/sin h psi_b coefficient of the input"),
+        "coefficients": (est.input_coefficients, "N", dims,
+                         {"long_name": "harmonic coefficients c of the unknown inputs "
+                                       "(p = T(psi_b) c)",
+                          "harmonics": int(est.input_harmonics)}),
+        "coefficients_std": (std, "N", dims,
+                             {"long_name": "filter standard deviation of the coefficients"}),
+    }
 
 
 _SMOOTHED = {"comment": "fixed-interval Rauch-Tung-Striebel smoother: conditioned on the "
@@ -338,6 +363,8 @@ def estimate_stage(ctx: StageContext, layout: str, measurements: Path | None = N
             "newton_iterations_per_step": est.newton_iterations_per_step,
             "jacobians_per_step": est.jacobians_per_step,
             "filter_gain": est.gain,
+            "input_model": est.input_model,
+            "input_harmonics": est.input_harmonics,
             "steady_gain_fraction": est.steady_fraction,
             "n_measurements": int(np.count_nonzero(est.present)),
             "measurements_source": src.name,  # the file's SHA-256 is in input_sha256

@@ -588,31 +588,39 @@ def test_wrong_stiffness_widens_the_band_of_what_it_spoils(workdir, tmp_path):
     assert wrong["lift_std"] == pytest.approx(right["lift_std"], rel=0.1)
 
 
-def test_harmonic_input_model_in_hover_is_the_random_walk(workdir):
+def test_harmonic_input_model_in_hover_is_the_random_walk(workdir, tmp_path):
     """In hover (smoke reference, table3) the harmonic input model's mean over the last
     revolution equals the random walk's within the filter's own input standard deviation,
-    and its 1/rev coefficients vanish within their standard deviation (the lift is steady)."""
-    import dataclasses
-
-    from rotorid.estimation.rotor_filter import run_rotor_filter
-    from rotorid.stages.estimate import read_measurements
-
+    and its 1/rev coefficients vanish within their standard deviation (the lift is steady).
+    The estimate artefact keeps the physical inputs and adds the coefficients."""
+    data = read_yaml(SMOKE)
+    data["filter"].update({"input_model": "harmonic", "input_harmonics": 2})
+    cfg = tmp_path / "harmonic.yaml"
+    cfg.write_text(yaml.safe_dump(data, sort_keys=False))
+    wd = tmp_path / "wd"
+    wd.mkdir()
+    shutil.copy(workdir / "reference.h5", wd / "reference.h5")
+    res = _run("estimate", "--layout", "table3", "--config", str(cfg), "--workdir", str(wd),
+               "--quiet")
+    assert res.exit_code == 0, res.output
     pb = load_problem(SMOKE)
-    lay = pb.layout("table3")
-    names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
-    ys = read_measurements(workdir / "reference.h5", names)
-    rw = run_rotor_filter(pb, lay, ys)
-    pv = dataclasses.replace(pb, filter=dataclasses.replace(
-        pb.filter, input_model="harmonic", input_harmonics=2, q_input_harmonics=(1.0,) * 3))
-    hm = run_rotor_filter(pv, lay, ys)
     n_rev = int(round(2 * np.pi / pb.rotor.omega / pb.simulation.dt))
-    sd_rw = np.sqrt(np.diagonal(rw.P_input[-1], axis1=-2, axis2=-1))  # (blade, input) N
-    mean_rw, mean_h = rw.p[-n_rev:].mean(0), hm.p[-n_rev:].mean(0)
+    with h5py.File(workdir / "estimate_table3.h5", "r") as f:
+        p_rw, P_rw = f["p"][...], f["P_input"][-1]
+    with h5py.File(wd / "estimate_table3.h5", "r") as f:
+        p_h = f["p"][...]
+        c, c_std = f["input_model/coefficients"][-1], f["input_model/coefficients_std"][-1]
+        names = [n.decode() if isinstance(n, bytes) else str(n)
+                 for n in f["input_model/input_coefficient"][...]]
+        psi = f["azimuth"][-1]  # (blade,) rad
+    assert names[:5] == ["p.elem3.0", "p.elem3.1c", "p.elem3.1s", "p.elem3.2c", "p.elem3.2s"]
+    t = np.array([1.0, np.cos(psi[0]), np.sin(psi[0]), np.cos(2 * psi[0]), np.sin(2 * psi[0])])
+    np.testing.assert_allclose(p_h[-1, 0, 0], t @ c[0, :5], rtol=1e-10)  # p = T(psi_b) c
+    sd_rw = np.sqrt(np.diagonal(P_rw, axis1=-2, axis2=-1))  # (blade, input) N
+    mean_rw, mean_h = p_rw[-n_rev:].mean(0), p_h[-n_rev:].mean(0)
     assert np.all(np.abs(mean_h - mean_rw) < sd_rw), (mean_h, mean_rw, sd_rw)
     assert np.all(mean_rw > 3 * sd_rw)  # a lift well above the noise: the test can fail
-    c = hm.input_coefficients[-1]  # (blade, input x [0, 1c, 1s, 2c, 2s]) N
-    var = np.diagonal(hm.input_coefficients_cov[-1], axis1=-2, axis2=-1)
     # 1/rev amplitude against its standard deviation (chi with 2 dof: 3 sd is p < 1.2 %)
     amp1 = np.hypot(c[:, 1::5], c[:, 2::5])
-    sd1 = np.sqrt(0.5 * (var[:, 1::5] + var[:, 2::5]))
+    sd1 = np.sqrt(0.5 * (c_std[:, 1::5] ** 2 + c_std[:, 2::5] ** 2))
     assert np.all(amp1 < 3 * sd1), (amp1, sd1)
