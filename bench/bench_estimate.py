@@ -153,7 +153,8 @@ def _bench_layout(pb, sim, lay, ref, args) -> None:
             runs[(gain, label)] = (wall, cpu, min(pb.rotor.n_blades, _usable_cores()), est)
         _set_affinity(all_cpus)
     n_x = est.x.shape[2]
-    n_p = est.p.shape[2]
+    # the input states: the forces, or their harmonic coefficients (filter.input_model)
+    n_p = (est.p if est.input_coefficients is None else est.input_coefficients).shape[2]
     fp = filterpy_step_seconds(n_x + n_p, len(lay.sensors))
     table = Table(title=f"rotor filter, {args.config}, layout {lay.name}, input model "
                         f"{args.input_model}, dt = {sim.dt} s, "

@@ -3,29 +3,29 @@
 Plain script: prints a table, asserts nothing. Run
 ``.venv/bin/python bench/bench_input_model.py [--workdir /tmp/bench_input_model]
 [--config configs/forward.yaml] [--layout table3 gauges_accel]
-[--variant rw h2 h2:1,0.01,0.01]``.
+[--variant rw h2 h2:1,0.01,0.01] [--lift]``.
 
-It writes ``<workdir>/config.yaml``: the config with the paper's ``table3`` and
-``gauges_accel`` layouts added when it lacks them, runs ``rotorid simulate-reference`` on
-it (cached in the work directory), then filters each layout's measurements with each
-input-model variant (``rw``: ``filter.input_model: random_walk``; ``hH[:q0,q1,..]``: the
-harmonic model with ``H`` harmonics and those coefficient process noises, N^2 per step,
-default ``q_input`` for all) and compares the estimated inputs with the reference's lift
-on the same bodies (``reference.h5`` ``aero/body_lift``; a measurement script may read
-the truth, the filter never does): per harmonic 0, 1, 2 over the last revolution, the
-amplitude error (%) and the phase lag (deg) of the estimate behind the reference
-(:mod:`rotorid.harmonics`), mean over blades, and the RMS error of the input over the
-last revolution against the RMS of the reference. Also the filter's CPU time per step
-(process time; the machine may be shared, so wall times would be inflated).
+It runs ``rotorid simulate-reference`` on the config in the work directory (cached), then
+per input-model variant (``rw``: ``filter.input_model: random_walk``; ``hH[:q0,q1,..]``:
+the harmonic model with ``H`` harmonics and those coefficient process noises, N^2 per step,
+default ``q_input`` for all) ``rotorid estimate`` (and with ``--lift`` ``rotorid
+reconstruct-lift``) in a sub-directory ``<variant>/`` holding a link to the reference and
+the config with that ``filter`` section. It compares the estimated inputs with the
+reference's lift on the same bodies (``reference.h5`` ``aero/body_lift``; a measurement
+script may read the truth, the filter never does): per harmonic 0, 1, 2 over the last
+revolution the amplitude error (%) and the phase lag (deg) of the estimate behind the
+reference (:mod:`rotorid.harmonics`), mean over blades and the two input bodies, and the
+RMS error of the input over the last revolution against the RMS of the reference; the
+filter's wall time (``extra.wall_seconds_filter``; the machine may be shared, so it is
+inflated: ``bench/bench_estimate.py --input-model`` gives CPU per step).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
@@ -35,9 +35,7 @@ from rich.console import Console
 from rich.table import Table
 
 from rotorid.config import load_problem, read_yaml
-from rotorid.estimation.rotor_filter import run_rotor_filter
 from rotorid.harmonics import compare_harmonics, harmonic_analysis, last_revolution
-from rotorid.stages.estimate import read_measurements
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 
@@ -71,62 +69,102 @@ def parse_variant(spec: str, q_input: float) -> tuple[str, int, tuple[float, ...
     return "harmonic", H, q
 
 
+def _estimate(cfg_data: dict, workdir: Path, sub: str, layouts: list[str], lift: bool,
+              rotorid: Path) -> Path:
+    """``rotorid estimate`` (and ``reconstruct-lift``) of every layout in ``workdir/sub``."""
+    wd = workdir / sub
+    wd.mkdir(exist_ok=True)
+    link = wd / "reference.h5"
+    if not link.exists():
+        link.symlink_to((workdir / "reference.h5").resolve())
+    cfg = wd / "config.yaml"
+    text = yaml.safe_dump(cfg_data, sort_keys=False)
+    if not cfg.exists() or cfg.read_text() != text:
+        cfg.write_text(text)
+    for name in layouts:
+        subprocess.run([str(rotorid), "estimate", "--layout", name, "--config", str(cfg),
+                        "--workdir", str(wd), "--quiet"], check=True)
+        if lift:
+            subprocess.run([str(rotorid), "reconstruct-lift", "--layout", name, "--config",
+                            str(cfg), "--workdir", str(wd), "--quiet"], check=True)
+    return wd
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--config", type=Path, default=Path("configs/forward.yaml"))
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/bench_input_model"))
     ap.add_argument("--layout", nargs="+", default=["table3", "gauges_accel"])
     ap.add_argument("--variant", nargs="+", default=["rw", "h2", "h2:1,0.01,0.01"])
+    ap.add_argument("--lift", action="store_true", help="also reconstruct the lift")
     args = ap.parse_args()
     cfg = measurement_config(args.config, args.workdir)
     rotorid = Path(sys.executable).with_name("rotorid")
     subprocess.run([str(rotorid), "simulate-reference", "--config", str(cfg), "--workdir",
                     str(args.workdir), "--quiet"], check=True)
     pb = load_problem(cfg)
-    ref_path = args.workdir / "reference.h5"
-    with h5py.File(ref_path, "r") as f:
+    base = read_yaml(cfg)
+    with h5py.File(args.workdir / "reference.h5", "r") as f:
         body_lift = f["aero/body_lift"][...]  # (time, blade, body), N
     n_bl = pb.rotor.n_blades
     inputs = [int(b.removeprefix("elem")) - 1 for b in pb.filter.unknown_inputs]
     t = np.arange(pb.simulation.n_steps + 1) * pb.simulation.dt
     table = Table(title=f"estimated inputs against the reference lift on their bodies, "
-                        f"{args.config}, last revolution, mean over blades and input bodies")
-    for col in ("layout", "input model", "A0 err %", "A1 err %", "A2 err %", "lag1 deg",
-                "lag2 deg", "RMS err %", "CPU/step µs"):
+                        f"{args.config}, last revolution, mean over blades and inputs")
+    cols = ["layout", "input model", "A0 err %", "A1 err %", "A2 err %", "lag1 deg",
+            "lag2 deg", "RMS err %", "filter wall s"]
+    if args.lift:
+        cols += ["lift disk RMS %", "lift 1/rev err %"]
+    for col in cols:
         table.add_column(col, justify="right")
-    for name in args.layout:
-        lay = pb.layout(name)
-        names = [s.channel_name(b) for b in range(n_bl) for s in lay.sensors]
-        ys = read_measurements(ref_path, names)
-        for spec in args.variant:
-            kind, H, q = parse_variant(spec, pb.filter.q_input)
-            pv = dataclasses.replace(pb, filter=dataclasses.replace(
-                pb.filter, input_model=kind, input_harmonics=H, q_input_harmonics=q))
-            run_rotor_filter(pv, lay, ys[:3])  # compile / load the kernels
-            c0 = time.process_time()
-            est = run_rotor_filter(pv, lay, ys)
-            cpu = (time.process_time() - c0) / pb.simulation.n_steps
-            psi_b = est.timebase.psi[:, None] + 2 * np.pi * np.arange(n_bl)[None, :] / n_bl
+    for spec in args.variant:
+        kind, H, q = parse_variant(spec, pb.filter.q_input)
+        data = json.loads(json.dumps(base))
+        data["filter"]["input_model"] = kind
+        if kind == "harmonic":
+            data["filter"]["input_harmonics"] = H
+            data["filter"]["q_input_harmonics"] = list(q)
+        sub = spec.replace(":", "_").replace(",", "_")
+        wd = _estimate(data, args.workdir, sub, args.layout, args.lift, rotorid)
+        label = "random walk" if kind == "random_walk" else f"harmonic H={H} q={q}"
+        for name in args.layout:
+            with h5py.File(wd / f"estimate_{name}.h5", "r") as f:
+                p = f["p"][...]
+                psi_b = f["azimuth"][...]
+                extra = json.loads(f.attrs["extra"])
             err = np.zeros((3, n_bl, len(inputs)))
             lag = np.zeros((3, n_bl, len(inputs)))
             rms = np.zeros((n_bl, len(inputs)))
             for b in range(n_bl):
                 mask = last_revolution(t, psi_b[:, b])
                 ref = body_lift[:, b, inputs]
-                he = harmonic_analysis(t, psi_b[:, b], est.p[:, b], 2, mask=mask)
+                he = harmonic_analysis(t, psi_b[:, b], p[:, b], 2, mask=mask)
                 hr = harmonic_analysis(t, psi_b[:, b], ref, 2, mask=mask)
                 cmp_ = compare_harmonics(he, hr)
                 err[:, b] = cmp_.amplitude_error_pct
                 lag[:, b] = cmp_.phase_lag_deg
-                d = est.p[mask, b] - ref[mask]
+                d = p[mask, b] - ref[mask]
                 rms[b] = 100 * np.sqrt((d**2).mean(0)) / np.sqrt((ref[mask] ** 2).mean(0))
             e, g = np.nanmean(err, axis=(1, 2)), np.nanmean(lag, axis=(1, 2))
-            label = "random walk" if kind == "random_walk" else f"harmonic H={H} q={q}"
-            table.add_row(name, label, *(f"{v:+.2f}" for v in e), f"{g[1]:+.2f}",
-                          f"{g[2]:+.2f}", f"{rms.mean():.2f}", f"{1e6 * cpu:,.0f}")
+            row = [name, label, *(f"{v:+.2f}" for v in e), f"{g[1]:+.2f}", f"{g[2]:+.2f}",
+                   f"{rms.mean():.2f}", f"{extra.get('wall_seconds_filter', float('nan')):.1f}"]
+            if args.lift:
+                row += _lift_metrics(wd, name)
+            table.add_row(*row)
             print(f"{name} {label}: per blade/input A1 err % {err[1].round(2).tolist()}, "
                   f"lag1 deg {lag[1].round(2).tolist()}", flush=True)
     Console().print(table)
+
+
+def _lift_metrics(wd: Path, layout: str) -> list[str]:
+    """The lift disk RMS error and 1/rev error of ``lift_<layout>.h5`` (fflift's metrics,
+    when this tree has them), else n/a."""
+    try:
+        from rotorid.report.metrics import forward_lift_metrics  # type: ignore[attr-defined]
+    except ImportError:
+        return ["n/a", "n/a"]
+    m = forward_lift_metrics(wd, layout)
+    return [f"{m['lift_disk_rms_error_pct']:.2f}", f"{m['lift_harmonics_error_pct']['1']:+.2f}"]
 
 
 if __name__ == "__main__":
