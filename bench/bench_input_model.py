@@ -145,26 +145,39 @@ def main() -> None:
                 lag[:, b] = cmp_.phase_lag_deg
                 d = p[mask, b] - ref[mask]
                 rms[b] = 100 * np.sqrt((d**2).mean(0)) / np.sqrt((ref[mask] ** 2).mean(0))
-            e, g = np.nanmean(err, axis=(1, 2)), np.nanmean(lag, axis=(1, 2))
+            e = np.nanmean(err, axis=(1, 2))
+            g = np.concatenate(([np.nan], np.nanmean(lag[1:], axis=(1, 2))))  # no phase at 0
             row = [name, label, *(f"{v:+.2f}" for v in e), f"{g[1]:+.2f}", f"{g[2]:+.2f}",
                    f"{rms.mean():.2f}", f"{extra.get('wall_seconds_filter', float('nan')):.1f}"]
             if args.lift:
-                row += _lift_metrics(wd, name)
+                row += _lift_metrics(wd, name, pb.rotor.omega)
             table.add_row(*row)
             print(f"{name} {label}: per blade/input A1 err % {err[1].round(2).tolist()}, "
                   f"lag1 deg {lag[1].round(2).tolist()}", flush=True)
-    Console().print(table)
+    Console(width=220).print(table)
 
 
-def _lift_metrics(wd: Path, layout: str) -> list[str]:
-    """The lift disk RMS error and 1/rev error of ``lift_<layout>.h5`` (fflift's metrics,
-    when this tree has them), else n/a."""
-    try:
-        from rotorid.report.metrics import forward_lift_metrics  # type: ignore[attr-defined]
-    except ImportError:
-        return ["n/a", "n/a"]
-    m = forward_lift_metrics(wd, layout)
-    return [f"{m['lift_disk_rms_error_pct']:.2f}", f"{m['lift_harmonics_error_pct']['1']:+.2f}"]
+def _lift_metrics(wd: Path, layout: str, omega: float) -> list[str]:
+    """``lift_disk_rms_error_pct`` and the 1/rev ``lift_harmonics_error_pct`` of
+    ``lift_<layout>.h5`` against the reference (the report's own functions,
+    :mod:`rotorid.report.forward`; no ``user_model.h5`` needed)."""
+    from types import SimpleNamespace
+
+    from rotorid import artefacts
+    from rotorid.report import forward as fw
+    from rotorid.report.inputs import SCHEMA_VERSIONS, _load_lift, _load_reference
+
+    ref = _load_reference(wd / "reference.h5", SCHEMA_VERSIONS["simulate-reference"])
+    lp = wd / f"lift_{layout}.h5"
+    prov = artefacts.read_provenance(lp, "reconstruct-lift", SCHEMA_VERSIONS["reconstruct-lift"],
+                                     layout=layout)
+    lift = _load_lift(lp, layout, SCHEMA_VERSIONS["reconstruct-lift"], prov.extra)
+    _, _, ref_disk, rec_disk = fw.disk_lift(SimpleNamespace(reference=ref), lift, omega)
+    rr = fw.HARMONIC_STATION * float(lift.station_radius[-1])
+    harm = fw.lift_harmonics_error_pct(lift.time, omega,
+                                       fw._at_station(ref.station_radius, ref.lift, rr),
+                                       fw._at_station(lift.station_radius, lift.lift, rr))
+    return [f"{fw.lift_disk_rms_error_pct(ref_disk, rec_disk):.2f}", f"{harm['1']:+.2f}"]
 
 
 if __name__ == "__main__":
