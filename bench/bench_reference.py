@@ -5,6 +5,7 @@ Usage::
     python bench/bench_reference.py                 # timings, paper case, 4 s per case
     python bench/bench_reference.py --duration 12   # the paper's full 12 s
     python bench/bench_reference.py --nodes         # steady tip vs beam nodes (5, 9, 17)
+    python bench/bench_reference.py --nodes-per-blade 25   # timings at another mesh
     python bench/bench_reference.py --dt            # steady state at dt and dt / 2
     python bench/bench_reference.py --segment       # also time the finite-segment model
     python bench/bench_reference.py --sensors       # mesh adapted to gauges and accelerometers
@@ -121,9 +122,14 @@ def main() -> None:
                     help="steady gauge_accel signals with gauge elements of h/8, h/16, h/32")
     ap.add_argument("--prestressed", action="store_true",
                     help="reference_model.prestressed_start = true for every run")
+    ap.add_argument("--nodes-per-blade", type=int, default=None,
+                    help="override reference_model.nodes_per_blade (e.g. 25, the default)")
     args = ap.parse_args()
 
     p = load_problem(args.config)
+    if args.nodes_per_blade is not None:
+        p = dataclasses.replace(p, reference=dataclasses.replace(
+            p.reference, nodes_per_blade=args.nodes_per_blade))
     if args.prestressed:
         p = dataclasses.replace(p, reference=dataclasses.replace(p.reference,
                                                                  prestressed_start=True))

@@ -40,7 +40,7 @@ aero:
 
 reference_model:
   engine: exudyn
-  nodes_per_blade: 5       # as the seed's MBDyn model
+  nodes_per_blade: 5       # the seed's MBDyn mesh (default 25: flap 2 converged, docs/modes.md)
   aero_gauss_points: 4
   spectral_radius: 0.8
 

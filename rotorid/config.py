@@ -320,7 +320,14 @@ class AeroConfig(_Section):
 
 class ReferenceConfig(_Section):
     engine: Literal["exudyn"] = Field(default="exudyn", description="Reference engine.")
-    nodes_per_blade: int = Field(default=5, ge=2, le=65, description="Beam nodes per blade, -.")
+    # 25 nodes: the linear (two-node, constant-curvature) Exudyn beam element converges in
+    # h^2, and 24 elements put the second flap mode of the uniform rotating cantilever within
+    # 0.4 % of the classical table (5 nodes, the seed's mesh: +16.5 %; docs/modes.md). The
+    # paper configs keep the seed's 5 explicitly.
+    nodes_per_blade: int = Field(
+        default=25, ge=2, le=65,
+        description="Beam nodes per blade, - (default 25: the first two flap and lag modes "
+        "converged within 0.5 %; the seed's mesh is 5).")
     aero_gauss_points: int = Field(
         default=4, ge=1, le=10, description="Aero Gauss points per beam element, -."
     )
@@ -591,7 +598,7 @@ class ModesConfig(_Section):
                           description="Include gravity in the steady rotating state (droop).")
     aerodynamics: bool = Field(
         default=False, description="Include the quasi-steady strip aerodynamics at the "
-        "solved uniform inflow in the user model's linearisation (the reference has none).")
+        "solved uniform inflow in both models' linearisations (hover only).")
 
     @model_validator(mode="after")
     def _range(self) -> ModesConfig:

@@ -34,7 +34,7 @@ from rotorid.aero.trim import (
 from rotorid.reference.chain import pitch_marker_ht
 from rotorid.spec import AeroSpec, RotorSpec, SimulationSpec, c1_ramp
 
-__all__ = ["PitchControl", "needs_pitch_control"]
+__all__ = ["PitchControl", "applied_controls", "needs_pitch_control", "pitch_control"]
 
 
 def needs_pitch_control(rotor: RotorSpec) -> bool:
@@ -124,3 +124,55 @@ class PitchControl:
     def finish(self, q: np.ndarray, v: np.ndarray) -> None:
         """Read the flap angles of the final state (``t_n``)."""
         self.flap[-1] = self.flap_angles(q, v)
+
+
+def pitch_control(rotor: RotorSpec, aero: AeroSpec, sim: SimulationSpec, pitch_markers: list,
+                  hinge_angles: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                  thrust: np.ndarray, inflow_mean: Callable[[], float]) -> PitchControl | None:
+    """The pitch controller of an Exudyn rotor model, or ``None`` at fixed collective.
+
+    One setup for every Exudyn model (beam reference, segment rebuild): the trim's
+    measurement is the flap hinge angle read through the model's own hinge-angle reader.
+
+    Parameters
+    ----------
+    rotor, aero, sim : RotorSpec, AeroSpec, SimulationSpec
+    pitch_markers : list of (int, ndarray (3, 3), ndarray (3,))
+        Per blade, from :func:`rotorid.reference.chain.add_hinge_chain`.
+    hinge_angles : callable
+        ``hinge_angles(q, v) -> ndarray (n_blades, n_hinges)``, rad: the model's hinge
+        angles (order of ``rotor.hinges``) of one state (ODE2 coordinates and velocities).
+    thrust : ndarray, shape (n + 1,), N
+        The run's thrust history, filled by the aerodynamic step.
+    inflow_mean : callable
+        ``inflow_mean() -> float``: the current mean induced inflow.
+
+    Returns
+    -------
+    PitchControl or None
+        ``None`` when :func:`needs_pitch_control` is false (hover at fixed collective).
+    """
+    if not needs_pitch_control(rotor):
+        return None
+    flap = [i for i, h in enumerate(rotor.hinges) if h.kind == "flap"]
+
+    def flap_angles(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        # a hingeless rotor has no flap hinge: the trim then sees zero flapping
+        if not flap:
+            return np.zeros(rotor.n_blades)
+        return np.asarray(hinge_angles(q, v))[:, flap[0]]
+
+    return PitchControl(rotor, aero, sim, pitch_markers, flap_angles, thrust, inflow_mean)
+
+
+def applied_controls(rotor: RotorSpec, control: PitchControl | None,
+                     n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(controls (n + 1, 3), pitch (n + 1, n_blades))`` applied on the grid, rad.
+
+    From the controller when there is one, else the fixed collective.
+    """
+    if control is not None:
+        return control.controls, control.pitch
+    controls = np.zeros((n + 1, 3))
+    controls[:, 0] = rotor.collective
+    return controls, np.full((n + 1, rotor.n_blades), rotor.collective)

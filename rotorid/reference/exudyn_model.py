@@ -34,7 +34,7 @@ from rotorid.reference.aero_loads import (
     per_segment_sum,
     segment_stations,
 )
-from rotorid.reference.controls import PitchControl, needs_pitch_control
+from rotorid.reference.controls import applied_controls, pitch_control
 from rotorid.reference.frames import (
     euler_parameters_to_matrix,
     tait_bryan_xyz_to_matrix,
@@ -573,18 +573,10 @@ def simulate_reference(
     def aero_forces(k: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return consistent_nodal_forces(stations, aero_step(k, q, v).force, n_nodes)
 
-    control = None
-    if needs_pitch_control(rotor):
-        flap = [i for i, h in enumerate(rotor.hinges) if h.kind == "flap"]
-
-        def flap_angles(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-            if not flap:
-                return np.zeros(rotor.n_blades)
-            return _hinge_angles(rotor, blades, hub_states, blade_states, q[None],
-                                 v[None])[0, :, flap[0]]
-
-        control = PitchControl(rotor, aero, sim, pitch_markers, flap_angles, thrust,
-                               lambda: float(state["lambda"]))
+    control = pitch_control(
+        rotor, aero, sim, pitch_markers,
+        lambda q, v: _hinge_angles(rotor, blades, hub_states, blade_states, q[None], v[None])[0],
+        thrust, lambda: float(state["lambda"]))
 
     q_hist, v_hist, a_hist, wall = solve_with_step_loads(
         mbs, _settings(exudyn, reference, sim), rotor, sim, gravity_loads, aero_loads,
@@ -603,7 +595,7 @@ def simulate_reference(
         gravity[:] = [gravity_vector(rotor, t, sim.gravity_ramp) for t in time]
     axial_strain, curvature, section_moment = _section_history(mbs, section_sensors, time)
     psi = rotor.omega * time[:, None] + 2.0 * np.pi * np.arange(rotor.n_blades) / rotor.n_blades
-    controls, pitch = _applied_controls(rotor, control, n)
+    controls, pitch = applied_controls(rotor, control, n)
     hinge = _hinge_angles(rotor, blades, hub_states, blade_states, q_hist, v_hist, pitch)
     return ReferenceResult(
         time=time,
@@ -643,15 +635,6 @@ def simulate_reference(
         hub_coefficients=coef_hist,
         trim=control.trim if control is not None and rotor.trim is not None else None,
     )
-
-
-def _applied_controls(rotor: RotorSpec, control: PitchControl | None, n: int):
-    """``(controls (n + 1, 3), pitch (n + 1, n_b))`` applied, rad."""
-    if control is not None:
-        return control.controls, control.pitch
-    controls = np.zeros((n + 1, 3))
-    controls[:, 0] = rotor.collective
-    return controls, np.full((n + 1, rotor.n_blades), rotor.collective)
 
 
 

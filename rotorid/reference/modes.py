@@ -40,7 +40,15 @@ Notes: Exudyn's ``ObjectBeamGeometricallyExact`` (1.13.6) has no velocity-depend
 section terms (its ODE2 right-hand side does not change when the node velocities are
 zeroed), so the section gyroscopic (``i Omega^2``) effects are absent from the reference's
 dynamics and hence from its modes; they are below 1e-4 of the bending and torsion
-stiffness of the paper blade. Aerodynamics are not linearised in the reference.
+stiffness of the paper blade.
+
+Aerodynamics (option ``aero``, hover): the reference's own strip loads
+(:mod:`rotorid.reference.aero_loads`: Gauss stations on the beam axis, consistent nodal
+forces) join ``f``, at the uniform inflow solved from the steady thrust of all blades
+(momentum theory, seed eq. 18) and held in the perturbation (quasi-steady, no dynamic
+inflow), as in the user model's linearisation. Their Jacobians ``-dF/dq``, ``-dF/dq'``
+are central differences of the nodal forces (the loads are numpy outside Exudyn) and add
+to ``K_0``, ``D_0``; the rotating-frame terms above then carry them (``Omega D_0 K_G``).
 """
 
 from __future__ import annotations
@@ -51,9 +59,16 @@ import numpy as np
 
 from rotorid.modal import Modes, real_shapes, solve_quadratic_modes, summarise_modes
 from rotorid.reference import chain
-from rotorid.reference.exudyn_model import _build
+from rotorid.reference.aero_loads import (
+    consistent_nodal_forces,
+    evaluate_aero,
+    gauss_stations,
+    interpolate_stations,
+    is_forward_flight,
+)
+from rotorid.reference.exudyn_model import NodeStates, _build
 from rotorid.reference.frames import euler_parameters_to_matrix
-from rotorid.spec import ReferenceSpec, RotorSpec
+from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec
 
 __all__ = ["reference_modes"]
 
@@ -122,10 +137,62 @@ def _generator(index_ep: np.ndarray, n2: int) -> np.ndarray:
     return K
 
 
+class _BladeAero:
+    """Strip loads of one reference blade as ODE2 forces, and their Jacobians."""
+
+    def __init__(self, mbs, rotor: RotorSpec, n_blades: int, aero: AeroSpec,
+                 reference: ReferenceSpec, blade, node_s: np.ndarray, n2: int):
+        self.rotor, self.aero, self.n_blades, self.n2 = rotor, aero, n_blades, n2
+        self.states = NodeStates.build(mbs, blade.nodes)
+        self.stations = gauss_stations(node_s, reference.aero_gauss_points, node_s,
+                                       lambda s: rotor.blade.at("chord", s))
+        self.n_nodes = len(node_s)
+
+    def _kinematics(self, q: np.ndarray, v: np.ndarray):
+        _, rot, vel = self.states.evaluate(q, v)
+        return interpolate_stations(self.stations, vel[None], rot[None])
+
+    def forces(self, q: np.ndarray, v: np.ndarray, lambda_i: float) -> np.ndarray:
+        """Nodal aerodynamic forces on the ODE2 coordinates, shape (n2,), N."""
+        v_st, r_st = self._kinematics(q, v)
+        st = evaluate_aero(self.rotor, self.aero, self.stations, v_st, r_st, 1.0, lambda_i,
+                           0.0, solve_inflow=False, lambda_fixed=lambda_i)
+        out = np.zeros(self.n2)
+        out[self.states.index[:, :3]] = consistent_nodal_forces(self.stations, st.force,
+                                                                self.n_nodes)[0]
+        return out
+
+    def inflow(self, q: np.ndarray, v: np.ndarray, lambda_guess: float) -> float:
+        """Uniform inflow of the rotor whose blades all move as this one (hover)."""
+        v_st, r_st = self._kinematics(q, v)
+        # the other blades are this one turned about the shaft: the same vertical force
+        nb = self.n_blades
+        st = evaluate_aero(self.rotor, self.aero, self.stations, np.repeat(v_st, nb, axis=0),
+                           np.repeat(r_st, nb, axis=0), 1.0, lambda_guess, 0.0)
+        assert st.inflow is not None
+        return float(st.inflow.lambda_i)
+
+    def jacobians(self, q: np.ndarray, v: np.ndarray, lambda_i: float, columns: np.ndarray,
+                  h_q: float = 1e-7, h_v: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """``(dF/dq, dF/dq')``, shape (n2, n2) each, by central differences."""
+        Fq, Fv = np.zeros((self.n2, self.n2)), np.zeros((self.n2, self.n2))
+        for j in columns:
+            for x, J, h in ((q, Fq, h_q), (v, Fv, h_v)):
+                xp, xm = x.copy(), x.copy()
+                xp[j] += h
+                xm[j] -= h
+                args_p = (xp, v) if x is q else (q, xp)
+                args_m = (xm, v) if x is q else (q, xm)
+                J[:, j] = (self.forces(*args_p, lambda_i) - self.forces(*args_m, lambda_i)) / (
+                    2.0 * h)
+        return Fq, Fv
+
+
 def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool = False,
-                    omega: float | None = None, n_modes: int | None = None,
-                    nodes_per_blade: int | None = None, newton_tolerance: float = 1e-9,
-                    max_iterations: int = 30) -> Modes:
+                    aero: AeroSpec | None = None, omega: float | None = None,
+                    n_modes: int | None = None, nodes_per_blade: int | None = None,
+                    newton_tolerance: float = 1e-9, max_iterations: int = 30,
+                    inflow_iterations: int = 30) -> Modes:
     """Modes of one reference blade (Exudyn beams) about its steady rotating state.
 
     Parameters
@@ -136,6 +203,9 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
         not used: modes do not depend on the sensors).
     gravity : bool
         Include gravity (full ``g``) in the steady state.
+    aero : AeroSpec, optional
+        Include the quasi-steady strip aerodynamics (hover only) at the steady uniform
+        inflow, held in the perturbation (module notes).
     omega : float, rad/s, optional
         Rotor speed (default ``rotor.omega``).
     n_modes : int, optional
@@ -144,6 +214,9 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
     newton_tolerance : float
         On the largest coordinate update, m or 1 (Euler parameters).
     max_iterations : int
+        Newton iterations per solve.
+    inflow_iterations : int
+        Outer iterations of the steady inflow (with ``aero``).
 
     Returns
     -------
@@ -153,12 +226,20 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
     Raises
     ------
     RuntimeError
-        When the steady state does not converge.
+        When the steady state (or, with ``aero``, its inflow) does not converge.
+    ValueError
+        With ``aero`` in forward flight (periodic coefficients: not an eigenproblem).
     """
     exudyn = chain.import_exudyn()
     ii = exudyn.itemInterface
     if omega is not None:
         rotor = replace(rotor, omega=float(omega))
+    if aero is not None and is_forward_flight(rotor, aero):
+        raise ValueError("reference_modes: aerodynamics in forward flight give periodic "
+                         "coefficients (Floquet analysis), not a hover eigenproblem")
+    if aero is not None and rotor.omega <= 0.0:
+        aero = None  # no rotation, no strip loads (the momentum inflow is undefined)
+    n_blades = rotor.n_blades
     rotor = replace(rotor, n_blades=1)
     n_nodes = nodes_per_blade or reference.nodes_per_blade
     reference = replace(reference, prestressed_start=True)
@@ -189,6 +270,9 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
     hold = np.zeros((6, n2))
     hold[np.arange(6), hub_idx] = 1.0
     lam = np.zeros(ev.nae)
+    blade_aero = (_BladeAero(mbs, rotor, n_blades, aero, reference, blades[0], node_s, n2)
+                  if aero is not None else None)
+    inflow = {"lambda": 0.0}
 
     def state(qc):
         tot = ref_q + qc
@@ -202,7 +286,10 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
         ev.set(qc, v, lm)
         M = ev.mass()
         CqT, g = ev.constraint_jacobian()
-        return M @ a - ev.rhs() + CqT @ lm, g, M, CqT
+        f = ev.rhs()
+        if blade_aero is not None:
+            f = f + blade_aero.forces(qc, v, inflow["lambda"])
+        return M @ a - f + CqT @ lm, g, M, CqT
 
     moving = np.setdiff1d(np.arange(n2), hub_idx)
 
@@ -211,6 +298,9 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
         R, g, M0, CqT = residual(qc, lm)
         K0, D0 = ev.jacobians()
         _, v0, a0 = state(qc)
+        if blade_aero is not None:
+            Fq, Fv = blade_aero.jacobians(qc, v0, inflow["lambda"], moving)
+            K0, D0 = K0 - Fq, D0 - Fv
         # state dependence of M(w) a_0 and of C_q(w)^T lambda_0: central differences
         dMa = np.zeros((n2, n2))
         dCl = np.zeros((n2, n2))
@@ -236,28 +326,42 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
         rank = int(np.sum(sv > 1e-10 * sv[0]))
         return vt[rank:].T
 
-    # Newton on the null-space projection of the rotating-frame residual; the multipliers
-    # follow from the constraint directions, C_q^T lambda = -(M a - f)
-    residual_norm = np.inf
-    for _ in range(max_iterations):
-        R, g, CqT, Mr, Cr, Kr = rotating_matrices(q, lam)
-        N = null_space(CqT)
-        R_free = R - CqT @ lam
-        lam = np.linalg.lstsq(CqT, -R_free, rcond=None)[0]
-        R = R_free + CqT @ lam
-        residual_norm = float(np.max(np.abs(N.T @ R)))
-        dq = -N @ np.linalg.solve(N.T @ Kr @ N, N.T @ R)
-        if np.max(np.abs(dq)) <= newton_tolerance:
-            break
-        q = q + dq
-        # back onto the constraints (the Euler-parameter norms; the joints are linear in
-        # the updates to first order): normalise each node's parameters
-        for idx in index_ep:
-            p = ref_q[idx[3:]] + q[idx[3:]]
-            q[idx[3:]] = p / np.linalg.norm(p) - ref_q[idx[3:]]
-    else:
+    def newton(q, lam):
+        """Newton on the null-space projection of the rotating-frame residual; the
+        multipliers follow from the constraint directions, C_q^T lambda = -(M a - f)."""
+        for _ in range(max_iterations):
+            R, g, CqT, Mr, Cr, Kr = rotating_matrices(q, lam)
+            N = null_space(CqT)
+            R_free = R - CqT @ lam
+            lam = np.linalg.lstsq(CqT, -R_free, rcond=None)[0]
+            R = R_free + CqT @ lam
+            residual_norm = float(np.max(np.abs(N.T @ R)))
+            dq = -N @ np.linalg.solve(N.T @ Kr @ N, N.T @ R)
+            if np.max(np.abs(dq)) <= newton_tolerance:
+                return q, lam, residual_norm
+            q = q + dq
+            # back onto the constraints (the Euler-parameter norms; the joints are linear
+            # in the updates to first order): normalise each node's parameters
+            for idx in index_ep:
+                p = ref_q[idx[3:]] + q[idx[3:]]
+                q[idx[3:]] = p / np.linalg.norm(p) - ref_q[idx[3:]]
         raise RuntimeError(f"the reference's steady rotating state did not converge in "
                            f"{max_iterations} Newton iterations (omega = {omega_:.4g} rad/s)")
+
+    q, lam, residual_norm = newton(q, lam)
+    if blade_aero is not None:
+        # the steady inflow: a fixed point of the momentum balance on the steady thrust
+        for _ in range(inflow_iterations):
+            _, v0, _ = state(q)
+            new = blade_aero.inflow(q, v0, inflow["lambda"])
+            done = abs(new - inflow["lambda"]) <= max(aero.inflow_tolerance, 1e-12)
+            inflow["lambda"] = new
+            q, lam, residual_norm = newton(q, lam)
+            if done:
+                break
+        else:
+            raise RuntimeError("the steady inflow of the reference did not converge in "
+                               f"{inflow_iterations} iterations")
     R, g, CqT, Mr, Cr, Kr = rotating_matrices(q, lam)
     N = null_space(CqT)
     lam_m, Xr = solve_quadratic_modes(N.T @ Mr @ N, N.T @ Cr @ N, N.T @ Kr @ N)

@@ -40,12 +40,11 @@ from rotorid.reference.aero_loads import (
     hub_coefficients,
     is_forward_flight,
 )
-from rotorid.reference.controls import PitchControl, needs_pitch_control
+from rotorid.reference.controls import applied_controls, pitch_control
 from rotorid.reference.exudyn_model import (
     LoadCase,
     NodeStates,
     Progress,
-    _applied_controls,
     _hinge_angles,
     _settings,
 )
@@ -308,18 +307,10 @@ def simulate_segment_reference(
         lift[k], drag[k], thrust[k], lam_hist[k] = st.lift, st.drag, st.thrust, st.lambda_i
         return st
 
-    control = None
-    if needs_pitch_control(rotor):
-        flap = [i for i, h in enumerate(rotor.hinges) if h.kind == "flap"]
-
-        def flap_angles(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-            if not flap:
-                return np.zeros(rotor.n_blades)
-            return _hinge_angles(rotor, blades, hub_states, blade_states, q[None],
-                                 v[None])[0, :, flap[0]]
-
-        control = PitchControl(rotor, aero, sim, pitch_markers, flap_angles, thrust,
-                               lambda: float(state["lambda"]))
+    control = pitch_control(
+        rotor, aero, sim, pitch_markers,
+        lambda q, v: _hinge_angles(rotor, blades, hub_states, blade_states, q[None], v[None])[0],
+        thrust, lambda: float(state["lambda"]))
 
     q_hist, v_hist, _, wall = solve_with_step_loads(
         mbs, _settings(exudyn, ReferenceSpec(spectral_radius=spectral_radius), sim), rotor,
@@ -333,7 +324,7 @@ def simulate_segment_reference(
     pos, vel, rot = pos.reshape(shape + (3,)), vel.reshape(shape + (3,)), rot.reshape(shape + (3, 3))
     tip = pos[:, :, -1] + 0.5 * seg * rot[:, :, -1, :, 0]
     psi = rotor.omega * time[:, None] + 2.0 * np.pi * np.arange(rotor.n_blades) / rotor.n_blades
-    controls, pitch = _applied_controls(rotor, control, n)
+    controls, pitch = applied_controls(rotor, control, n)
     return SegmentResult(
         time=time,
         load_case=load_case,

@@ -94,7 +94,8 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
         om = float(r) * 2.0 * np.pi / 60.0
         return {
             "reference": reference_modes(problem.rotor, problem.reference, gravity=gravity,
-                                         omega=om, n_modes=n_modes),
+                                         aero=aero if om > 0 else None, omega=om,
+                                         n_modes=n_modes),
             "user_model": user_model_modes(problem.rotor, problem.user_model, gravity=gravity,
                                            aero=aero if om > 0 else None, omega=om,
                                            n_modes=n_modes),

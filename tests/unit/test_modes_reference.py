@@ -38,19 +38,43 @@ def _cantilever(paper, **blade_values):
 
 
 @pytest.mark.parametrize("lam", [0.0, 12.0])
-def test_rotating_cantilever_against_wright_table(paper, lam):
+def test_rotating_cantilever_against_wright_table_at_the_default_nodes(paper, lam):
+    from rotorid.config import ReferenceConfig
+
+    # Wright's beam: Euler-Bernoulli, inextensible, no section inertia; flap and lag alike
+    # (EIzz = EIyy), so that omega_lag^2 = omega_flap^2 - Omega^2 (no Coriolis coupling
+    # with the axial modes at 100 x EA)
+    b = paper.rotor.blade
+    ix = float(b.inertia_x[0])
+    rotor, scale = _cantilever(paper, EA=100 * float(b.EA[0]), EIzz=float(b.EIyy[0]),
+                               inertia_x=1e-3 * ix, inertia_y=1e-3 * ix, inertia_z=1e-3 * ix)
+    nodes = ReferenceConfig().nodes_per_blade
+    omega = lam / scale
+    m = reference_modes(rotor, dataclasses.replace(paper.reference, nodes_per_blade=nodes),
+                        omega=omega, n_modes=6)
+    for k in (1, 2):
+        w = WRIGHT[lam][k - 1]
+        # 0.5 %: the bound on the reference at its default mesh (measured at 25
+        # nodes: flap 1 +0.01 %, +0.03 %; flap 2 +0.35 %, +0.29 %; converging in h^2 from
+        # above, linear beam elements; 5 nodes: flap 2 +16.5 %)
+        np.testing.assert_allclose(2 * np.pi * m.hz(f"flap{k}") * scale, w, rtol=5e-3, atol=0)
+        w_lag = np.sqrt(w**2 - lam**2)
+        np.testing.assert_allclose(2 * np.pi * m.hz(f"lag{k}") * scale, w_lag, rtol=5e-3,
+                                   atol=0)
+    # the steady state's residual: round-off of the 100 x EA axial forces (0.3 N at
+    # lambda 12), far below the root tension m Omega^2 L^2 / 2
+    tension = float(b.mass_per_length[0]) * omega**2 * b.length**2 / 2
+    assert m.residual < 1e-3 * max(tension, 1e3)
+
+
+def test_seed_mesh_second_flap_is_too_stiff(paper):
+    # the seed's 5 nodes (4 linear elements): the second flap mode 16.5 % above the table,
+    # the reason for the default of 25 (docs/modes.md); the first within 1 %
     rotor, scale = _cantilever(paper)
-    m9 = reference_modes(rotor, paper.reference, omega=lam / scale, n_modes=6,
-                         nodes_per_blade=9)
-    # first flap within 0.5 % at 9 nodes (measured +0.18 % at 0, +0.42 % at 12; 5 nodes,
-    # the seed's mesh: +0.7 %, +1.6 %; docs/results.md)
-    np.testing.assert_allclose(2 * np.pi * m9.hz("flap1") * scale, WRIGHT[lam][0],
-                               rtol=5e-3, atol=0)
-    # the second flap converges from above (linear beam elements): within 4 % at 9 nodes
-    # (measured +3.8 %, +3.1 %)
-    f2 = 2 * np.pi * m9.hz("flap2") * scale
-    assert WRIGHT[lam][1] < f2 < 1.04 * WRIGHT[lam][1]
-    assert m9.residual < 1e-3
+    m5 = reference_modes(rotor, paper.reference, omega=0.0, n_modes=6, nodes_per_blade=5)
+    np.testing.assert_allclose(2 * np.pi * m5.hz("flap1") * scale, WRIGHT[0.0][0], rtol=1e-2,
+                               atol=0)
+    assert 1.15 * WRIGHT[0.0][1] < 2 * np.pi * m5.hz("flap2") * scale < 1.18 * WRIGHT[0.0][1]
 
 
 def test_lag_is_flap_minus_spin_softening(paper):
