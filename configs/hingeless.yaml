@@ -123,3 +123,6 @@ report:
 output:                    # what the artefacts keep (docs/artefacts.md, "Store")
   store: full              # full | summary
   float32: false           # time histories as 32-bit floats
+
+modes:
+  reference_nodes: 25      # the converged beam beside the seed's 5 nodes (docs/modes.md)

@@ -556,7 +556,13 @@ def modes_cmd(
     quiet: QuietOpt = False,
 ) -> None:
     """Modal analysis of both models against rotor speed (fan diagram data, modes.h5)."""
-    from rotorid.stages.modes import modes_stage, operating_table, parse_rpm_range, read_operating
+    from rotorid.stages.modes import (
+        converged_column,
+        modes_stage,
+        operating_table,
+        parse_rpm_range,
+        read_operating,
+    )
 
     try:
         rng = parse_rpm_range(rpm_range) if rpm_range is not None else None
@@ -564,15 +570,25 @@ def modes_cmd(
         raise _error(str(err), 2) from None
     ctx = _context(config, workdir, force, quiet)
     out = _guard(lambda: modes_stage(ctx, rng), ctx)
-    rows = _guard(lambda: operating_table(read_operating(out.path)), lock=False)
+    op = _guard(lambda: read_operating(out.path), lock=False)
+    rows = operating_table(op)
+    conv = converged_column(op, rows)
+    converged = ("" if conv is None else
+                 f", converged reference {ctx.config.modes.reference_nodes} nodes")
     table = Table(title=f"Modes at {ctx.config.flight.rotor_speed_rpm:g} rpm "
                         f"(reference {ctx.problem.reference.nodes_per_blade} nodes, user model "
-                        f"{ctx.problem.user_model.bodies_per_blade} bodies)")
-    for col in ("mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
-                "difference %"):
+                        f"{ctx.problem.user_model.bodies_per_blade} bodies{converged})")
+    cols = ["mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
+            "difference %"]
+    if conv is not None:
+        # the configured reference's discretisation error, against the converged beam
+        cols += ["converged Hz", "reference error %"]
+    for col in cols:
         table.add_column(col, justify="left" if col == "mode" else "right")
-    for lab, f, pr, fu, zu, d in rows:
-        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}")
+    for i, (lab, f, pr, fu, zu, d) in enumerate(rows):
+        extra = [] if conv is None else [f"{conv[i][0]:.4g}", f"{conv[i][1]:+.2f}"]
+        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}",
+                      *extra)
     results.print(table)
     results.print(Text.assemble("modes: ", (str(out.path), "bold")))
 

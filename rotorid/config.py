@@ -599,6 +599,11 @@ class ModesConfig(_Section):
     aerodynamics: bool = Field(
         default=False, description="Include the quasi-steady strip aerodynamics at the "
         "solved uniform inflow in both models' linearisations (hover only).")
+    reference_nodes: int | None = Field(
+        default=None, ge=2, le=65,
+        description="Also linearise the reference at this many uniform beam nodes (a "
+        "converged beam beside the configured reference_model.nodes_per_blade, e.g. 25), "
+        "stored as modes.h5 group reference_converged, -; unset: the configured mesh only.")
 
     @model_validator(mode="after")
     def _range(self) -> ModesConfig:

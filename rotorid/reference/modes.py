@@ -72,6 +72,11 @@ from rotorid.spec import AeroSpec, ReferenceSpec, RotorSpec
 
 __all__ = ["reference_modes"]
 
+#: Modified-Newton iterations of the steady state between refreshes of its Jacobian.
+_JACOBIAN_REFRESH = 8
+#: Largest Newton step (m, or 1 for Euler parameters) taken with a frozen Jacobian.
+_FREEZE_STEP = 1e-4
+
 class _Evaluator:
     """Exudyn evaluations at a state we set (Current configuration)."""
 
@@ -191,7 +196,7 @@ class _BladeAero:
 def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool = False,
                     aero: AeroSpec | None = None, omega: float | None = None,
                     n_modes: int | None = None, nodes_per_blade: int | None = None,
-                    newton_tolerance: float = 1e-9, max_iterations: int = 30,
+                    newton_tolerance: float = 1e-9, max_iterations: int = 60,
                     inflow_iterations: int = 30) -> Modes:
     """Modes of one reference blade (Exudyn beams) about its steady rotating state.
 
@@ -326,19 +331,32 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
         rank = int(np.sum(sv > 1e-10 * sv[0]))
         return vt[rank:].T
 
-    def newton(q, lam):
+    def newton(q, lam, jacobian=None):
         """Newton on the null-space projection of the rotating-frame residual; the
-        multipliers follow from the constraint directions, C_q^T lambda = -(M a - f)."""
+        multipliers follow from the constraint directions, C_q^T lambda = -(M a - f).
+
+        The stiffness ``K_r`` (finite differences of Exudyn's mass matrix, constraint
+        Jacobian and the strip loads: the costly part) is frozen over
+        ``_JACOBIAN_REFRESH`` iterations (modified Newton); returns it with the state."""
+        Kr, step, frozen = jacobian, np.inf, 0
         for _ in range(max_iterations):
-            R, g, CqT, Mr, Cr, Kr = rotating_matrices(q, lam)
+            # full Newton while far (the articulated blade's coning and lag move the
+            # Jacobian), frozen once the steps are small
+            if Kr is None or step > _FREEZE_STEP or frozen == _JACOBIAN_REFRESH:
+                frozen = 0
+                R, g, CqT, Mr, Cr, Kr = rotating_matrices(q, lam)
+            else:
+                frozen += 1
+                R, g, _, CqT = residual(q, lam)
             N = null_space(CqT)
             R_free = R - CqT @ lam
             lam = np.linalg.lstsq(CqT, -R_free, rcond=None)[0]
             R = R_free + CqT @ lam
             residual_norm = float(np.max(np.abs(N.T @ R)))
             dq = -N @ np.linalg.solve(N.T @ Kr @ N, N.T @ R)
-            if np.max(np.abs(dq)) <= newton_tolerance:
-                return q, lam, residual_norm
+            step = float(np.max(np.abs(dq)))
+            if step <= newton_tolerance:
+                return q, lam, residual_norm, Kr
             q = q + dq
             # back onto the constraints (the Euler-parameter norms; the joints are linear
             # in the updates to first order): normalise each node's parameters
@@ -348,7 +366,7 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
         raise RuntimeError(f"the reference's steady rotating state did not converge in "
                            f"{max_iterations} Newton iterations (omega = {omega_:.4g} rad/s)")
 
-    q, lam, residual_norm = newton(q, lam)
+    q, lam, residual_norm, Kr = newton(q, lam)
     if blade_aero is not None:
         # the steady inflow: a fixed point of the momentum balance on the steady thrust
         for _ in range(inflow_iterations):
@@ -356,7 +374,7 @@ def reference_modes(rotor: RotorSpec, reference: ReferenceSpec, *, gravity: bool
             new = blade_aero.inflow(q, v0, inflow["lambda"])
             done = abs(new - inflow["lambda"]) <= max(aero.inflow_tolerance, 1e-12)
             inflow["lambda"] = new
-            q, lam, residual_norm = newton(q, lam)
+            q, lam, residual_norm, Kr = newton(q, lam, Kr)
             if done:
                 break
         else:

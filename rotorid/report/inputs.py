@@ -28,7 +28,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "simulate-user-model": 4,
     "estimate": 6,
     "reconstruct-lift": 6,
-    "modes": 1,
+    "modes": 2,
 }
 
 REFERENCE_FILE = "reference.h5"

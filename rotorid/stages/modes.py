@@ -19,11 +19,14 @@ from rotorid.modal import MODE_FAMILIES, Modes
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 from rotorid.stages.coords import coord
 
-#: 1: first layout (issue 17).
-SCHEMA_VERSION = 1
+#: 1: first layout (issue 17). 2: the optional ``reference_converged`` group
+#: (``modes.reference_nodes``); the reference linearised with aerodynamics too.
+SCHEMA_VERSION = 2
 OUTPUT = "modes.h5"
 #: The models, in the artefact's ``model`` order.
 MODELS = ("reference", "user_model")
+#: The reference at ``modes.reference_nodes`` beam nodes (present when that is set).
+CONVERGED = "reference_converged"
 _COMPONENTS = ("flap", "lag", "torsion", "axial")
 
 
@@ -35,7 +38,8 @@ class ModeSweep:
     ----------
     rpm : ndarray, shape (n_speeds,), rpm
     sweep : dict of str to list of Modes
-        Per model (:data:`MODELS`), the modes at each speed.
+        Per model (:data:`MODELS`, and :data:`CONVERGED` when asked for), the modes at
+        each speed.
     operating : dict of str to Modes
         Per model, at ``flight.rotor_speed_rpm``.
     operating_rpm : float
@@ -83,8 +87,10 @@ def parse_rpm_range(text: str) -> tuple[float, float, int]:
 
 
 def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bool,
-                aerodynamics: bool, operating_rpm: float) -> ModeSweep:
-    """Modes of both models at every speed ``rpm`` and at ``operating_rpm``."""
+                aerodynamics: bool, operating_rpm: float,
+                reference_nodes: int | None = None) -> ModeSweep:
+    """Modes of both models at every speed ``rpm`` and at ``operating_rpm``; with
+    ``reference_nodes``, also of the reference at that many beam nodes (:data:`CONVERGED`)."""
     from rotorid.multibody.modes import user_model_modes
     from rotorid.reference.modes import reference_modes
 
@@ -92,7 +98,7 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
 
     def both(r: float) -> dict[str, Modes]:
         om = float(r) * 2.0 * np.pi / 60.0
-        return {
+        out = {
             "reference": reference_modes(problem.rotor, problem.reference, gravity=gravity,
                                          aero=aero if om > 0 else None, omega=om,
                                          n_modes=n_modes),
@@ -100,11 +106,17 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
                                            aero=aero if om > 0 else None, omega=om,
                                            n_modes=n_modes),
         }
+        if reference_nodes is not None:
+            out[CONVERGED] = reference_modes(problem.rotor, problem.reference, gravity=gravity,
+                                             aero=aero if om > 0 else None, omega=om,
+                                             n_modes=n_modes, nodes_per_blade=reference_nodes)
+        return out
 
     per = [both(r) for r in rpm]
+    models = (*MODELS, CONVERGED) if reference_nodes is not None else MODELS
     return ModeSweep(
         rpm=np.asarray(rpm, dtype=float),
-        sweep={m: [p[m] for p in per] for m in MODELS},
+        sweep={m: [p[m] for p in per] for m in models},
         operating=both(operating_rpm),
         operating_rpm=float(operating_rpm),
     )
@@ -164,7 +176,8 @@ def _operating_tree(m: Modes, model: str, n: int) -> dict[str, Any]:
 def modes_datasets(res: ModeSweep, n_modes: int) -> dict[str, Any]:
     """The dataset tree of ``modes.h5``."""
     n = n_modes
-    n_op = max(len(res.operating[m].labels) for m in MODELS)
+    models = [m for m in (*MODELS, CONVERGED) if m in res.sweep]
+    n_op = max(len(res.operating[m].labels) for m in models)
     tree: dict[str, Any] = {
         "rpm": coord("rpm", res.rpm, "1/min", "rotor speed"),
         "rotor_speed": (res.rpm * 2.0 * np.pi / 60.0, "rad/s", ("rpm",)),
@@ -177,7 +190,7 @@ def modes_datasets(res: ModeSweep, n_modes: int) -> dict[str, Any]:
         "component": coord("component", np.array(_COMPONENTS), None,
                            "mode-shape component"),
     }
-    for m in MODELS:
+    for m in models:
         tree[m] = _model_tree(res.sweep[m], n)
         tree[m]["operating"] = _operating_tree(res.operating[m], m, n)
     return tree
@@ -186,14 +199,37 @@ def modes_datasets(res: ModeSweep, n_modes: int) -> dict[str, Any]:
 def read_operating(path: Any) -> dict[str, dict[str, np.ndarray]]:
     """The config-speed modes of both models from ``modes.h5`` (verified).
 
-    Returns ``{model: {"label", "natural_frequency", "damping_ratio", "per_rev"}}``.
+    Returns ``{model: {"label", "natural_frequency", "damping_ratio", "per_rev"}}``, with
+    :data:`CONVERGED` when the file has it.
     """
     from rotorid.artefacts import read_datasets
 
     keys = ("label", "natural_frequency", "damping_ratio", "per_rev")
-    names = [f"{m}/operating/{k}" for m in MODELS for k in keys]
-    d = read_datasets(path, "modes", SCHEMA_VERSION, names)
-    return {m: {k: d[f"{m}/operating/{k}"] for k in keys} for m in MODELS}
+    d = read_datasets(path, "modes", SCHEMA_VERSION)
+    models = [m for m in (*MODELS, CONVERGED) if f"{m}/operating/label" in d]
+    missing = [m for m in MODELS if m not in models]
+    if missing:
+        from rotorid.artefacts import ArtefactError
+
+        raise ArtefactError(f"{path}: group {missing[0]!r} missing; rerun `rotorid modes "
+                            "--force`")
+    return {m: {k: d[f"{m}/operating/{k}"] for k in keys} for m in models}
+
+
+def converged_column(op: dict[str, dict[str, np.ndarray]],
+                     rows: Sequence[tuple]) -> list[tuple[float, float]] | None:
+    """For the rows of :func:`operating_table`, ``(converged reference Hz, configured
+    reference's difference from it %)``; None without :data:`CONVERGED`."""
+    if CONVERGED not in op:
+        return None
+    c = op[CONVERGED]
+    hz = {str(lab): float(f) for lab, f in zip(c["label"], c["natural_frequency"],
+                                                strict=True)}
+    out = []
+    for row in rows:
+        fc = hz.get(row[0], float("nan"))
+        out.append((fc, 100.0 * (row[1] / fc - 1.0)))
+    return out
 
 
 def operating_table(op: dict[str, dict[str, np.ndarray]], n: int = 6
@@ -241,11 +277,14 @@ def modes_stage(ctx: StageContext,
         m = cfg.modes
         res = sweep_modes(pb, rpm, n_modes=m.n_modes, gravity=m.gravity,
                           aerodynamics=m.aerodynamics,
-                          operating_rpm=cfg.flight.rotor_speed_rpm)
+                          operating_rpm=cfg.flight.rotor_speed_rpm,
+                          reference_nodes=m.reference_nodes)
         attrs = {"operating_rpm": res.operating_rpm, "gravity": m.gravity,
                  "aerodynamics": m.aerodynamics,
                  "user_model_bodies": pb.user_model.bodies_per_blade,
                  "reference_nodes": pb.reference.nodes_per_blade}
+        if m.reference_nodes is not None:
+            attrs["reference_converged_nodes"] = m.reference_nodes
         return modes_datasets(res, m.n_modes), attrs
 
     ctx_eff = ctx

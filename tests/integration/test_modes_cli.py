@@ -15,11 +15,17 @@ runner = CliRunner()
 
 
 def test_modes_writes_a_cached_artefact_and_prints_the_table(tmp_path):
-    cfg = str(ROOT / "configs" / "hingeless.yaml")
+    # the hingeless config with a smaller converged reference than its 25 nodes (test time)
+    text = (ROOT / "configs" / "hingeless.yaml").read_text()
+    assert "reference_nodes: 25" in text
+    cfg = str(tmp_path / "hingeless9.yaml")
+    (tmp_path / "hingeless9.yaml").write_text(text.replace("reference_nodes: 25",
+                                                           "reference_nodes: 9"))
     args = ["modes", "--config", cfg, "--workdir", str(tmp_path), "--rpm-range", "0:60:3"]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
     assert "flap1" in res.stdout and "lag1" in res.stdout
+    assert "converged reference 9 nodes" in res.stdout
     path = tmp_path / "modes.h5"
     from rotorid.artefacts import read_datasets
     from rotorid.stages.modes import SCHEMA_VERSION
@@ -32,6 +38,17 @@ def test_modes_writes_a_cached_artefact_and_prints_the_table(tmp_path):
     lab = d["user_model/label"]
     flap1 = [f[i][list(lab[i]).index("flap1")] for i in range(3)]
     assert flap1[0] < flap1[1] < flap1[2]
+    # the converged reference beside the configured one: its second flap mode lower (the
+    # linear beam elements converge from above), the first within 1 %
+    op = {m: (list(d[f"{m}/operating/label"]), d[f"{m}/operating/natural_frequency"])
+          for m in ("reference", "reference_converged")}
+    hz = {m: {k: f[lab.index(k)] for k in ("flap1", "flap2")} for m, (lab, f) in op.items()}
+    assert hz["reference_converged"]["flap2"] < 0.95 * hz["reference"]["flap2"]
+    np.testing.assert_allclose(hz["reference_converged"]["flap1"], hz["reference"]["flap1"],
+                               rtol=1e-2)
+    from rotorid.artefacts import read_provenance
+
+    assert read_provenance(path, "modes", SCHEMA_VERSION).extra["reference_converged_nodes"] == 9
     with h5py.File(path, "r") as fh:  # netCDF dimensions are attached
         ds = fh["reference/natural_frequency"]
         assert [dim[0].name.rsplit("/", 1)[-1] for dim in ds.dims] == ["rpm", "mode"]
