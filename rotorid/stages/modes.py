@@ -93,6 +93,7 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
     ``reference_nodes``, also of the reference at that many beam nodes (:data:`CONVERGED`)."""
     from rotorid.multibody.modes import user_model_modes
     from rotorid.reference.modes import reference_modes
+    from rotorid.spec import user_aero
 
     aero = problem.aero if aerodynamics else None
 
@@ -103,7 +104,9 @@ def sweep_modes(problem: Any, rpm: Sequence[float], *, n_modes: int, gravity: bo
                                          aero=aero if om > 0 else None, omega=om,
                                          n_modes=n_modes),
             "user_model": user_model_modes(problem.rotor, problem.user_model, gravity=gravity,
-                                           aero=aero if om > 0 else None, omega=om,
+                                           aero=(user_aero(aero, problem.user_model.parameter_scale)
+                                                 if om > 0 and aero is not None else None),
+                                           omega=om,
                                            n_modes=n_modes),
         }
         if reference_nodes is not None:
