@@ -40,7 +40,7 @@ aero:
 
 reference_model:
   engine: exudyn
-  nodes_per_blade: 5       # as the seed's MBDyn model
+  nodes_per_blade: 5       # the seed's MBDyn mesh (default 25: flap 2 converged, docs/modes.md)
   aero_gauss_points: 4
   spectral_radius: 0.8
 
@@ -123,3 +123,6 @@ report:
 output:                    # what the artefacts keep (docs/artefacts.md, "Store")
   store: full              # full | summary
   float32: false           # time histories as 32-bit floats
+
+modes:
+  reference_nodes: 25      # the converged beam beside the seed's 5 nodes (docs/modes.md)

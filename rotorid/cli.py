@@ -425,6 +425,11 @@ def estimate_cmd(
     from rotorid.stages.estimate import estimate_stage
 
     ctx = _context(config, workdir, force, quiet)
+    if smooth and ctx.config.filter.input_model == "harmonic":
+        from rotorid.config import HARMONIC_SMOOTHER_REASON, ConfigError
+
+        _guard(lambda: _raise(ConfigError(ctx.config_path, [
+            ("filter.smoother", "true (--smooth)", HARMONIC_SMOOTHER_REASON)])))
     if smooth and not ctx.config.filter.smoother:
         # the switch enters the config (and so the estimate's cache key and provenance)
         cfg = ctx.config.model_copy(
@@ -433,6 +438,11 @@ def estimate_cmd(
     if measurements is not None:
         _check_input_file(measurements)
     _guard(lambda: estimate_stage(ctx, layout, measurements), ctx)
+
+
+def _raise(err: Exception) -> None:
+    """Raise ``err`` (inside :func:`_guard`, which renders it)."""
+    raise err
 
 
 def _check_input_file(path: Path) -> None:
@@ -484,6 +494,7 @@ def measurements_export(
     own signals, and with it the estimate equals the one from reference.h5.
     """
     from rotorid.measurements import write_measurement_csv
+    from rotorid.spec import rotor_out_of_hover
     from rotorid.stages.estimate import read_measurements
     from rotorid.stages.reference import OUTPUT
 
@@ -504,13 +515,24 @@ def measurements_export(
             lay = pb.layout(layout)
             names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
         values = read_measurements(src, names)
+        # forward flight: the recorded pitch controls go with the channels (known inputs)
+        ctrl = None
+        if rotor_out_of_hover(pb.rotor):
+            from rotorid.measurements import CONTROL_SIGNALS
+            from rotorid.stages.estimate import read_controls
+
+            ctrl = dict(zip(CONTROL_SIGNALS, read_controls(src).T, strict=True))
         if output.suffix.lower() in (".h5", ".hdf5"):
             from rotorid.measurements import write_measurement_h5
 
-            write_measurement_h5(output, pb.simulation.time, names, values)
+            write_measurement_h5(output, pb.simulation.time, names, values, hub=ctrl)
         else:
             units = {s.channel_name(b): s.units for lay in pb.layouts for s in lay.sensors
                      for b in range(pb.rotor.n_blades)}
+            if ctrl is not None:
+                units.update(dict.fromkeys(ctrl, "rad"))
+                values = np.hstack([values, np.stack(list(ctrl.values()), axis=1)])
+                names = [*names, *ctrl]
             write_measurement_csv(
                 output, pb.simulation.time, names, values,
                 comment=f"rotorid {__version__}: measured channels of {src.name} (config "
@@ -518,8 +540,10 @@ def measurements_export(
                         "time step, empty = dropped sample\nunits: "
                         + ",".join(["s", *(units.get(n, "?") for n in names)]),
             )
-        ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),
-                       values.shape[0]))
+        ctx.say(markup("[green]✓[/] wrote {} ({} channels{}, {} samples)", output,
+                       len(names) - (0 if ctrl is None or output.suffix.lower() in
+                                     (".h5", ".hdf5") else len(ctrl)),
+                       "" if ctrl is None else " and the pitch controls", values.shape[0]))
 
     _guard(export, ctx, lock=False)  # writes outside the work directory only
 
@@ -558,7 +582,13 @@ def modes_cmd(
     quiet: QuietOpt = False,
 ) -> None:
     """Modal analysis of both models against rotor speed (fan diagram data, modes.h5)."""
-    from rotorid.stages.modes import modes_stage, operating_table, parse_rpm_range, read_operating
+    from rotorid.stages.modes import (
+        converged_column,
+        modes_stage,
+        operating_table,
+        parse_rpm_range,
+        read_operating,
+    )
 
     try:
         rng = parse_rpm_range(rpm_range) if rpm_range is not None else None
@@ -566,15 +596,25 @@ def modes_cmd(
         raise _error(str(err), 2) from None
     ctx = _context(config, workdir, force, quiet)
     out = _guard(lambda: modes_stage(ctx, rng), ctx)
-    rows = _guard(lambda: operating_table(read_operating(out.path)), lock=False)
+    op = _guard(lambda: read_operating(out.path), lock=False)
+    rows = operating_table(op)
+    conv = converged_column(op, rows)
+    converged = ("" if conv is None else
+                 f", converged reference {ctx.config.modes.reference_nodes} nodes")
     table = Table(title=f"Modes at {ctx.config.flight.rotor_speed_rpm:g} rpm "
                         f"(reference {ctx.problem.reference.nodes_per_blade} nodes, user model "
-                        f"{ctx.problem.user_model.bodies_per_blade} bodies)")
-    for col in ("mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
-                "difference %"):
+                        f"{ctx.problem.user_model.bodies_per_blade} bodies{converged})")
+    cols = ["mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
+            "difference %"]
+    if conv is not None:
+        # the configured reference's discretisation error, against the converged beam
+        cols += ["converged Hz", "reference error %"]
+    for col in cols:
         table.add_column(col, justify="left" if col == "mode" else "right")
-    for lab, f, pr, fu, zu, d in rows:
-        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}")
+    for i, (lab, f, pr, fu, zu, d) in enumerate(rows):
+        extra = [] if conv is None else [f"{conv[i][0]:.4g}", f"{conv[i][1]:+.2f}"]
+        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}",
+                      *extra)
     results.print(table)
     results.print(Text.assemble("modes: ", (str(out.path), "bold")))
 

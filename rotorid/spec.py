@@ -24,9 +24,12 @@ Frames and sign conventions (see ``docs/model.md``)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rotorid.estimation.input_model import InputModel
 
 HingeKind = Literal["lag", "flap", "pitch"]
 Quantity = Literal["position", "velocity", "strain", "bending_moment", "acceleration"]
@@ -490,6 +493,12 @@ class FilterSpec:
         Convergence test of the steady gain (see ``docs/filter.md``).
     smoother : bool
         Also run the fixed-interval RTS smoother (:mod:`rotorid.estimation.smoother`).
+    input_model : {"random_walk", "harmonic"}
+        The unknown inputs' model (:mod:`rotorid.estimation.input_model`).
+    input_harmonics : int
+        ``H`` of the harmonic model (0 for the random walk).
+    q_input_harmonics : tuple of float, N^2
+        Random-walk variance per step of the harmonic coefficients of harmonic 0 .. H.
     """
 
     unknown_inputs: tuple[str, ...] = ("elem3", "elem4")
@@ -507,6 +516,15 @@ class FilterSpec:
     gain: str = "full"
     steady_tolerance: float = 1e-3
     smoother: bool = False
+    input_model: str = "random_walk"
+    input_harmonics: int = 0
+    q_input_harmonics: tuple[float, ...] = ()
+
+    def inputs(self) -> InputModel:
+        """The input model as :class:`rotorid.estimation.input_model.InputModel`."""
+        from rotorid.estimation.input_model import InputModel
+
+        return InputModel(self.input_model, self.input_harmonics, self.q_input_harmonics)
 
     def dummy_for(self, layout: str) -> bool:
         """True if layout ``layout`` gets the dummy measurements."""
@@ -582,6 +600,14 @@ class Problem:
                 return lay
         known = ", ".join(lay.name for lay in self.layouts) or "none"
         raise KeyError(f"unknown sensor layout {name!r}; the config defines: {known}")
+
+
+def rotor_out_of_hover(rotor: RotorSpec) -> bool:
+    """Whether the rotor itself is out of hover (advance ratio, shaft tilt, cyclic pitch or
+    trim: the ``flight.*`` features of :func:`forward_flight_features`; the inflow model is
+    the aerodynamics', which the estimator's model leaves out)."""
+    return (rotor.advance_ratio > 0.0 or rotor.shaft_tilt != 0.0 or rotor.cyclic_cos != 0.0
+            or rotor.cyclic_sin != 0.0 or rotor.trim is not None)
 
 
 def forward_flight_features(rotor: RotorSpec, aero: AeroSpec) -> tuple[tuple[str, str], ...]:
