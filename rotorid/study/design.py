@@ -208,6 +208,15 @@ def load_design(path: str | Path) -> tuple[DesignConfig, Path, Config, list[dict
     base_path = local if local.is_file() else resolve_config(design.base)
     base = load_config(base_path)
     pb = to_problem(base)
+    from rotorid.spec import forward_flight_features
+
+    # the criterion is the steady hover problem's (time-invariant in the rotating frame)
+    for field, value in forward_flight_features(pb.rotor, pb.aero):
+        raise DesignError(path, [(f"base: {field}", value, "design-sensors linearises about "
+                                  "the steady hover state: a hover base config is needed")])
+    if getattr(pb.filter, "input_model", "random_walk") != "random_walk":
+        raise DesignError(path, [("base: filter.input_model", pb.filter.input_model,
+                                  "the criterion is for random-walk inputs")])
     if design.inputs_N is not None and len(design.inputs_N) != len(pb.filter.unknown_inputs):
         raise DesignError(path, [("inputs_N", str(design.inputs_N),
                                   f"one value per unknown input "

@@ -53,6 +53,14 @@ def test_bad_design_file_exits_2_naming_the_field(tmp_path, over, field):
     assert not (tmp_path / "o").exists()
 
 
+def test_forward_flight_base_is_refused(tmp_path):
+    p = _design(tmp_path, base=str(ROOT / "configs" / "forward.yaml"))
+    res = runner.invoke(app, ["design-sensors", "--design", str(p), "-w", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    assert "flight.advance_ratio" in res.output
+    assert not (tmp_path / "o").exists()
+
+
 def test_design_then_verify_on_the_study_engine(tmp_path):
     p = _design(tmp_path)
     out = tmp_path / "out"
