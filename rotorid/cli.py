@@ -578,17 +578,17 @@ def modes_cmd(
     table = Table(title=f"Modes at {ctx.config.flight.rotor_speed_rpm:g} rpm "
                         f"(reference {ctx.problem.reference.nodes_per_blade} nodes, user model "
                         f"{ctx.problem.user_model.bodies_per_blade} bodies{converged})")
-    cols = ["mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
-            "difference %"]
+    cols = ["mode", "reference Hz", "per rev", "reference damping", "user model Hz",
+            "user-model damping", "difference %"]
     if conv is not None:
         # the configured reference's discretisation error, against the converged beam
         cols += ["converged Hz", "reference error %"]
     for col in cols:
         table.add_column(col, justify="left" if col == "mode" else "right")
-    for i, (lab, f, pr, fu, zu, d) in enumerate(rows):
+    for i, (lab, f, pr, fu, zu, d, zr) in enumerate(rows):
         extra = [] if conv is None else [f"{conv[i][0]:.4g}", f"{conv[i][1]:+.2f}"]
-        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}",
-                      *extra)
+        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{zr:.3g}", f"{fu:.4g}", f"{zu:.3g}",
+                      f"{d:+.2f}", *extra)
     results.print(table)
     results.print(Text.assemble("modes: ", (str(out.path), "bold")))
 

@@ -535,7 +535,8 @@ class ReferenceSpec:
     ----------
     engine : {"exudyn"}
     nodes_per_blade : int
-        Beam nodes per blade (5 as the seed's MBDyn model).
+        Beam nodes per blade (the config schema defaults to 25, docs/modes.md; this
+        dataclass keeps 5, the seed's MBDyn mesh, for direct constructions).
     aero_gauss_points : int
         Gauss points per beam element at which the aerodynamic loads are evaluated.
     spectral_radius : float

@@ -233,22 +233,24 @@ def converged_column(op: dict[str, dict[str, np.ndarray]],
 
 
 def operating_table(op: dict[str, dict[str, np.ndarray]], n: int = 6
-                    ) -> list[tuple[str, float, float, float, float, float]]:
+                    ) -> list[tuple[str, float, float, float, float, float, float]]:
     """The first ``n`` oscillating modes of the reference, matched by name in the user
-    model: ``(label, ref Hz, ref per rev, user-model Hz, user-model damping, diff %)``."""
+    model: ``(label, ref Hz, ref per rev, user-model Hz, user-model damping, diff %,
+    ref damping)``."""
     ref, um = op["reference"], op["user_model"]
     um_hz = {str(lab): float(f) for lab, f in zip(um["label"], um["natural_frequency"],
                                                    strict=True)}
     um_z = {str(lab): float(z) for lab, z in zip(um["label"], um["damping_ratio"],
                                                   strict=True)}
     rows = []
-    for lab, f, pr in zip(ref["label"], ref["natural_frequency"], ref["per_rev"], strict=True):
+    for lab, f, pr, z in zip(ref["label"], ref["natural_frequency"], ref["per_rev"],
+                             ref["damping_ratio"], strict=True):
         lab = str(lab)
         if "_od" in lab:
             continue
         fu = um_hz.get(lab, float("nan"))
         rows.append((lab, float(f), float(pr), fu, um_z.get(lab, float("nan")),
-                     100.0 * (fu / float(f) - 1.0)))
+                     100.0 * (fu / float(f) - 1.0), float(z)))
         if len(rows) == n:
             break
     return rows
