@@ -179,17 +179,34 @@ class _BladeAero:
 
     def jacobians(self, q: np.ndarray, v: np.ndarray, lambda_i: float, columns: np.ndarray,
                   h_q: float = 1e-7, h_v: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-        """``(dF/dq, dF/dq')``, shape (n2, n2) each, by central differences."""
+        """``(dF/dq, dF/dq')``, shape (n2, n2) each, by central differences.
+
+        A station between nodes ``e`` and ``e + 1`` sees only those two nodes and loads
+        only them, so the forces on node ``k`` depend on nodes ``k - 1 ... k + 1``: nodes
+        three apart are perturbed together (a colouring of the banded Jacobian), 3 x 7
+        perturbations whatever the mesh. ``columns``: the coordinates that move.
+        """
         Fq, Fv = np.zeros((self.n2, self.n2)), np.zeros((self.n2, self.n2))
-        for j in columns:
-            for x, J, h in ((q, Fq, h_q), (v, Fv, h_v)):
-                xp, xm = x.copy(), x.copy()
-                xp[j] += h
-                xm[j] -= h
-                args_p = (xp, v) if x is q else (q, xp)
-                args_m = (xm, v) if x is q else (q, xm)
-                J[:, j] = (self.forces(*args_p, lambda_i) - self.forces(*args_m, lambda_i)) / (
-                    2.0 * h)
+        idx = self.states.index                          # (n_nodes, 7)
+        moving = set(int(j) for j in columns)
+        n = self.n_nodes
+        for colour in range(3):
+            for c in range(idx.shape[1]):
+                nodes = [k for k in range(colour, n, 3) if int(idx[k, c]) in moving]
+                if not nodes:
+                    continue
+                cols = idx[nodes, c]
+                for x, J, h in ((q, Fq, h_q), (v, Fv, h_v)):
+                    xp, xm = x.copy(), x.copy()
+                    xp[cols] += h
+                    xm[cols] -= h
+                    args_p = (xp, v) if x is q else (q, xp)
+                    args_m = (xm, v) if x is q else (q, xm)
+                    d = (self.forces(*args_p, lambda_i) - self.forces(*args_m, lambda_i)) / (
+                        2.0 * h)
+                    for k, j in zip(nodes, cols, strict=True):
+                        rows = idx[max(k - 1, 0): k + 2, :3].ravel()
+                        J[rows, j] = d[rows]
         return Fq, Fv
 
 
