@@ -24,9 +24,12 @@ Frames and sign conventions (see ``docs/model.md``)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rotorid.estimation.input_model import InputModel
 
 HingeKind = Literal["lag", "flap", "pitch"]
 Quantity = Literal["position", "velocity", "strain", "bending_moment", "acceleration"]
@@ -286,6 +289,10 @@ class UserModelSpec:
         Apply the BDF formula to the states' components in the hub-rotating frame
         (exact for rigid rotation, same order); False is the seed's plain fixed-frame
         formula, whose numerical damping of the rotation biases the lag angle.
+    parameter_scale : tuple of (str, float)
+        Factors on the user's parameters (``user_model.parameter_scale``), applied by
+        :func:`user_rotor` and :func:`user_aero` to the user model, the filter and the lift
+        reconstruction, never to the reference.
     """
 
     bodies_per_blade: int = 4
@@ -294,6 +301,9 @@ class UserModelSpec:
     newton_tolerance: float = 1e-10
     newton_max_iterations: int = 20
     corotating_bdf: bool = True
+    #: ``(name, factor)`` of :data:`PARAMETER_SCALE_KEYS`: the user's model error
+    #: (:func:`user_rotor`, :func:`user_aero`); empty: the reference's parameters.
+    parameter_scale: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -483,6 +493,12 @@ class FilterSpec:
         Convergence test of the steady gain (see ``docs/filter.md``).
     smoother : bool
         Also run the fixed-interval RTS smoother (:mod:`rotorid.estimation.smoother`).
+    input_model : {"random_walk", "harmonic"}
+        The unknown inputs' model (:mod:`rotorid.estimation.input_model`).
+    input_harmonics : int
+        ``H`` of the harmonic model (0 for the random walk).
+    q_input_harmonics : tuple of float, N^2
+        Random-walk variance per step of the harmonic coefficients of harmonic 0 .. H.
     """
 
     unknown_inputs: tuple[str, ...] = ("elem3", "elem4")
@@ -500,6 +516,15 @@ class FilterSpec:
     gain: str = "full"
     steady_tolerance: float = 1e-3
     smoother: bool = False
+    input_model: str = "random_walk"
+    input_harmonics: int = 0
+    q_input_harmonics: tuple[float, ...] = ()
+
+    def inputs(self) -> InputModel:
+        """The input model as :class:`rotorid.estimation.input_model.InputModel`."""
+        from rotorid.estimation.input_model import InputModel
+
+        return InputModel(self.input_model, self.input_harmonics, self.q_input_harmonics)
 
     def dummy_for(self, layout: str) -> bool:
         """True if layout ``layout`` gets the dummy measurements."""
@@ -578,6 +603,14 @@ class Problem:
         raise KeyError(f"unknown sensor layout {name!r}; the config defines: {known}")
 
 
+def rotor_out_of_hover(rotor: RotorSpec) -> bool:
+    """Whether the rotor itself is out of hover (advance ratio, shaft tilt, cyclic pitch or
+    trim: the ``flight.*`` features of :func:`forward_flight_features`; the inflow model is
+    the aerodynamics', which the estimator's model leaves out)."""
+    return (rotor.advance_ratio > 0.0 or rotor.shaft_tilt != 0.0 or rotor.cyclic_cos != 0.0
+            or rotor.cyclic_sin != 0.0 or rotor.trim is not None)
+
+
 def forward_flight_features(rotor: RotorSpec, aero: AeroSpec) -> tuple[tuple[str, str], ...]:
     """The config fields that take the rotor out of the seed's hover case.
 
@@ -599,3 +632,47 @@ def forward_flight_features(rotor: RotorSpec, aero: AeroSpec) -> tuple[tuple[str
     if aero.inflow_model != "uniform":
         out.append(("aero.inflow.model", aero.inflow_model))
     return tuple(out)
+
+
+#: The user-model parameters ``user_model.parameter_scale`` may scale.
+PARAMETER_SCALE_KEYS = ("EIyy", "EIzz", "GJ", "EA", "mass", "lift_slope", "hinge_damping")
+
+
+def user_rotor(rotor: RotorSpec, scale: tuple[tuple[str, float], ...]) -> RotorSpec:
+    """The rotor as the user's model believes it: structural factors of ``scale`` applied.
+
+    ``EIyy``, ``EIzz``, ``GJ`` scale those stiffnesses, ``EA`` the axial and shear
+    stiffnesses, ``mass`` the mass per length and the section inertias (so the blade's
+    mass and its rotary inertia scale alike), ``hinge_damping`` every hinge's damper.
+    ``lift_slope`` is aerodynamic (:func:`user_aero`). Empty ``scale``: ``rotor`` itself.
+    """
+    if not scale:
+        return rotor
+    import dataclasses
+
+    f = dict(scale)
+    unknown = sorted(set(f) - set(PARAMETER_SCALE_KEYS))
+    if unknown:
+        raise ValueError(f"unknown parameter_scale keys {unknown}")
+    b = rotor.blade
+    m = f.get("mass", 1.0)
+    ea = f.get("EA", 1.0)
+    blade = dataclasses.replace(
+        b, EIyy=b.EIyy * f.get("EIyy", 1.0), EIzz=b.EIzz * f.get("EIzz", 1.0),
+        GJ=b.GJ * f.get("GJ", 1.0), EA=b.EA * ea, GAy=b.GAy * ea, GAz=b.GAz * ea,
+        mass_per_length=b.mass_per_length * m, inertia_x=b.inertia_x * m,
+        inertia_y=b.inertia_y * m, inertia_z=b.inertia_z * m,
+    )
+    hd = f.get("hinge_damping", 1.0)
+    hinges = tuple(dataclasses.replace(h, damping=h.damping * hd) for h in rotor.hinges)
+    return dataclasses.replace(rotor, blade=blade, hinges=hinges)
+
+
+def user_aero(aero: AeroSpec, scale: tuple[tuple[str, float], ...]) -> AeroSpec:
+    """The aerodynamics as the user's model believes them (``lift_slope`` of ``scale``)."""
+    f = dict(scale).get("lift_slope", 1.0)
+    if f == 1.0:
+        return aero
+    import dataclasses
+
+    return dataclasses.replace(aero, lift_slope=aero.lift_slope * f)
