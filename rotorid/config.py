@@ -539,7 +539,7 @@ class FilterConfig(_Section):
         "operating point moves (docs/filter.md, 'Steady-state gain').",
     )
     steady_tolerance: float = Field(
-        default=1e-3, gt=0, le=1e-2,
+        default=1e-3, gt=0, le=1.0,
         description="Convergence test of the steady gain: largest change over one period "
         "of a gain entry (per one-sigma innovation, in posterior standard deviations) or "
         "of a variance (relative), -.",

@@ -789,7 +789,9 @@ SST_CHECKS = 8
 SST_FAILED = 9
 SST_PHASE = 10  # phase and blade azimuth (rad) of the last completed step
 SST_PSI = 11
-SST_SIZE = 12
+SST_RICCATI = 12  # 1.0: the table is filled by rotor_filter from the Riccati solution
+#   (estimation/riccati.py): full steps write no entries, check steps compare at once
+SST_SIZE = 13
 
 
 @njit(cache=True, nogil=True)
@@ -1100,7 +1102,11 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         # a step that writes its table entry (not the first step of a stretch: a ramp
         # would pay for a table at every step)
         entry = stationary and count % stride == 0
-        check = frozen and entry and phase == 0 and sst[SST_SINCE_CHECK] >= n_check
+        riccati = sst[SST_RICCATI] != 0.0
+        check = frozen and entry and (riccati or phase == 0) and (
+            sst[SST_SINCE_CHECK] >= n_check)
+        if riccati and not check:
+            entry = False  # the table is the Riccati solution: only checks compare
         fast = frozen and not check
         if check:
             # a full step from the table's covariance of the previous phase
@@ -1252,7 +1258,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 rotate_covariance(Pu, -psi_new, nh, N, n_x, Pt)
                 _rotate_state_rows(Kt, -psi_new, nh, N, n_x, Kt_r)
                 err = np.inf
-                if count >= n_tab * stride:
+                if count >= n_tab * stride or riccati:
                     err = _steady_error(Kt_r, L, Pt, Ktab[phase], Ptab[phase], floor)
                     gain_err[k + 1] = err
                 Ktab[phase] = Kt_r

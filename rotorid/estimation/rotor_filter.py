@@ -604,6 +604,8 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
     gain_err = np.full((n_bl, n_t), np.nan)
     tabs = [_steady_tables(pb, layout.sensors, cols_b[b], m.table_all.kinds.shape[0],
                            n_x + n_p, tb, P0) for b, m in enumerate(models)]
+    riccati_cache = [RiccatiCache() for _ in range(n_bl)]
+    p_scale = np.sqrt(np.diagonal(P0))  # the states' units for the Riccati solve
 
     def python_step(k: int, b: int, rec: sm.Replay = no_rec) -> None:
         """Step ``k`` of blade ``b`` by the Python path (dropouts; the canonical errors)."""
@@ -665,6 +667,12 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
             except FilterDiverged as exc_:
                 return k, exc_
             k += 1
+        if tab[0] > 0:
+            _chunk_drift(riccati_cache[b], m, X[k0 + 1:k1 + 1, b], Pp[k0 + 1:k1 + 1, b],
+                         k0, k1, Pdiag[k1, b], tab[6])
+            _engage_riccati(tab, riccati_cache[b], m, X[k1, b], Pp[k1, b], P_b[b], k1,
+                            nis_b[b][max(k0 + 1, 1):k1 + 1], Rd_b[b], Qd, p_scale,
+                            pb.filter.dummy_std, tb)
         if k1 % 200 == 0:
             try:
                 check_covariance(P_b[b], k1)
@@ -837,10 +845,14 @@ def _steady_tables(pb: Problem, sensors, cols: np.ndarray, m: int, n_a: int, tb:
             n_tab = 0
     size = max(n_tab, 1)
     n_check = max(STEADY_CHECK_STEPS, n_tab) if periodic else STEADY_CHECK_STEPS
+    sst = np.zeros(rk.SST_SIZE)
+    # the table comes from the Riccati solution (_engage_riccati), not from the filter's
+    # own covariance converging (docs/filter.md)
+    sst[rk.SST_RICCATI] = 1.0 if n_tab > 0 else 0.0
     return (n_tab, stride, n_agree, periodic, f.gain == "steady", float(f.steady_tolerance),
             STEADY_FLOOR * np.ascontiguousarray(np.diagonal(P0)), n_check,
             np.zeros((size, m, n_a)),
-            np.zeros((size, m, m)), np.zeros((size, n_a, n_a)), np.zeros(rk.SST_SIZE))
+            np.zeros((size, m, m)), np.zeros((size, n_a, n_a)), sst)
 
 
 def _leave_steady(tab, model: BladeFilterModel, P: np.ndarray) -> None:
@@ -853,6 +865,152 @@ def _leave_steady(tab, model: BladeFilterModel, P: np.ndarray) -> None:
     sst[rk.SST_FROZEN] = 0.0
     sst[rk.SST_CONV] = 0.0
     sst[rk.SST_COUNT] = 0.0
+
+
+#: Stationary steps before the Riccati solution is tried (the state has settled), and
+#: the largest mean NIS per channel over the last chunk that counts as settled; a larger
+#: one while the table is in use goes back to full steps.
+STEADY_SETTLE_STEPS = 200
+STEADY_NIS_FACTOR = 3.0
+#: Largest change of the chunk mean of any state on hub-rotating axes between two
+#: chunks, in its posterior standard deviations, for the state to count as settled (the
+#: weakly observable rigid lag angle drifts for seconds on the paper case: the operating
+#: point of the linearisation still moves).
+STEADY_DRIFT = 0.5
+#: Chunks between two periodic Riccati solutions while the full filter is not yet
+#: within tolerance of the last one.
+STEADY_PERIODIC_RESOLVE = 5
+
+
+@dataclass
+class RiccatiCache:
+    """The Riccati solution of one stationary stretch of one blade (:func:`_engage_riccati`).
+
+    ``stretch``: the step at which the stretch's table started (``k - SST_COUNT``);
+    ``gains``: per table phase, ``(K^T, L, P+)`` on hub-rotating axes; ``failed``: the
+    solution does not exist or the full filter's covariance is not within tolerance yet.
+    """
+
+    stretch: int = -1
+    gains: list | None = None
+    error: float = float("inf")
+    tries: int = 0
+    age: int = 0
+    #: chunk mean of the blade state and inputs on hub-rotating axes, its end step
+    mean: np.ndarray | None = None
+    mean_step: int = -1
+    drift: float = float("inf")
+    failed_seen: float = 0.0
+
+
+def covariance_distance(P: np.ndarray, P_ref: np.ndarray, floor: np.ndarray) -> float:
+    """``max_ij |P_ij - R_ij| / sqrt((R_ii + f_i)(R_jj + f_j))``: the difference of two
+    covariances (n_a, n_a) in the reference's standard deviations (correlation units),
+    with the resolution ``floor`` (n_a,) of each variance (``STEADY_FLOOR P0_ii``)."""
+    d = np.sqrt(np.diagonal(P_ref) + floor)
+    return float(np.max(np.abs(P - P_ref) / np.outer(d, d)))
+
+
+def _chunk_drift(cache: RiccatiCache, model: BladeFilterModel, Xc: np.ndarray,
+                 Pc: np.ndarray, k0: int, k: int, pdiag: np.ndarray,
+                 floor: np.ndarray) -> None:
+    """Update ``cache.mean`` / ``drift`` from the chunk of posteriors ``Xc`` (n, n_x),
+    ``Pc`` (n, n_p) of steps ``k0 + 1 .. k`` (``pdiag`` (n_a,): variances at ``k``)."""
+    from rotorid.multibody.stepper import rotate_blade_vector
+
+    um = model.um
+    n = Xc.shape[0]
+    if n == 0:
+        return
+    rot = np.empty(model.n_x)
+    acc = np.zeros(model.n_x)
+    for j in range(n):
+        psi = model._time(k0 + 1 + j)[1]
+        rotate_blade_vector(Xc[j], um.n_hinges, um.n_bodies, -psi, rot)
+        acc += rot
+    mean = np.concatenate((acc / n, Pc.mean(axis=0)))
+    if cache.mean is not None and cache.mean_step == k0:
+        cache.drift = float(np.max(np.abs(mean - cache.mean) / np.sqrt(pdiag + floor)))
+    else:
+        cache.drift = float("inf")
+    cache.mean, cache.mean_step = mean, k
+
+
+def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.ndarray,
+                    p: np.ndarray, P: np.ndarray, k: int, nis_recent: np.ndarray,
+                    r_diag: np.ndarray, q_diag: np.ndarray, scale: np.ndarray,
+                    dummy_std: float, tb: TimeBase) -> None:
+    """After step ``k`` of a blade: use the steady (or periodic) gain from here on if the
+    stretch is stationary and settled and the full filter's covariance ``P`` (n_a, n_a)
+    is within ``filter.steady_tolerance`` of the Riccati solution.
+
+    The solution (:mod:`rotorid.estimation.riccati`) is computed once per stationary
+    stretch, linearised at the current posterior ``(x, p)``, and fills the table ``tab``
+    (:func:`_steady_tables`); the compiled loop then runs the table's steps with check
+    steps (``docs/filter.md``). While the table is in use, a mean NIS per channel above
+    ``STEADY_NIS_FACTOR`` over the last chunk (``nis_recent``) goes back to full steps.
+    """
+    from rotorid.estimation import riccati
+
+    n_tab, tol, floor, Ktab, Ltab, Ptab, sst = tab[0], tab[5], tab[6], *tab[8:]
+    if n_tab == 0 or not sst[rk.SST_RICCATI]:
+        return
+    n_ch = model.table.kinds.shape[0]
+    nis_ok = bool(nis_recent.size) and bool(np.all(np.isfinite(nis_recent))) and (
+        float(np.mean(nis_recent)) <= STEADY_NIS_FACTOR * max(n_ch, 1))
+    um = model.um
+    if sst[rk.SST_FROZEN]:
+        if not nis_ok:  # the innovations say the operating point moved
+            _leave_steady(tab, model, P)
+        return
+    if sst[rk.SST_FAILED] != cache.failed_seen:
+        # a check step disagreed: the operating point moved, solve again when settled
+        cache.failed_seen = float(sst[rk.SST_FAILED])
+        cache.gains, cache.tries = None, 0
+    count = int(sst[rk.SST_COUNT])
+    if count < STEADY_SETTLE_STEPS or not nis_ok or k + 1 >= tb.time.shape[0]:
+        return
+    # the next step must continue the stretch (else the kernel starts a new table)
+    h = float(tb.time[k + 1] - tb.time[k])
+    if abs(h - sst[rk.SST_H]) > 1e-9 * h or abs(float(tb.omega[k + 1]) - sst[rk.SST_OMEGA]) > (
+            1e-9 * abs(sst[rk.SST_OMEGA])):
+        return
+    stretch = k - count
+    if cache.stretch != stretch:
+        cache.stretch, cache.gains, cache.tries = stretch, None, 0
+    cache.age += 1
+    if cache.gains is not None and cache.error > tol and (
+            cache.age >= (1 if n_tab == 1 else STEADY_PERIODIC_RESOLVE)):
+        # not within tolerance: solve again at the current state (a periodic solution
+        # costs ~1 s: every STEADY_PERIODIC_RESOLVE chunks)
+        cache.gains = None
+    if cache.gains is None:
+        cache.tries += 1
+        cache.age = 0
+        _, psi_1, om_1 = model._time(k + 1)
+        phases = psi_1 + om_1 * h * np.arange(n_tab)
+        try:
+            lin = riccati.blade_linearisation(model, x, p, k, r_diag, dummy_std, phases)
+            gains = riccati.blade_gains(lin, q_diag, scale)
+        except (ValueError, np.linalg.LinAlgError, FilterDiverged):
+            return
+        # table index of gains[i]: the phase of the (i+1)-th step from here
+        idx = [(count + i) % n_tab for i in range(n_tab)]
+        cache.gains = [None] * n_tab
+        for i, g in enumerate(gains):
+            cache.gains[idx[i]] = (np.ascontiguousarray(g.K.T), g.L, g.P_post)
+    # the full filter's covariance of step k against the solution's, turned to zero
+    Pt = np.empty_like(P)
+    _, psi_k, _ = model._time(k)
+    rk.rotate_covariance(P, -psi_k, um.n_hinges, um.n_bodies, model.n_x, Pt)
+    ref = cache.gains[(count - 1) % n_tab]
+    cache.error = covariance_distance(Pt, ref[2], floor)
+    if not cache.error <= tol:
+        return
+    for j, (Kt, L, Pp) in enumerate(cache.gains):
+        Ktab[j], Ltab[j], Ptab[j] = Kt, L, Pp
+    sst[rk.SST_FROZEN] = 1.0
+    sst[rk.SST_SINCE_CHECK] = 0.0
 
 
 def _kinematics(X, Pv, tb, n_bl, oq, ov, n_b):
