@@ -668,8 +668,6 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
                 return k, exc_
             k += 1
         if tab[0] > 0:
-            _chunk_drift(riccati_cache[b], m, X[k0 + 1:k1 + 1, b], Pp[k0 + 1:k1 + 1, b],
-                         k0, k1, Pdiag[k1, b], tab[6])
             _engage_riccati(tab, riccati_cache[b], m, X[k1, b], Pp[k1, b], P_b[b], k1,
                             nis_b[b][max(k0 + 1, 1):k1 + 1], Rd_b[b], Qd, p_scale,
                             pb.filter.dummy_std, tb)
@@ -872,14 +870,12 @@ def _leave_steady(tab, model: BladeFilterModel, P: np.ndarray) -> None:
 #: one while the table is in use goes back to full steps.
 STEADY_SETTLE_STEPS = 200
 STEADY_NIS_FACTOR = 3.0
-#: Largest change of the chunk mean of any state on hub-rotating axes between two
-#: chunks, in its posterior standard deviations, for the state to count as settled (the
-#: weakly observable rigid lag angle drifts for seconds on the paper case: the operating
-#: point of the linearisation still moves).
-STEADY_DRIFT = 0.5
-#: Chunks between two periodic Riccati solutions while the full filter is not yet
-#: within tolerance of the last one.
-STEADY_PERIODIC_RESOLVE = 5
+#: Chunks (of 200 steps) between two Riccati solutions while the table is not in use
+#: (a periodic solution over a revolution costs ~1 s of CPU, a steady one ~10 ms).
+STEADY_RESOLVE = 2
+STEADY_PERIODIC_RESOLVE = 10
+#: Failed check steps after which a stationary stretch stays on full steps.
+STEADY_MAX_FAILED = 2
 
 
 @dataclass
@@ -896,10 +892,10 @@ class RiccatiCache:
     error: float = float("inf")
     tries: int = 0
     age: int = 0
-    #: chunk mean of the blade state and inputs on hub-rotating axes, its end step
-    mean: np.ndarray | None = None
-    mean_step: int = -1
-    drift: float = float("inf")
+    failures: int = 0
+    #: distance of the last two solutions (covariance_distance): how far the operating
+    #: point moved between them
+    moved: float = float("inf")
     failed_seen: float = 0.0
 
 
@@ -909,31 +905,6 @@ def covariance_distance(P: np.ndarray, P_ref: np.ndarray, floor: np.ndarray) -> 
     with the resolution ``floor`` (n_a,) of each variance (``STEADY_FLOOR P0_ii``)."""
     d = np.sqrt(np.diagonal(P_ref) + floor)
     return float(np.max(np.abs(P - P_ref) / np.outer(d, d)))
-
-
-def _chunk_drift(cache: RiccatiCache, model: BladeFilterModel, Xc: np.ndarray,
-                 Pc: np.ndarray, k0: int, k: int, pdiag: np.ndarray,
-                 floor: np.ndarray) -> None:
-    """Update ``cache.mean`` / ``drift`` from the chunk of posteriors ``Xc`` (n, n_x),
-    ``Pc`` (n, n_p) of steps ``k0 + 1 .. k`` (``pdiag`` (n_a,): variances at ``k``)."""
-    from rotorid.multibody.stepper import rotate_blade_vector
-
-    um = model.um
-    n = Xc.shape[0]
-    if n == 0:
-        return
-    rot = np.empty(model.n_x)
-    acc = np.zeros(model.n_x)
-    for j in range(n):
-        psi = model._time(k0 + 1 + j)[1]
-        rotate_blade_vector(Xc[j], um.n_hinges, um.n_bodies, -psi, rot)
-        acc += rot
-    mean = np.concatenate((acc / n, Pc.mean(axis=0)))
-    if cache.mean is not None and cache.mean_step == k0:
-        cache.drift = float(np.max(np.abs(mean - cache.mean) / np.sqrt(pdiag + floor)))
-    else:
-        cache.drift = float("inf")
-    cache.mean, cache.mean_step = mean, k
 
 
 def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.ndarray,
@@ -963,11 +934,18 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
         if not nis_ok:  # the innovations say the operating point moved
             _leave_steady(tab, model, P)
         return
+    count = int(sst[rk.SST_COUNT])
+    stretch = k - count
+    if cache.stretch != stretch:
+        cache.stretch, cache.gains, cache.tries, cache.failures = stretch, None, 0, 0
+        cache.moved = float("inf")
     if sst[rk.SST_FAILED] != cache.failed_seen:
         # a check step disagreed: the operating point moved, solve again when settled
+        cache.failures += int(sst[rk.SST_FAILED] - cache.failed_seen)
         cache.failed_seen = float(sst[rk.SST_FAILED])
-        cache.gains, cache.tries = None, 0
-    count = int(sst[rk.SST_COUNT])
+        cache.gains, cache.moved = None, float("inf")
+    if cache.failures >= STEADY_MAX_FAILED:
+        return  # the linearisation keeps moving (the plain BDF's drift): full steps
     if count < STEADY_SETTLE_STEPS or not nis_ok or k + 1 >= tb.time.shape[0]:
         return
     # the next step must continue the stretch (else the kernel starts a new table)
@@ -975,16 +953,11 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
     if abs(h - sst[rk.SST_H]) > 1e-9 * h or abs(float(tb.omega[k + 1]) - sst[rk.SST_OMEGA]) > (
             1e-9 * abs(sst[rk.SST_OMEGA])):
         return
-    stretch = k - count
-    if cache.stretch != stretch:
-        cache.stretch, cache.gains, cache.tries = stretch, None, 0
     cache.age += 1
-    if cache.gains is not None and cache.error > tol and (
-            cache.age >= (1 if n_tab == 1 else STEADY_PERIODIC_RESOLVE)):
-        # not within tolerance: solve again at the current state (a periodic solution
-        # costs ~1 s: every STEADY_PERIODIC_RESOLVE chunks)
-        cache.gains = None
-    if cache.gains is None:
+    if cache.gains is None or cache.age >= (STEADY_RESOLVE if n_tab == 1
+                                            else STEADY_PERIODIC_RESOLVE):
+        # (again) at the current state: the operating point must not have moved since
+        # the last solution (the plain BDF1's lag drift, a lag angle still settling)
         cache.tries += 1
         cache.age = 0
         _, psi_1, om_1 = model._time(k + 1)
@@ -993,12 +966,19 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
             lin = riccati.blade_linearisation(model, x, p, k, r_diag, dummy_std, phases)
             gains = riccati.blade_gains(lin, q_diag, scale)
         except (ValueError, np.linalg.LinAlgError, FilterDiverged):
+            cache.gains = None
             return
         # table index of gains[i]: the phase of the (i+1)-th step from here
         idx = [(count + i) % n_tab for i in range(n_tab)]
+        prev = cache.gains
         cache.gains = [None] * n_tab
         for i, g in enumerate(gains):
             cache.gains[idx[i]] = (np.ascontiguousarray(g.K.T), g.L, g.P_post)
+        j = (count - 1) % n_tab
+        cache.moved = (float("inf") if prev is None else
+                       covariance_distance(cache.gains[j][2], prev[j][2], floor))
+    if not cache.moved <= tol:
+        return
     # the full filter's covariance of step k against the solution's, turned to zero
     Pt = np.empty_like(P)
     _, psi_k, _ = model._time(k)
