@@ -35,18 +35,18 @@ def _measurements(pb, layout: str, tb: TimeBase) -> np.ndarray:
                           corotating=pb.user_model.corotating_bdf)
     exc = Excitation(gravity_ramp=pb.simulation.gravity_ramp, gravity=True, aero=None)
     sensors = pb.layout(layout).sensors
-    cols = []
-    for b in range(pb.rotor.n_blades):
-        m = BladeFilterModel(um, b, sensors, pb.simulation.dt, exc, timebase=tb)
-        x = initial_state(um, azimuth=float(tb.psi[0]), omega=float(tb.omega[0]))[
-            blade_state_slices(um)[b]]
-        p_true = np.array([30.0, 60.0])
-        ys = [m.measure(x, p_true, 0).y]
-        for k in range(tb.time.shape[0] - 1):
-            x = m.step(x, p_true, k).x_next
-            ys.append(m.measure(x, p_true, k + 1).y)
-        cols.append(np.array(ys))
-    ys = np.hstack(cols)
+    # fixed-frame z sensors are invariant under shaft rotations: the blades, which start
+    # turned by 2 pi / n_blades, measure the same (the model is equivariant)
+    assert all(s.direction == "z" for s in sensors)
+    m = BladeFilterModel(um, 0, sensors, pb.simulation.dt, exc, timebase=tb)
+    x = initial_state(um, azimuth=float(tb.psi[0]), omega=float(tb.omega[0]))[
+        blade_state_slices(um)[0]]
+    p_true = np.array([30.0, 60.0])
+    ys = [m.measure(x, p_true, 0).y]
+    for k in range(tb.time.shape[0] - 1):
+        x = m.step(x, p_true, k).x_next
+        ys.append(m.measure(x, p_true, k + 1).y)
+    ys = np.tile(np.array(ys), (1, pb.rotor.n_blades))
     std = np.array([pb.noise.std(s.quantity) for s in sensors] * pb.rotor.n_blades)
     return ys + np.random.default_rng(7).normal(size=ys.shape) * std
 
