@@ -67,6 +67,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per setting (median)")
     ap.add_argument("--gain", nargs="+", default=["full", "steady"], choices=["full", "steady"])
+    ap.add_argument("--steady-tolerance", type=float, default=None,
+                    help="filter.steady_tolerance of the steady runs (default: the config's)")
     ap.add_argument("--scaling", action="store_true",
                     help="per-step cost against N_b (one core, --scaling-duration s)")
     ap.add_argument("--scaling-duration", type=float, default=0.3)
@@ -96,8 +98,11 @@ def _measurements(pb, lay, ref):
     return np.stack([ch[n][1] for n in names], axis=1)
 
 
-def _with_gain(pb, gain):
-    return dataclasses.replace(pb, filter=dataclasses.replace(pb.filter, gain=gain))
+def _with_gain(pb, gain, steady_tolerance=None):
+    f = dataclasses.replace(pb.filter, gain=gain)
+    if steady_tolerance is not None:
+        f = dataclasses.replace(f, steady_tolerance=steady_tolerance)
+    return dataclasses.replace(pb, filter=f)
 
 
 def _timed(pb, lay, ys, repeat):
@@ -117,7 +122,7 @@ def _bench_layout(pb, sim, lay, ref, args) -> None:
     all_cpus = _affinity()
     runs = {}
     for gain in args.gain:
-        pg = _with_gain(pb, gain)
+        pg = _with_gain(pb, gain, args.steady_tolerance)
         run_rotor_filter(pg, lay, ys[:20])  # JIT warm-up
         for label, cpus in (("one core", set(sorted(all_cpus)[:1])), ("all cores", all_cpus)):
             _set_affinity(cpus)
@@ -178,7 +183,7 @@ def _bench_scaling(args) -> None:
         ys = _measurements(pb, lay, ref)
         cost = {}
         for gain in args.gain:
-            pg = _with_gain(pb, gain)
+            pg = _with_gain(pb, gain, args.steady_tolerance)
             run_rotor_filter(pg, lay, ys[:5])
             wall, cpu, est = _timed(pg, lay, ys, args.repeat)
             cost[gain] = (wall / sim.n_steps, cpu / sim.n_steps)

@@ -532,17 +532,18 @@ class FilterConfig(_Section):
     gain: Literal["steady", "full"] = Field(
         default="full",
         description="full: the covariance propagated and updated (Joseph form) at every "
-        "step; steady (experimental): the symmetric update form and, once the gain and "
-        "covariance have converged in hover (time-invariant in the hub-rotating frame, "
-        "periodic over a revolution with fixed-frame x/y sensors), the converged gain "
-        "instead of the covariance propagation, back to the full update when the "
-        "operating point moves (docs/filter.md, 'Steady-state gain').",
+        "step; steady (experimental): the symmetric update form and, on a settled hover "
+        "stretch (time-invariant in the hub-rotating frame, periodic over a revolution "
+        "with fixed-frame x/y sensors), the gain and covariance of the Riccati equation "
+        "solved once instead of the covariance propagation, back to the full update when "
+        "the operating point moves (docs/filter.md, 'Steady-state gain').",
     )
     steady_tolerance: float = Field(
         default=1e-3, gt=0, le=1.0,
-        description="Convergence test of the steady gain: largest change over one period "
-        "of a gain entry (per one-sigma innovation, in posterior standard deviations) or "
-        "of a variance (relative), -.",
+        description="Steady gain: largest difference, in correlation units (each entry "
+        "over the product of the two standard deviations), between the full filter's "
+        "covariance and the Riccati solution for the table to be used, and between two "
+        "solutions 0.4 s apart; also the check steps' test (docs/filter.md), -.",
     )
     smoother: bool = Field(
         default=False,

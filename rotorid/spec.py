@@ -476,11 +476,12 @@ class FilterSpec:
         (True) or to the named layouts only (see :meth:`dummy_for`).
     dummy_std : float, m
     gain : {"steady", "full"}
-        ``steady``: the converged (or revolution-periodic) gain and covariance once they
-        have converged in a stationary stretch, ``full``: the covariance propagated at
-        every step (:func:`rotorid.estimation._rotor_kernels.filter_steps`).
+        ``steady``: the Riccati solution's (or revolution-periodic) gain and covariance
+        on a settled stationary stretch (:mod:`rotorid.estimation.riccati`), ``full``: the
+        covariance propagated at every step
+        (:func:`rotorid.estimation._rotor_kernels.filter_steps`).
     steady_tolerance : float
-        Convergence test of the steady gain (see ``docs/filter.md``).
+        Engagement and check test of the steady gain (see ``docs/filter.md``).
     smoother : bool
         Also run the fixed-interval RTS smoother (:mod:`rotorid.estimation.smoother`).
     """

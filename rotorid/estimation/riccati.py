@@ -95,12 +95,13 @@ class RiccatiMap:
 def compose(first: RiccatiMap, second: RiccatiMap) -> RiccatiMap:
     """The map ``second(first(P))`` as one triple (module docstring)."""
     n = first.A.shape[0]
-    I = np.eye(n)
-    M = I + first.W @ second.G  # nonsingular: I + (PSD)(PSD)
-    MiA1 = linalg.solve(M, first.A)
+    M = np.eye(n) + first.W @ second.G  # nonsingular: I + (PSD)(PSD)
+    lu = linalg.lu_factor(M, check_finite=False)
+    MiA1 = linalg.lu_solve(lu, first.A, check_finite=False)
     A = second.A @ MiA1
     G = first.G + first.A.T @ (second.G @ MiA1)
-    W = second.W + second.A @ (first.W @ linalg.solve(M.T, second.A.T))
+    W = second.W + second.A @ (first.W @ linalg.lu_solve(lu, second.A.T, trans=1,
+                                                         check_finite=False))
     return RiccatiMap(A, _sym(G), _sym(W))
 
 
@@ -266,18 +267,21 @@ def kalman_covariances(F: np.ndarray, Hs: np.ndarray, Q: np.ndarray, Rs: np.ndar
 def blade_rotation(model, delta: float) -> np.ndarray:
     """``G_a(delta)`` (n_a, n_a): the shaft rotation of the blade state, the identity on
     the inputs (``model``: a ``BladeFilterModel``)."""
-    from rotorid.multibody.stepper import rotate_blade_vector
-
     um = model.um
-    n_x, n_a = model.n_x, model.n_x + model.n_p
+    nh, N = um.n_hinges, um.n_bodies
+    n_a = model.n_x + model.n_p
+    nq = nh + 7 * N
+    o = nh + 7 * np.arange(N)
+    v = nq + nh + 6 * np.arange(N)
+    c, s = np.cos(delta), np.sin(delta)
+    qc, qs = np.cos(0.5 * delta), np.sin(0.5 * delta)
     Gm = np.eye(n_a)
-    e = np.zeros(n_x)
-    col = np.empty(n_x)
-    for j in range(n_x):
-        e[:] = 0.0
-        e[j] = 1.0
-        rotate_blade_vector(e, um.n_hinges, um.n_bodies, delta, col)
-        Gm[:n_x, j] = col
+    # the pairs turned by rotate_blade_vector: positions and velocities by delta, the
+    # Euler parameters by (qc, 0, 0, qs) (x) p
+    for a, b in ((o, o + 1), (v, v + 1)):
+        Gm[a, a], Gm[a, b], Gm[b, a], Gm[b, b] = c, -s, s, c
+    for a, b in ((o + 3, o + 6), (o + 4, o + 5)):
+        Gm[a, a], Gm[a, b], Gm[b, a], Gm[b, b] = qc, -qs, qs, qc
     return Gm
 
 

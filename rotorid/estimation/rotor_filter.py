@@ -871,9 +871,9 @@ def _leave_steady(tab, model: BladeFilterModel, P: np.ndarray) -> None:
 STEADY_SETTLE_STEPS = 200
 STEADY_NIS_FACTOR = 3.0
 #: Chunks (of 200 steps) between two Riccati solutions while the table is not in use
-#: (a periodic solution over a revolution costs ~1 s of CPU, a steady one ~10 ms).
+#: (a periodic solution over a revolution costs ~0.9 s of CPU, a steady one ~10 ms).
 STEADY_RESOLVE = 2
-STEADY_PERIODIC_RESOLVE = 10
+STEADY_PERIODIC_RESOLVE = 25
 #: Failed check steps after which a stationary stretch stays on full steps.
 STEADY_MAX_FAILED = 2
 

@@ -91,8 +91,8 @@ def test_initial_hinge_angles_become_radians(paper_dict):
          "filter.initial_hinge_angles_deg.flap", "between -90 and 90"),
         (lambda d: d["filter"].__setitem__("gain", "constant"), "filter.gain",
          "'steady' or 'full'"),
-        (lambda d: d["filter"].__setitem__("steady_tolerance", 0.5),
-         "filter.steady_tolerance", "less than or equal to 0.01"),
+        (lambda d: d["filter"].__setitem__("steady_tolerance", 1.5),
+         "filter.steady_tolerance", "less than or equal to 1"),
     ],
 )
 def test_invalid_field_is_named(paper_dict, mutate, field, reason_part):

@@ -120,3 +120,23 @@ def test_blade_linearisation_is_the_same_at_any_azimuth():
     d = np.sqrt(np.diagonal(ga.P_post))
     np.testing.assert_allclose(gb.P_post / np.outer(d, d), ga.P_post / np.outer(d, d),
                                rtol=0.0, atol=1e-3)
+
+
+def test_blade_rotation_is_rotate_blade_vector():
+    """The matrix of :func:`riccati.blade_rotation` against the kernel applied to unit
+    vectors (the oracle of the compiled loop's turning)."""
+    from rotorid.multibody.stepper import rotate_blade_vector
+
+    pb = load_problem(ROOT / "configs" / "smoke.yaml")
+    um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+    m = BladeFilterModel(um, 0, (), pb.simulation.dt, Excitation(gravity_ramp=0.0))
+    n_x = m.n_x
+    G = rc.blade_rotation(m, 2.3)
+    col = np.empty(n_x)
+    for j in range(n_x):
+        e = np.zeros(n_x)
+        e[j] = 1.0
+        rotate_blade_vector(e, um.n_hinges, um.n_bodies, 2.3, col)
+        np.testing.assert_allclose(G[:n_x, j], col, rtol=0.0, atol=1e-15)
+    np.testing.assert_array_equal(G[n_x:, n_x:], np.eye(m.n_p))
+    np.testing.assert_array_equal(G[:n_x, n_x:], 0.0)
