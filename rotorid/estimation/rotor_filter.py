@@ -72,7 +72,7 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -896,6 +896,8 @@ class RiccatiCache:
     #: distance of the last two solutions (covariance_distance): how far the operating
     #: point moved between them
     moved: float = float("inf")
+    #: a periodic table's full covariances at chunk ends (step -> P on rotating axes)
+    ring: dict = field(default_factory=dict)
     failed_seen: float = 0.0
 
 
@@ -939,6 +941,7 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
     if cache.stretch != stretch:
         cache.stretch, cache.gains, cache.tries, cache.failures = stretch, None, 0, 0
         cache.moved = float("inf")
+        cache.ring.clear()
     if sst[rk.SST_FAILED] != cache.failed_seen:
         # a check step disagreed: the operating point moved, solve again when settled
         cache.failures += int(sst[rk.SST_FAILED] - cache.failed_seen)
@@ -954,6 +957,19 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
             1e-9 * abs(sst[rk.SST_OMEGA])):
         return
     cache.age += 1
+    if n_tab > 1 and n_tab % 200 == 0:
+        # a periodic solution costs ~0.9 s: solve only once the full filter's covariance
+        # repeats over a revolution (chunk ends a revolution apart, on rotating axes)
+        Pt_k = np.empty_like(P)
+        rk.rotate_covariance(P, -model._time(k)[1], um.n_hinges, um.n_bodies, model.n_x,
+                             Pt_k)
+        old = cache.ring.pop(k - n_tab, None)
+        cache.ring[k] = Pt_k
+        ring_dist = float("inf") if old is None else covariance_distance(Pt_k, old, floor)
+        if cache.gains is None and not ring_dist <= tol:
+            return
+    else:
+        ring_dist = float("inf")
     if cache.gains is None or cache.age >= (STEADY_RESOLVE if n_tab == 1
                                             else STEADY_PERIODIC_RESOLVE):
         # (again) at the current state: the operating point must not have moved since
@@ -975,7 +991,9 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
         for i, g in enumerate(gains):
             cache.gains[idx[i]] = (np.ascontiguousarray(g.K.T), g.L, g.P_post)
         j = (count - 1) % n_tab
-        cache.moved = (float("inf") if prev is None else
+        # a periodic problem: the covariance repeating over a revolution stands for a
+        # first solution (a second one costs another ~0.9 s)
+        cache.moved = (ring_dist if prev is None else
                        covariance_distance(cache.gains[j][2], prev[j][2], floor))
     if not cache.moved <= tol:
         return

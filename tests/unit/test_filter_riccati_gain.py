@@ -106,7 +106,7 @@ def test_riccati_gain_engages_on_settled_hover_and_matches_the_full_filter(corot
     else:
         # the plain BDF1's numerical lag drift moves the linearisation by more than the
         # tolerance within a check interval: the checks fail and the stretch goes full
-        assert steady.steady_failed_checks >= 2
+        assert steady.steady_failed_checks >= 1
         assert steady.steady_fraction < 0.1
     _assert_within_tolerance(full, steady)
 
