@@ -873,7 +873,7 @@ STEADY_NIS_FACTOR = 3.0
 #: Chunks (of 200 steps) between two Riccati solutions while the table is not in use
 #: (a periodic solution over a revolution costs ~0.9 s of CPU, a steady one ~10 ms).
 STEADY_RESOLVE = 2
-STEADY_PERIODIC_RESOLVE = 25
+STEADY_PERIODIC_RESOLVE = 10
 #: Failed check steps after which a stationary stretch stays on full steps.
 STEADY_MAX_FAILED = 2
 
@@ -965,11 +965,9 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
                              Pt_k)
         old = cache.ring.pop(k - n_tab, None)
         cache.ring[k] = Pt_k
-        ring_dist = float("inf") if old is None else covariance_distance(Pt_k, old, floor)
-        if cache.gains is None and not ring_dist <= tol:
+        if cache.gains is None and (old is None or not covariance_distance(
+                Pt_k, old, floor) <= tol):
             return
-    else:
-        ring_dist = float("inf")
     if cache.gains is None or cache.age >= (STEADY_RESOLVE if n_tab == 1
                                             else STEADY_PERIODIC_RESOLVE):
         # (again) at the current state: the operating point must not have moved since
@@ -991,9 +989,7 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
         for i, g in enumerate(gains):
             cache.gains[idx[i]] = (np.ascontiguousarray(g.K.T), g.L, g.P_post)
         j = (count - 1) % n_tab
-        # a periodic problem: the covariance repeating over a revolution stands for a
-        # first solution (a second one costs another ~0.9 s)
-        cache.moved = (ring_dist if prev is None else
+        cache.moved = (float("inf") if prev is None else
                        covariance_distance(cache.gains[j][2], prev[j][2], floor))
     if not cache.moved <= tol:
         return
