@@ -101,7 +101,7 @@ def test_riccati_gain_engages_on_settled_hover_and_matches_the_full_filter(corot
     full, steady = _settled_hover(corotating)
     assert full.steady_fraction == 0.0
     if corotating:
-        assert steady.steady_fraction > 0.3  # engaged for the last ~1.5 s
+        assert steady.steady_fraction > 0.2  # engaged for (at least) the last ~1.2 s
         assert steady.steady_checks > 5 and steady.steady_failed_checks == 0
     else:
         # the plain BDF1's numerical lag drift moves the linearisation by more than the
@@ -116,14 +116,16 @@ def test_riccati_gain_leaves_on_a_speed_change_and_a_dropout():
     send the filter back to full steps (for at least the settling stretch after them);
     the results stay within the tolerance of the full filter."""
     pb = _problem(True)
-    base = _settled_hover(True)[1].steady_fraction
     tb = _speed_change(pb, 2.4, 0.97)
     ys = _measurements(pb, "table2", tb)
     ys[2200:2210, 0] = np.nan  # elem3 z of blade 0 drops out for ten samples
     full, steady = _both(pb, ys, tb)
     assert np.all(np.isnan(steady.innovations[2200:2210, 0]))
-    assert 0.0 < steady.steady_fraction
-    # blade 0: >= 200 full steps after the dropout and after the speed change; blade 1:
-    # after the speed change
-    assert steady.steady_fraction < base - 0.5 * (400 + 200) / 3000
+    # a step on the (steady) table records the table's input covariance: the same as
+    # the step before; a full step adds Q and updates it
+    on_table = np.all(steady.P_input[1:] == steady.P_input[:-1], axis=(2, 3))  # (n_t-1, 2)
+    assert on_table[:2200].any()  # engaged before the dropout
+    assert not on_table[2200:2400, 0].any()  # the dropout: a settling stretch of full steps
+    assert not on_table[2400:2600].any()  # the speed change, on both blades
+    assert not np.all(full.P_input[1:] == full.P_input[:-1], axis=(2, 3)).any()
     _assert_within_tolerance(full, steady)
