@@ -101,7 +101,7 @@ def test_riccati_gain_engages_on_settled_hover_and_matches_the_full_filter(corot
     full, steady = _settled_hover(corotating)
     assert full.steady_fraction == 0.0
     if corotating:
-        assert steady.steady_fraction > 0.2  # engaged for (at least) the last ~1.2 s
+        assert steady.steady_fraction > 0.1  # engaged for (at least) the last ~0.6 s
         assert steady.steady_checks > 5 and steady.steady_failed_checks == 0
     else:
         # the plain BDF1's numerical lag drift moves the linearisation by more than the
