@@ -990,8 +990,11 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
     stretch is stationary and settled and the full filter's covariance ``P`` (n_a, n_a)
     is within ``filter.steady_tolerance`` of the Riccati solution.
 
-    The solution (:mod:`rotorid.estimation.riccati`) is computed once per stationary
-    stretch, linearised at the current posterior ``(x, p)``, and fills the table ``tab``
+    The solution (:mod:`rotorid.estimation.riccati`), linearised at the current
+    posterior ``(x, p)``, is computed every ``STEADY_RESOLVE`` chunks (a periodic one
+    first once the covariance repeats over a revolution, then every
+    ``STEADY_PERIODIC_RESOLVE``) while the table is not in use; two successive solutions
+    must agree (the operating point has settled) before it fills the table ``tab``
     (:func:`_steady_tables`); the compiled loop then runs the table's steps with check
     steps (``docs/filter.md``). While the table is in use, a mean NIS per channel above
     ``STEADY_NIS_FACTOR`` over the last chunk (``nis_recent``) goes back to full steps.
