@@ -419,6 +419,77 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+@dataclass(frozen=True)
+class FilterProblem:
+    """The arguments every augmented-filter driver shares (:func:`run_filter`,
+    :func:`run_block_filters` per block, :func:`rotorid.estimation.smoother.run_smoother`).
+
+    Build it with :meth:`of` (converts and checks the arrays); :meth:`initial_state` and
+    :meth:`step` are the drivers' one set-up and one step.
+
+    Attributes
+    ----------
+    model : DiscreteModel
+    ys : ndarray, shape (n_steps, n_y)
+        Measurements; row ``j`` is taken at ``t_{j+1} = (j + 1) dt``; NaN entries skipped.
+    x0 : ndarray, shape (n_x,)
+    p0 : ndarray, shape (n_p,), N
+    P0 : ndarray, shape (n_a, n_a)
+        Initial covariance of ``[x, p]``, ``n_a = n_x + n_p``.
+    Q : ndarray, shape (n_a, n_a) or (n_a,)
+        Process-noise covariance per step (1-D: diagonal).
+    R : ndarray, shape (n_y, n_y) or (n_y,)
+        Measurement-noise covariance (1-D: diagonal).
+    dummy_indices : sequence of int or None
+        State indices receiving dummy zero-displacement measurements (Naets 2015).
+    dummy_std : float
+        Their standard deviation.
+    """
+
+    model: DiscreteModel
+    ys: np.ndarray
+    x0: np.ndarray
+    p0: np.ndarray
+    P0: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    dummy_indices: Sequence[int] | None = None
+    dummy_std: float = 1e-2
+
+    @classmethod
+    def of(cls, model: DiscreteModel, ys: np.ndarray, x0: np.ndarray, p0: np.ndarray,
+           P0: np.ndarray, Q: np.ndarray, R: np.ndarray, *,
+           dummy_indices: Sequence[int] | None = None, dummy_std: float = 1e-2,
+           label: str = "") -> FilterProblem:
+        """Float copies of the arrays, ``P0``'s shape checked (``label`` prefixes the
+        error, e.g. the block)."""
+        x0 = np.asarray(x0, dtype=float).copy()
+        p0 = np.asarray(p0, dtype=float).reshape(-1).copy()
+        P0 = np.array(P0, dtype=float)
+        n_a = x0.shape[0] + p0.shape[0]
+        if P0.shape != (n_a, n_a):
+            raise ValueError(f"{label}P0 has shape {P0.shape}, expected {(n_a, n_a)}")
+        return cls(model, np.asarray(ys, dtype=float), x0, p0, P0,
+                   np.asarray(Q, dtype=float), np.asarray(R, dtype=float),
+                   dummy_indices, dummy_std)
+
+    def initial_state(self) -> FilterState:
+        """The filter's state at ``t = 0``: ``(x0, p0, P0)``."""
+        return FilterState(self.x0, self.p0, self.P0)
+
+    def step(self, state: FilterState, j: int, model: DiscreteModel | None = None
+             ) -> tuple[FilterState, FilterState, Diagnostics]:
+        """Predict from step ``j`` and update with ``ys[j]``: ``(prior, posterior, diag)``.
+
+        ``model`` replaces :attr:`model` for the prediction (e.g. a proxy that records
+        the step's Jacobians).
+        """
+        prior = predict(state, self.model if model is None else model, self.Q, j)
+        post, dg = update(prior, self.ys[j], self.model, self.R, j + 1,
+                          dummy_indices=self.dummy_indices, dummy_std=self.dummy_std)
+        return prior, post, dg
+
+
 def run_block_filters(
     models: Sequence[DiscreteModel],
     ys_blocks: Sequence[np.ndarray],
@@ -477,22 +548,20 @@ def run_block_filters(
         Naming the block, the step ``k`` and ``t = k dt``.
     """
     n_b = len(models)
-    ys_blocks = [np.asarray(ys, dtype=float) for ys in ys_blocks]
-    n_steps = ys_blocks[0].shape[0]
-    if any(ys.shape[0] != n_steps for ys in ys_blocks):
+    n_steps = np.asarray(ys_blocks[0]).shape[0]
+    if any(np.asarray(ys).shape[0] != n_steps for ys in ys_blocks):
         raise ValueError("every block needs the same number of measurement rows")
     dummies = list(dummy_indices) if dummy_indices is not None else [None] * n_b
-    states = []
+    problems = [
+        FilterProblem.of(models[b], ys_blocks[b], x0s[b], p0s[b], P0s[b], Qs[b], Rs[b],
+                         dummy_indices=dummies[b], dummy_std=dummy_std, label=f"block {b}: ")
+        for b in range(n_b)
+    ]
+    states = [pb.initial_state() for pb in problems]
     bufs = []
-    for b in range(n_b):
-        x0 = np.asarray(x0s[b], dtype=float).copy()
-        p0 = np.asarray(p0s[b], dtype=float).reshape(-1).copy()
-        P0 = np.array(P0s[b], dtype=float)
-        n_x, n_p, n_y = x0.shape[0], p0.shape[0], ys_blocks[b].shape[1]
+    for pb in problems:
+        n_x, n_p, n_y = pb.x0.shape[0], pb.p0.shape[0], pb.ys.shape[1]
         n_a = n_x + n_p
-        if P0.shape != (n_a, n_a):
-            raise ValueError(f"block {b}: P0 has shape {P0.shape}, expected {(n_a, n_a)}")
-        states.append(FilterState(x0, p0, P0))
         buf = {
             "x": np.empty((n_steps + 1, n_x)),
             "p": np.empty((n_steps + 1, n_p)),
@@ -504,28 +573,17 @@ def run_block_filters(
             "n_used": np.empty(n_steps, dtype=int),
             "y_pred": np.empty((n_steps, n_y)),
         }
-        buf["x"][0] = x0
-        buf["p"][0] = p0
-        buf["P_diag"][0] = np.diagonal(P0)
-        buf["P_input"][0] = P0[n_x:, n_x:]
+        buf["x"][0] = pb.x0
+        buf["p"][0] = pb.p0
+        buf["P_diag"][0] = np.diagonal(pb.P0)
+        buf["P_input"][0] = pb.P0[n_x:, n_x:]
         bufs.append(buf)
-    Qs = [np.asarray(Q, dtype=float) for Q in Qs]
-    Rs = [np.asarray(R, dtype=float) for R in Rs]
 
     with _blas_threads(blas_threads):
         for j in range(n_steps):
             for b in range(n_b):
                 try:
-                    st = predict(states[b], models[b], Qs[b], j)
-                    st, dg = update(
-                        st,
-                        ys_blocks[b][j],
-                        models[b],
-                        Rs[b],
-                        j + 1,
-                        dummy_indices=dummies[b],
-                        dummy_std=dummy_std,
-                    )
+                    _, st, dg = problems[b].step(states[b], j)
                     if psd_check_every and (j + 1) % psd_check_every == 0:
                         check_covariance(st.P, j + 1)
                 except FilterDiverged as exc:

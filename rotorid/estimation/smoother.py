@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from rotorid.estimation.akf import FilterState, predict, update
+from rotorid.estimation.akf import FilterProblem
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.estimation.model import DiscreteModel, StepResult
 
@@ -192,14 +192,13 @@ def run_smoother(
     FilterDiverged
         From the forward pass.
     """
-    ys = np.asarray(ys, dtype=float)
-    n = ys.shape[0]
+    pb = FilterProblem.of(model, ys, x0, p0, P0, Q, R, dummy_indices=dummy_indices,
+                          dummy_std=dummy_std)
+    n = pb.ys.shape[0]
     rec = StepRecorder(model)
-    x0 = np.asarray(x0, dtype=float).copy()
-    p0 = np.asarray(p0, dtype=float).reshape(-1).copy()
-    n_x, n_p = x0.shape[0], p0.shape[0]
+    n_x, n_p = pb.x0.shape[0], pb.p0.shape[0]
     n_a = n_x + n_p
-    st = FilterState(x0, p0, np.array(P0, dtype=float))
+    st = pb.initial_state()
     xf = np.empty((n + 1, n_a))
     Pf = np.empty((n + 1, n_a, n_a))
     xm = np.empty((n, n_a))
@@ -208,13 +207,11 @@ def run_smoother(
     Gs = np.empty((n, n_x, n_p))
     xf[0], Pf[0] = np.r_[st.x, st.p], st.P
     for k in range(n):
-        prior = predict(st, rec, Q, k)
+        prior, st, _ = pb.step(st, k, model=rec)  # the same step as run_filter's
         assert rec.last is not None
         Fs[k] = rec.last.F
         Gs[k] = np.asarray(rec.last.G, dtype=float).reshape(n_x, n_p)
         xm[k], Pm[k] = np.r_[prior.x, prior.p], prior.P
-        st, _ = update(prior, ys[k], model, R, k + 1, dummy_indices=dummy_indices,
-                       dummy_std=dummy_std)
         xf[k + 1], Pf[k + 1] = np.r_[st.x, st.p], st.P
     xs = xf.copy()
     Ps = Pf.copy()

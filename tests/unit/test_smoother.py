@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rotorid.estimation.akf import run_filter
 from rotorid.estimation.model import LinearModel, bdf1_spring_mass_damper
 from rotorid.estimation.smoother import (
     CHUNK,
@@ -150,6 +151,18 @@ def test_smoother_equals_batch_least_squares():
     # smoothing never increases a variance
     assert np.all(np.einsum("kii->ki", res.P_smoothed)
                   <= np.einsum("kii->ki", res.P_filtered) * (1 + 1e-9))
+
+
+def test_smoother_forward_pass_is_the_filter_bit_for_bit():
+    """run_smoother and run_filter share one set-up and step (akf.FilterProblem): the
+    smoother's filtered estimate is the filter's, exactly (dummy measurements included)."""
+    model, ys, x0, p0, P0, Q, R = _case(n_steps=30, seed=5)
+    res = run_smoother(model, ys, x0, p0, P0, Q, R, dummy_indices=[0], dummy_std=0.5)
+    flt = run_filter(model, ys, x0, p0, P0, Q, R, dt=DT, dummy_indices=[0], dummy_std=0.5)
+    assert np.array_equal(res.x_filtered, flt.x)
+    assert np.array_equal(res.p_filtered, flt.p)
+    assert np.array_equal(np.einsum("kii->ki", res.P_filtered), flt.P_diag)
+    assert np.array_equal(res.P_filtered[-1], flt.P_final)
 
 
 def test_segment_and_memory_budget():
