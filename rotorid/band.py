@@ -9,8 +9,9 @@ reference's truth):
 
 1. **Innovation-based calibration** (:func:`nis_variance_factor`): the filter's own NIS
    says by how much it underestimates its uncertainty; every filter covariance the band
-   uses is multiplied by ``kappa = max(1, mean NIS / n_y)`` over the second half of the
-   record (covariance matching, Mehra 1972; Bar-Shalom et al. 2001, Sec. 5.4).
+   uses is multiplied by ``kappa = mean NIS / n_y`` over the second half of the record
+   (covariance matching, Mehra 1972; Bar-Shalom et al. 2001, Sec. 5.4); below 1 (a
+   pessimistic filter) only down to the upper 95 % confidence bound of that ratio.
 2. **Model error of the reconstruction** (:func:`velocity_model_error`): the lift
    reconstruction (seed Sec. 5.3) turns the estimated body-centre velocities into section
    velocities by two modelling choices that the estimate itself can check:
@@ -27,9 +28,10 @@ reference's truth):
      revolution moving mean of ``v - Omega e_z x r`` is this error.
 
    Each alternative is a velocity field as plausible as the seed's; their differences
-   from it, ``d_j``, enter as a model-error covariance ``sum_j d_j d_j^T`` of the body
-   velocities, propagated through the same linearised lift formula as the filter's
-   covariance (:func:`rotorid.lift.reconstruct_lift`).
+   from it, ``d_j``, enter as a model-error covariance of the body velocities,
+   ``sum_j d_j d_j^T`` with the bodies taken as uncorrelated with each other
+   (:func:`model_error_covariance`), propagated through the same linearised lift formula
+   as the filter's covariance (:func:`rotorid.lift.reconstruct_lift`).
 
 For the direct input estimates ``p`` (which absorb the aerodynamic forces the filter's
 model leaves out, seed Fig. 14) the model error is their discrepancy from the reconstructed
@@ -74,8 +76,9 @@ __all__ = [
 ]
 
 
-def nis_variance_factor(nis: np.ndarray, dof: int, tail_fraction: float = 0.5) -> float:
-    """Variance inflation ``kappa = max(1, mean(NIS) / n_y)`` over the record's tail.
+def nis_variance_factor(nis: np.ndarray, dof: int, tail_fraction: float = 0.5,
+                        confidence: float = 0.95) -> float:
+    """Variance factor ``kappa`` from the mean NIS over the record's tail.
 
     Parameters
     ----------
@@ -86,24 +89,47 @@ def nis_variance_factor(nis: np.ndarray, dof: int, tail_fraction: float = 0.5) -
     tail_fraction : float
         Fraction of the record, at its end, that is averaged (the start-up transient of
         the filter and of the load ramps is left out).
+    confidence : float
+        One-sided confidence of the upper bound that a factor below 1 is taken at.
 
     Returns
     -------
     float
-        ``kappa >= 1``: a consistent (or pessimistic) filter is left as it is.
+        ``kappa = mean(NIS) / n_y`` when it is at least 1 (the filter underestimates its
+        uncertainty); when it is below 1 (a pessimistic filter), the upper
+        ``confidence`` bound of that ratio, at most 1: the band shrinks only as far as the
+        record's NIS supports.
 
     Notes
     -----
     For a consistent filter ``E[NIS] = n_y``; a model error that the filter does not know
     shows as ``E[NIS] > n_y`` and, to first order, scales the innovation covariance
-    ``S = H P H^T + R`` and with it the state covariance by the same factor.
+    ``S = H P H^T + R`` and with it the state covariance by the same factor (covariance
+    matching, Mehra 1972). The same first-order argument scales a pessimistic filter's
+    covariance down. The NIS values are correlated in time: the standard error of their
+    mean is ``std(NIS) sqrt(tau / n)`` with ``tau`` their integrated autocorrelation time
+    (:func:`integrated_autocorrelation_time`), so a short or strongly correlated record
+    keeps ``kappa`` near 1:
+
+    .. math:: \\kappa = \\min\\Big(1, \\frac{\\overline{\\mathrm{NIS}}
+              + z_c\\,\\mathrm{std}(\\mathrm{NIS})\\sqrt{\\tau/n}}{n_y}\\Big)
+              \\quad\\text{if}\\ \\overline{\\mathrm{NIS}} < n_y .
     """
     a = np.asarray(nis, dtype=float)
     tail = a[int(np.floor((1.0 - tail_fraction) * a.size)):]
     tail = tail[np.isfinite(tail)]
     if tail.size == 0 or dof <= 0:
         return 1.0
-    return float(max(1.0, np.mean(tail) / dof))
+    ratio = float(np.mean(tail) / dof)
+    if ratio >= 1.0:
+        return ratio
+    if tail.size < 4:
+        return 1.0
+    from scipy.stats import norm
+
+    tau = float(integrated_autocorrelation_time(tail))
+    se = float(np.std(tail)) * np.sqrt(tau / tail.size) / dof
+    return float(min(1.0, ratio + norm.ppf(confidence) * se))
 
 
 def moving_mean(x: np.ndarray, window: int) -> np.ndarray:
@@ -179,14 +205,45 @@ def velocity_model_error(position_rot: np.ndarray, velocity_rot: np.ndarray, ome
     return {"section_frame": d_frame, "kinematics": d_kin}
 
 
-def model_error_covariance(differences: dict[str, np.ndarray]) -> np.ndarray:
-    """``sum_j d_j d_j^T`` of the model differences, shape (n_t, n_bl, m, m)."""
+def model_error_covariance(differences: dict[str, np.ndarray],
+                           n_bodies: int | None = None) -> np.ndarray:
+    """Model-error covariance of the body velocities, shape (n_t, n_bl, m, m).
+
+    Parameters
+    ----------
+    differences : dict of str to ndarray, shape (n_t, n_bl, m), m/s
+        Alternative minus seed velocities, ``m = 2 n_b`` in the layout
+        ``[v_i2 of the bodies, v_i3 of the bodies]`` (:func:`velocity_model_error`).
+    n_bodies : int, optional
+        When given, the bodies' errors are taken as uncorrelated with each other: only the
+        ``2 x 2`` block of each body (its ``i2`` and ``i3`` components) is kept.
+        Without it, the full ``sum_j d_j d_j^T``.
+
+    Notes
+    -----
+    Each alternative gives the size of each body's velocity error, not the shape of the
+    truth's error along the span: the full rank-``j`` covariance propagates the
+    alternatives' own shape into the lift, where the local effect of a body's velocity and
+    the inflow's response to the thrust (every body) can cancel, e.g. near the root
+    (``own_rotor2`` ``gauges_accel``: a band of 0.19 N/m around an error of 0.24 N/m at
+    r = 0.33 m, docs/results.md). Uncorrelated bodies add those effects in quadrature:
+
+    .. math:: \\Sigma_m = \\sum_j \\operatorname{blockdiag}_b
+              \\big(d_{j,b} d_{j,b}^T\\big).
+    """
     out = None
     for d in differences.values():
         term = d[..., :, None] * d[..., None, :]
         out = term if out is None else out + term
     if out is None:
         raise ValueError("no model difference given")
+    if n_bodies is not None:
+        m = out.shape[-1]
+        if m != 2 * n_bodies:
+            raise ValueError(f"{m} velocity components for {n_bodies} bodies, expected "
+                             f"{2 * n_bodies}")
+        body = np.arange(m) % n_bodies
+        out = out * (body[:, None] == body[None, :])
     return out
 
 
@@ -497,7 +554,7 @@ def reconstruct_with_band(
     if lift_spec.band_model_error:
         pos_rot = rotating_positions(position_fixed, hub_azimuth)
         cov_model = model_error_covariance(
-            velocity_model_error(pos_rot, velocity_rot, om, win))
+            velocity_model_error(pos_rot, velocity_rot, om, win), n_bodies=len(r_bodies))
     rec = reconstruct_lift(rotor, aero, r_bodies, velocity_rot, velocity_cov,
                            lift_spec.n_stations, progress, load_scale=load_scale,
                            v_cov_model=cov_model)

@@ -27,7 +27,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "simulate-reference": 5,
     "simulate-user-model": 4,
     "estimate": 6,
-    "reconstruct-lift": 6,
+    "reconstruct-lift": 7,
     "modes": 1,
 }
 

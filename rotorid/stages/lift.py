@@ -31,7 +31,9 @@ from rotorid.stages.estimate import estimate_output
 #: terms, direct/p_std, hinge band.
 #: 6: from the smoothed estimate when the estimate has one (``extra.estimate``), with the
 #: filtered estimate's lift in ``filtered/``.
-SCHEMA_VERSION = 6
+#: 7: same layout; the bands' model error uncorrelated between bodies and the NIS factor
+#: allowed below 1 (rotorid/band.py): every band changes, so old artefacts are stale.
+SCHEMA_VERSION = 7
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
 SUMMARY_DROP = ("fit/*", "filtered/fit/*")

@@ -233,3 +233,41 @@ def test_autocorrelation_time_of_an_ar1_process():
         x[k] = a * x[k - 1] + w[k]
     np.testing.assert_allclose(integrated_autocorrelation_time(x), (1 + a) / (1 - a), rtol=0.1)
     np.testing.assert_allclose(integrated_autocorrelation_time(w), 1.0, atol=0.1)
+
+
+def test_nis_factor_below_one_only_as_far_as_the_record_supports():
+    """A pessimistic filter (NIS ~ 0.3 chi2(n_y)): with 10000 independent tail samples the
+    factor is 0.3 to within its 95 % upper bound (0.3 z sqrt(2 / (n_y n)) = 0.002); a
+    short record, or the same samples strongly correlated in time, keeps it nearer 1."""
+    rng = np.random.default_rng(8)
+    dof = 10
+    long = 0.3 * rng.chisquare(dof, 20000)
+    k = nis_variance_factor(long, dof)
+    assert 0.3 <= k <= 0.3 * (1 + 1.645 * np.sqrt(2 / (dof * 10000))) + 0.003
+    short = nis_variance_factor(long[:6], dof)  # 3 tail samples: not enough
+    assert short == 1.0
+    # each value repeated 200 times: the same mean, 200 x fewer independent samples
+    correlated = np.repeat(long[:400], 200)
+    kc = nis_variance_factor(correlated, dof)
+    assert k < kc <= 1.0
+    assert kc > 0.3 + 1.645 * 0.3 * np.sqrt(2 / (dof * 200)) * 0.7
+
+
+def test_model_error_covariance_keeps_each_bodys_block_only():
+    """Uncorrelated bodies: the covariance is sum_j d_j d_j^T with every cross-body entry
+    zeroed (an explicit oracle, element by element), the i2-i3 pair of a body kept."""
+    from rotorid.band import model_error_covariance
+
+    rng = np.random.default_rng(3)
+    n_b = 3
+    d = {"a": rng.normal(size=(5, 2, 2 * n_b)), "b": rng.normal(size=(5, 2, 2 * n_b))}
+    full = model_error_covariance(d)
+    np.testing.assert_allclose(full, sum(x[..., :, None] * x[..., None, :] for x in d.values()),
+                               rtol=1e-14, atol=0)
+    blk = model_error_covariance(d, n_bodies=n_b)
+    for i in range(2 * n_b):
+        for j in range(2 * n_b):
+            same = i % n_b == j % n_b
+            np.testing.assert_array_equal(blk[..., i, j], full[..., i, j] if same else 0.0)
+    with pytest.raises(ValueError, match="4 bodies"):
+        model_error_covariance(d, n_bodies=4)
