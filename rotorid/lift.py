@@ -22,7 +22,19 @@ thrust). Then ``dL = s(t) f(v, lambda)`` with lambda solving eq. 18 for the ramp
 as the reference does; without it the reconstruction would show the full-load thrust
 (416 N on the smoke case) at t = 0, where the loaded rotor starts from zero.
 
-Nothing here reads the reference model: the inputs are the estimator's output only.
+In forward flight (issue 14; :class:`FlightInputs`, ``docs/forward_flight.md``) the same
+fit gives the section velocities AND positions (all three components; the line's direction
+is the blade axis, so lag and flap tilt the section axes), the pitch at each blade's
+azimuth comes from the known controls (``theta0 + theta1c cos psi + theta1s sin psi``), the
+relative air velocity is the free stream plus the configured inflow field
+(:func:`rotorid.aero.forward.air_velocity_hub`) minus the section velocity, and the loads
+are the user model's strip formula (:func:`rotorid.aero.sections.strip_force`). The inflow
+comes from the reconstructed distribution step by step: Glauert's balance with Drees'
+gains (uniform, Drees) or the Pitt-Peters states integrated along the record, forced by
+the reconstructed ``C_T, C_L, C_M`` (:func:`rotorid.aero.forward.hub_load_coefficients`).
+
+Nothing here reads the reference model: the inputs are the estimator's output only (and, in
+forward flight, the known controls).
 """
 
 from __future__ import annotations
