@@ -122,9 +122,11 @@ def _problem_table(title: str, first: str, problems: list[tuple[str, str, str]])
 
 def render_config_error(err: ConfigError) -> None:
     """Print a short table of offending fields (stderr)."""
+    from rotorid.study.design import DesignError
     from rotorid.study.spec import StudyError
 
-    kind = "study" if isinstance(err, StudyError) else "config"
+    kind = ("design" if isinstance(err, DesignError) else "study"
+            if isinstance(err, StudyError) else "config")
     console.print(_problem_table(f"invalid {kind}: {err.path}", "field", err.problems))
 
 
@@ -423,6 +425,11 @@ def estimate_cmd(
     from rotorid.stages.estimate import estimate_stage
 
     ctx = _context(config, workdir, force, quiet)
+    if smooth and ctx.config.filter.input_model == "harmonic":
+        from rotorid.config import HARMONIC_SMOOTHER_REASON, ConfigError
+
+        _guard(lambda: _raise(ConfigError(ctx.config_path, [
+            ("filter.smoother", "true (--smooth)", HARMONIC_SMOOTHER_REASON)])))
     if smooth and not ctx.config.filter.smoother:
         # the switch enters the config (and so the estimate's cache key and provenance)
         cfg = ctx.config.model_copy(
@@ -431,6 +438,11 @@ def estimate_cmd(
     if measurements is not None:
         _check_input_file(measurements)
     _guard(lambda: estimate_stage(ctx, layout, measurements), ctx)
+
+
+def _raise(err: Exception) -> None:
+    """Raise ``err`` (inside :func:`_guard`, which renders it)."""
+    raise err
 
 
 def _check_input_file(path: Path) -> None:
@@ -482,6 +494,7 @@ def measurements_export(
     own signals, and with it the estimate equals the one from reference.h5.
     """
     from rotorid.measurements import write_measurement_csv
+    from rotorid.spec import rotor_out_of_hover
     from rotorid.stages.estimate import read_measurements
     from rotorid.stages.reference import OUTPUT
 
@@ -502,13 +515,24 @@ def measurements_export(
             lay = pb.layout(layout)
             names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
         values = read_measurements(src, names)
+        # forward flight: the recorded pitch controls go with the channels (known inputs)
+        ctrl = None
+        if rotor_out_of_hover(pb.rotor):
+            from rotorid.measurements import CONTROL_SIGNALS
+            from rotorid.stages.estimate import read_controls
+
+            ctrl = dict(zip(CONTROL_SIGNALS, read_controls(src).T, strict=True))
         if output.suffix.lower() in (".h5", ".hdf5"):
             from rotorid.measurements import write_measurement_h5
 
-            write_measurement_h5(output, pb.simulation.time, names, values)
+            write_measurement_h5(output, pb.simulation.time, names, values, hub=ctrl)
         else:
             units = {s.channel_name(b): s.units for lay in pb.layouts for s in lay.sensors
                      for b in range(pb.rotor.n_blades)}
+            if ctrl is not None:
+                units.update(dict.fromkeys(ctrl, "rad"))
+                values = np.hstack([values, np.stack(list(ctrl.values()), axis=1)])
+                names = [*names, *ctrl]
             write_measurement_csv(
                 output, pb.simulation.time, names, values,
                 comment=f"rotorid {__version__}: measured channels of {src.name} (config "
@@ -516,8 +540,10 @@ def measurements_export(
                         "time step, empty = dropped sample\nunits: "
                         + ",".join(["s", *(units.get(n, "?") for n in names)]),
             )
-        ctx.say(markup("[green]✓[/] wrote {} ({} channels, {} samples)", output, len(names),
-                       values.shape[0]))
+        ctx.say(markup("[green]✓[/] wrote {} ({} channels{}, {} samples)", output,
+                       len(names) - (0 if ctrl is None or output.suffix.lower() in
+                                     (".h5", ".hdf5") else len(ctrl)),
+                       "" if ctrl is None else " and the pitch controls", values.shape[0]))
 
     _guard(export, ctx, lock=False)  # writes outside the work directory only
 
@@ -556,7 +582,13 @@ def modes_cmd(
     quiet: QuietOpt = False,
 ) -> None:
     """Modal analysis of both models against rotor speed (fan diagram data, modes.h5)."""
-    from rotorid.stages.modes import modes_stage, operating_table, parse_rpm_range, read_operating
+    from rotorid.stages.modes import (
+        converged_column,
+        modes_stage,
+        operating_table,
+        parse_rpm_range,
+        read_operating,
+    )
 
     try:
         rng = parse_rpm_range(rpm_range) if rpm_range is not None else None
@@ -564,15 +596,25 @@ def modes_cmd(
         raise _error(str(err), 2) from None
     ctx = _context(config, workdir, force, quiet)
     out = _guard(lambda: modes_stage(ctx, rng), ctx)
-    rows = _guard(lambda: operating_table(read_operating(out.path)), lock=False)
+    op = _guard(lambda: read_operating(out.path), lock=False)
+    rows = operating_table(op)
+    conv = converged_column(op, rows)
+    converged = ("" if conv is None else
+                 f", converged reference {ctx.config.modes.reference_nodes} nodes")
     table = Table(title=f"Modes at {ctx.config.flight.rotor_speed_rpm:g} rpm "
                         f"(reference {ctx.problem.reference.nodes_per_blade} nodes, user model "
-                        f"{ctx.problem.user_model.bodies_per_blade} bodies)")
-    for col in ("mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
-                "difference %"):
+                        f"{ctx.problem.user_model.bodies_per_blade} bodies{converged})")
+    cols = ["mode", "reference Hz", "per rev", "user model Hz", "user-model damping",
+            "difference %"]
+    if conv is not None:
+        # the configured reference's discretisation error, against the converged beam
+        cols += ["converged Hz", "reference error %"]
+    for col in cols:
         table.add_column(col, justify="left" if col == "mode" else "right")
-    for lab, f, pr, fu, zu, d in rows:
-        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}")
+    for i, (lab, f, pr, fu, zu, d) in enumerate(rows):
+        extra = [] if conv is None else [f"{conv[i][0]:.4g}", f"{conv[i][1]:+.2f}"]
+        table.add_row(lab, f"{f:.4g}", f"{pr:.3g}", f"{fu:.4g}", f"{zu:.3g}", f"{d:+.2f}",
+                      *extra)
     results.print(table)
     results.print(Text.assemble("modes: ", (str(out.path), "bold")))
 
@@ -792,6 +834,76 @@ def _print_study(spec: Any, rep: Any, paths: dict[str, Any]) -> None:
         table.add_row(f"layout #{i + 1}", Text(f"{lay}: median {HEADLINE[0]} {med:.4g} "
                                                f"(25-75th percentile {q25:.4g} - {q75:.4g})"))
     results.print(table)
+
+
+@app.command("design-sensors")
+def design_sensors_cmd(
+    design: Annotated[Path, typer.Option(
+        "--design", "-d", help="Design YAML file: base config, candidates, k (docs/sensors.md).")],
+    workdir: Annotated[Path | None, typer.Option(
+        "--workdir", "-w", help="Design folder (default data/designs/<design file stem>/).")] = None,
+    verify: Annotated[bool, typer.Option(
+        "--verify/--no-verify", help="Run the Monte Carlo check on Dask (the design "
+                                     "file's verify section).")] = True,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address for the check (default: a LocalCluster).")
+    ] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", "-n", min=0, help="LocalCluster workers of the check (default: the "
+                                       "cores); 0 runs it serially here.")] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Choose K sensors from a candidate set by the steady Riccati covariance of the inputs,
+    verify the layouts by Monte Carlo on Dask, write them as sensors.layouts YAML.
+
+    Exit status 0 on success, 1 when a check's variant failed, 2 for an invalid design file
+    (nothing runs, nothing is written).
+    """
+    from rotorid.stages.design import design_sensors
+    from rotorid.study.design import load_design
+
+    if scheduler is not None and workers is not None:
+        raise _error("give --scheduler or --workers, not both (the cluster has its own "
+                     "workers)", 2)
+    try:
+        load_design(design)
+    except ConfigError as err:  # DesignError too
+        render_config_error(err)
+        raise typer.Exit(2) from None
+    folder = workdir if workdir is not None else Path("data/designs") / design.stem
+    if not quiet:
+        console.print(markup("[bold]design-sensors[/] {}: in {}", design, folder),
+                      soft_wrap=True)
+    out = _guard(lambda: design_sensors(design, folder, verify=verify, workers=workers,
+                                        scheduler=scheduler, quiet=quiet))
+    _print_design(out)
+    if out.result.get("verify", {}).get("layouts", {}).get("_failed"):
+        raise typer.Exit(1)
+
+
+def _print_design(out: Any) -> None:
+    res = out.result
+    table = Table(title=f"rotorid design-sensors ({res['criterion']}: smaller is better)",
+                  title_justify="left")
+    for col in ("layout", "criterion", "input std, N", "sensors", "lift error %, median"):
+        table.add_column(col, overflow="fold")
+    ver = res.get("verify", {}).get("layouts", {})
+
+    def lift(name: str) -> str:
+        m = ver.get(name, {}).get("lift_reconstructed_rel_error_pct")
+        return f"{m['median']:.3g} ({m['q25']:.3g} - {m['q75']:.3g})" if m else "-"
+
+    for name, d in res["designs"].items():
+        table.add_row(Text(name), f"{d['criterion']:.4g}" + ("" if d["detectable"] else " *"),
+                      ", ".join(f"{v:.3g}" for v in d["input_std_N"]),
+                      Text("; ".join(d["sensors"])), lift(name))
+    for name, c in res.get("compare", {}).items():
+        crit = "periodic" if c["criterion"] is None else f"{c['criterion']:.4g}"
+        std = ", ".join(f"{v:.3g}" for v in c.get("input_std_N", []))
+        table.add_row(Text(name), crit, std, Text("(base config)"), lift(name))
+    results.print(table)
+    for key, path in out.paths.items():
+        results.print(Text(f"{key}: {path}"))
 
 
 if __name__ == "__main__":  # pragma: no cover
