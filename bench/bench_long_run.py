@@ -100,9 +100,11 @@ def _progress(args, trace, t0, n_y) -> None:
               f"{a[:, 3].max():.1e}  NIS {a[-1, 4]:.2f} (n_y = {n_y})", flush=True)
 
 
-def _run_compiled(args, pb, um, model, st, Qd, Rd, signal, n_y, per_rev):
+def _run_compiled(args, pb, lay, um, model, st, Qd, P0, Rd, signal, n_y, per_rev):
     """The compiled loop in stretches of ``eig_every`` steps (a whole number of turns)."""
     from rotorid.estimation import _rotor_kernels as rk
+    from rotorid.estimation.rotor_filter import TimeBase, _steady_tables
+    from rotorid.estimation.smoother import Replay
     from rotorid.spec import c1_ramp
 
     if args.eig_every % per_rev:
@@ -115,13 +117,18 @@ def _run_compiled(args, pb, um, model, st, Qd, Rd, signal, n_y, per_rev):
     Pp = np.empty((W + 1, 1, n_p))
     Pdiag = np.empty((W + 1, 1, n_x + n_p))
     Pin = np.empty((W + 1, 1, n_p, n_p))
-    Pv = np.empty((W + 1, 1, 3 * n_b, 3 * n_b))
+    Vc = np.empty((W + 1, 1, 2 * n_b, 2 * n_b))  # rotating-frame velocity covariance
     ypred, innov, nis = np.empty((W + 1, n_s)), np.empty((W + 1, n_s)), np.empty(W + 1)
     P = np.ascontiguousarray(st.P)
     X[0, 0], Pp[0, 0] = st.x, st.p
     status = np.zeros(2, dtype=np.int64)
     blocks_save, ref_save = np.empty_like(model._blocks), np.empty_like(model._ref)
     c = model._consts
+    tab = _steady_tables(pb, lay.sensors, np.arange(n_s), model.table_all.kinds.shape[0],
+                         n_x + n_p, TimeBase.uniform(pb.rotor.omega, dt, W + 1), P0)
+    gain_err = np.full(W + 1, np.nan)
+    rec = Replay.disabled()
+    om = np.full(W + 1, float(pb.rotor.omega))
     trace: list[tuple[int, float, float, float, float]] = []
     fallbacks = 0
     t0 = time.perf_counter()
@@ -129,14 +136,18 @@ def _run_compiled(args, pb, um, model, st, Qd, Rd, signal, n_y, per_rev):
         ys = np.vstack([np.full(n_s, np.nan)] + [signal(w0 + i) for i in range(1, W + 1)])
         g_eff = um.rotor.gravity * c1_ramp(w0 * dt + np.arange(W + 1) * dt,
                                            pb.simulation.gravity_ramp)
+        tt = (w0 + np.arange(W + 1)) * dt
+        psi = pb.rotor.omega * tt
         k = 0
         while k < W:
-            rk.filter_steps(k, W, ys, X, Pp, Pdiag, Pin, Pv, ypred, innov, nis, P, status,
-                            blocks_save, ref_save, 0, 2, dt, *c[:4], g_eff, *c[4:], model._tol,
-                            model._max_iter, model._blocks, model._ref, Qd, Rd,
-                            model._sensor_idx, model._axis, model._rotating,
-                            np.zeros(0, dtype=np.int64), pb.filter.dummy_std,
-                            model.quat_index, vidx)
+            # the call of rotor_filter.run_rotor_filter's run_blade (blade 0 of 2)
+            rk.filter_steps(k, W, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status,
+                            blocks_save, ref_save, 0, 2, tt, psi, om, *c[1:4], g_eff,
+                            *c[4:], model._tol, model._max_iter, model._blocks, model._ref,
+                            Qd, Rd, model.table_all.kinds, model.table_all.ints,
+                            model.table_all.floats, pb.filter.dummy_std, model.quat_index,
+                            vidx, *tab, gain_err, rec.k0, rec.z, rec.Pf, rec.Pm, rec.F,
+                            rec.G)
             if status[0] == rk.STOP_NONE:
                 break
             k = int(status[1])  # redo step k in Python (as run_rotor_filter does)
@@ -207,7 +218,7 @@ def main() -> None:
     if args.engine == "python":
         trace, st, fallbacks = _run_python(args, model, st, Qd, Rd, signal, len(lay.sensors))
     else:
-        trace, st, fallbacks = _run_compiled(args, pb, um, model, st, Qd, Rd, signal,
+        trace, st, fallbacks = _run_compiled(args, pb, lay, um, model, st, Qd, P0, Rd, signal,
                                              len(lay.sensors), per_rev)
     wall = time.perf_counter() - t0
     a = np.array(trace)

@@ -538,6 +538,14 @@ class FilterConfig(_Section):
         "instead of the covariance propagation, back to the full update when the "
         "operating point moves (docs/filter.md, 'Steady-state gain').",
     )
+    update_form: Literal["symmetric", "joseph"] = Field(
+        default="symmetric",
+        description="Covariance update of the compiled loop's full steps: symmetric, the "
+        "optimal gain's P - U^T U (half the work; equal to the Joseph form to ~1e-10 of "
+        "each quantity's scale, docs/performance.md); joseph, (I-KH) P (I-KH)^T + K R K^T "
+        "(the form before issue 20). gain: steady always uses the symmetric form; the "
+        "Python path (dropouts, redone steps) always Joseph's.",
+    )
     steady_tolerance: float = Field(
         default=1e-3, gt=0, le=1e-2,
         description="Convergence test of the steady gain: largest change over one period "
@@ -1590,6 +1598,7 @@ def to_problem(config: Config) -> spec.Problem:
             dummy_std=f.dummy_std,
             gain=f.gain,
             steady_tolerance=f.steady_tolerance,
+            update_form=f.update_form,
             smoother=f.smoother,
         ),
         lift=spec.LiftSpec(n_stations=c.lift.n_stations,

@@ -481,6 +481,11 @@ class FilterSpec:
         every step (:func:`rotorid.estimation._rotor_kernels.filter_steps`).
     steady_tolerance : float
         Convergence test of the steady gain (see ``docs/filter.md``).
+    update_form : {"symmetric", "joseph"}
+        Covariance update of the compiled loop's full steps:
+        :func:`rotorid.estimation._rotor_kernels.symmetric_update_sparse` (``P - U^T U``)
+        or :func:`~rotorid.estimation._rotor_kernels.joseph_update_sparse`; ``gain:
+        steady`` always uses the symmetric form.
     smoother : bool
         Also run the fixed-interval RTS smoother (:mod:`rotorid.estimation.smoother`).
     """
@@ -499,6 +504,7 @@ class FilterSpec:
     dummy_std: float = 1e-2
     gain: str = "full"
     steady_tolerance: float = 1e-3
+    update_form: str = "symmetric"
     smoother: bool = False
 
     def dummy_for(self, layout: str) -> bool:

@@ -4,7 +4,7 @@ One numba call per blade step (:func:`blade_step`: modified Newton on the block-
 Newton matrix, the exact Jacobian evaluated within ``100 tol`` of the solution, the
 ``(v, mu)`` rows of ``F`` and ``G`` by the implicit function theorem) and one per stretch
 of filter steps (:func:`filter_steps`: model step, covariance prediction from those rows
-(:func:`propagate_structured`), measurement, Joseph update and constraint projection for
+(:func:`propagate_structured`), measurement, update and constraint projection for
 many steps). They compute what ``BladeFilterModel.step`` and
 :func:`rotorid.estimation.akf.predict` / :func:`~rotorid.estimation.akf.update` compute
 in Python (to rounding and the Newton tolerance), with the model's compiled kernels
@@ -679,6 +679,21 @@ def _whitened_rows(P, hi, hv, cnt, nu, r_diag):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def _whitened_nis(X, n_real):  # pragma: no cover
+    """NIS ``nu^T S^-1 nu`` of the first ``n_real`` rows (the real channels; the dummy
+    rows after them are not counted) from the whitened innovations ``w = L^-1 nu``, the
+    last column of :func:`_whitened_rows`' ``X``: ``sum_i w_i^2``. NaN without real
+    channels (``n_real = 0``: only dummies)."""
+    if n_real == 0:
+        return np.nan
+    c = X.shape[1] - 1
+    nis = 0.0
+    for i in range(n_real):
+        nis += X[i, c] * X[i, c]
+    return nis
+
+
+@njit(cache=True, nogil=True)
 def _back_substitute(L, X):  # pragma: no cover
     """``X <- L^{-T} X`` in place (``L`` lower triangular, ``X`` (m, k), rows contiguous)."""
     m = L.shape[0]
@@ -713,11 +728,7 @@ def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out):  # 
     Mt, L, X, ok = _whitened_rows(P, hi, hv, cnt, nu, r_diag)
     if not ok:
         return P, nu, np.nan, False, 0.0, 0.0, 0.0
-    nis = 0.0
-    for i in range(n_real):
-        nis += X[i, n_a] * X[i, n_a]
-    if n_real == 0:
-        nis = np.nan
+    nis = _whitened_nis(X, n_real)
     _back_substitute(L, X)
     # K = M S^{-1} = X[:, :n_a]^T;  K nu = M S^{-1} nu
     dxa = np.zeros(n_a)
@@ -749,8 +760,8 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
 
     With ``U = L^{-1} H P`` and ``w = L^{-1} nu`` (``S = L L^T``): ``K = U^T L^{-1}``,
     ``dx = K nu = U^T w``, ``P+ = P - K S K^T = P - U^T U``, equal to the Joseph form
-    for the optimal gain (the form the steady gain uses; ``filter.gain: full`` keeps the
-    Joseph form). One rank-m product with the ``n_a x n_a`` covariance instead of two and
+    for the optimal gain (``filter.update_form: symmetric``, the default, and always with
+    ``filter.gain: steady``; ``update_form: joseph`` keeps the Joseph form). One rank-m product with the ``n_a x n_a`` covariance instead of two and
     no ``W H^T``; the result is symmetrised and scanned as there (a variance below
     ``-1e-10`` of the largest stops the compiled loop, whose Python redo is Joseph's).
     Same arguments and returns.
@@ -759,11 +770,7 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
     Mt, L, X, ok = _whitened_rows(P, hi, hv, cnt, nu, r_diag)
     if not ok:
         return P, nu, np.nan, False, 0.0, 0.0, 0.0
-    nis = 0.0
-    for i in range(n_real):
-        nis += X[i, n_a] * X[i, n_a]
-    if n_real == 0:
-        nis = np.nan
+    nis = _whitened_nis(X, n_real)
     U = np.ascontiguousarray(X[:, :n_a])
     w = np.ascontiguousarray(X[:, n_a])
     dxa = np.dot(U.T, w)
@@ -1002,7 +1009,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     compared step's :func:`_steady_error` with the resolution ``floor`` (n_a,) (NaN where
     none was made). ``symmetric``: the
     full steps update with :func:`symmetric_update_sparse` instead of
-    :func:`joseph_update_sparse` (``filter.gain: steady``).
+    :func:`joseph_update_sparse` (``filter.update_form: symmetric`` or ``gain: steady``).
 
     Smoother hook (:mod:`rotorid.estimation.smoother`, ``Replay``; ``rec_k0 = -1`` and
     size-1 arrays when nothing is recorded): with ``rec_k0 >= 0`` step ``k``

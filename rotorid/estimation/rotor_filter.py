@@ -31,13 +31,15 @@ Speed
 -----
 A blade step is one compiled call (:mod:`rotorid.estimation._rotor_kernels`), and
 :func:`run_rotor_filter` runs each blade's whole filter loop (step, covariance
-prediction, measurement, Joseph update, projection) compiled, in stretches of 200 steps,
+prediction, measurement, update, projection) compiled, in stretches of 200 steps,
 one thread per blade when there are several cores (the kernels release the GIL). Steps
 with a missing measurement, and any step the compiled loop cannot complete, are redone
 by the Python path (:func:`rotorid.estimation.akf.predict` / ``update`` on
 :class:`BladeFilterModel`), which handles dropouts and raises the canonical errors.
-``filter.gain: steady`` (experimental, ``docs/filter.md``) updates in the symmetric form
-and stores the gain of a stationary hover stretch (:func:`_steady_tables`).
+The compiled loop's update is the optimal gain's symmetric form ``P - U^T U``
+(``filter.update_form: symmetric``, the default; ``joseph`` for the Joseph form, which the
+Python path always uses). ``filter.gain: steady`` (experimental, ``docs/filter.md``)
+stores the gain of a stationary hover stretch (:func:`_steady_tables`).
 
 Measurements
 ------------
@@ -837,7 +839,8 @@ def _steady_tables(pb: Problem, sensors, cols: np.ndarray, m: int, n_a: int, tb:
             n_tab = 0
     size = max(n_tab, 1)
     n_check = max(STEADY_CHECK_STEPS, n_tab) if periodic else STEADY_CHECK_STEPS
-    return (n_tab, stride, n_agree, periodic, f.gain == "steady", float(f.steady_tolerance),
+    symmetric = f.gain == "steady" or f.update_form == "symmetric"
+    return (n_tab, stride, n_agree, periodic, symmetric, float(f.steady_tolerance),
             STEADY_FLOOR * np.ascontiguousarray(np.diagonal(P0)), n_check,
             np.zeros((size, m, n_a)),
             np.zeros((size, m, m)), np.zeros((size, n_a, n_a)), np.zeros(rk.SST_SIZE))
