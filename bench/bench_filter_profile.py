@@ -44,7 +44,7 @@ from rotorid.reference.sensors import sample_sensors
 
 PARTS = ("outside the compiled loop (Python)", "per-call setup", "step bookkeeping", "model step (blade_step)",
          "covariance prediction (propagate_structured)", "measurement (measure_with_dynamics)",
-         "H packing", "update (joseph_update_sparse)", "projection + records")
+         "H packing", "update (symmetric or Joseph form)", "projection + records")
 
 
 @intrinsic
@@ -77,7 +77,7 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                    blocks_save, ref_save, blade, n_blades, tt, psi_hub, om, w, a0, a1, g_eff,
                    nh, mass, inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac,
                    input_bodies, E, tol, max_iter, blocks, ref, Qd, Rd, kinds, sints,
-                   sfloats, dummy_std, quat, vidx, acc):  # pragma: no cover
+                   sfloats, dummy_std, quat, vidx, symmetric, acc):  # pragma: no cover
     """``filter_steps`` of the full gain with cycle counters; ``acc`` (len(PARTS),) += cycles."""
     t0 = _rdtsc()
     n_x = X.shape[2]
@@ -210,8 +210,12 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
             cnt[i] = cc
         t5 = _rdtsc()
         acc[6] += t5 - t4
-        Pu, dxa_u, nis_b, ok2, total, dmin, dmax = rk.joseph_update_sparse(
-            Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
+        if symmetric:
+            Pu, dxa_u, nis_b, ok2, total, dmin, dmax = rk.symmetric_update_sparse(
+                Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
+        else:
+            Pu, dxa_u, nis_b, ok2, total, dmin, dmax = rk.joseph_update_sparse(
+                Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
         if not ok2:
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -307,7 +311,7 @@ class _Capture:
     def __call__(self, *a):
         self.last = a
         # the full-gain call: filter_steps' arguments up to vidx (the steady ones after)
-        profiled_steps(*a[:48], self.acc)
+        profiled_steps(*a[:48], a[52], self.acc)  # a[52]: symmetric
 
     def __enter__(self):
         rk.filter_steps = self
@@ -388,6 +392,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", nargs="+", default=["table3", "gauges_accel", "nb16"])
+    ap.add_argument("--update-form", default="symmetric", choices=["symmetric", "joseph"])
     args = ap.parse_args()
     # one core: the blades run one after the other (the wall accounting needs it)
     os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[:1]))
@@ -395,13 +400,15 @@ def main() -> None:
         lay, n_b = ("table3", 16) if case == "nb16" else (case, None)
         dur = min(args.duration, 0.3) if n_b else args.duration
         pb, layout, ys = _case(args.config, lay, n_b, dur)
+        pb = dataclasses.replace(pb, filter=dataclasses.replace(
+            pb.filter, update_form=args.update_form))
         cpu, share, split, iters, jacs, same, est = profile(pb, layout, ys, args.repeat)
         n_bl = pb.rotor.n_blades
         n_a = est.x.shape[2] + est.p.shape[2]
         model = share[3] * cpu
         table = Table(title=f"full filter step, {args.config}, {case} ({n_bl} blades x {n_a} "
                             f"states + inputs, {layout.name}), {dur} s, median of "
-                            f"{args.repeat}: CPU {1e6 * cpu:.0f} µs per rotor step "
+                            f"{args.repeat}, update {args.update_form}: CPU {1e6 * cpu:.0f} µs per rotor step "
                             f"(instrumented loop bit-identical: {same})")
         table.add_column("part")
         table.add_column("share", justify="right")

@@ -465,16 +465,13 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot_keep)
     Sinv = blocks[3]
     Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
-    row = np.empty(n)
     for i in range(m):
         for j in range(m):
             Phi[i, j] = -c * Y[i, j]
             Phi[i, m + j] = c * (Sinv[i, j] * E[m + j])
-        if w != 0.0:
-            # row i of F_b E-scaled, times G(w h) = G(-w h) applied to the row
-            row[:] = Phi[i]
-            rotate_blade_vector(row, nh, N, -w * h, work)
-            Phi[i, :] = work
+    if w != 0.0:
+        # each row of F_b E-scaled, times G(w h) = G(-w h) applied to the row
+        _rotate_matrix_rows(Phi, -w * h, nh, N)
     Jpb = np.empty((m, n_p))
     for j in range(n_p):
         for i in range(m):
@@ -516,23 +513,57 @@ def full_step_jacobians(blocks, Phi, Gb, c, w, h, nh, N, F, G):  # pragma: no co
 def _scaled_rotated_q(M, c, delta, nh, N, out):  # pragma: no cover
     """``out[i, j] = c (G(delta) M[:, j])_i`` for the ``m`` rows of ``out`` (the ``q`` part).
 
-    ``M`` (n, k), any layout; ``out`` (m, k). ``delta = 0`` skips the rotation.
+    ``M`` (n, k), any layout; ``out`` (m, k). ``delta = 0`` skips the rotation. The rows
+    ``G`` turns (each body's x, y position pair and its Euler-parameter pairs, as
+    :func:`rotorid.multibody.stepper.rotate_blade_vector`, the same expressions) are
+    mixed in place of a per-column copy and rotation: the trigonometry once per call.
     """
     m, k = out.shape
+    for i in range(m):
+        for j in range(k):
+            out[i, j] = c * M[i, j]
     if delta == 0.0:
-        for i in range(m):
-            for j in range(k):
-                out[i, j] = c * M[i, j]
         return
-    n = M.shape[0]
-    col = np.empty(n)
-    rot = np.empty(n)
-    for j in range(k):
-        for i in range(n):
-            col[i] = M[i, j]
-        rotate_blade_vector(col, nh, N, delta, rot)
-        for i in range(m):
-            out[i, j] = c * rot[i]
+    cd, sd = np.cos(delta), np.sin(delta)
+    qc, qs = np.cos(0.5 * delta), np.sin(0.5 * delta)
+    for b in range(N):
+        o = nh + 7 * b
+        for j in range(k):
+            a, bb = M[o, j], M[o + 1, j]
+            out[o, j] = c * (cd * a - sd * bb)
+            out[o + 1, j] = c * (sd * a + cd * bb)
+            p0, p1, p2, p3 = M[o + 3, j], M[o + 4, j], M[o + 5, j], M[o + 6, j]
+            out[o + 3, j] = c * (qc * p0 - qs * p3)
+            out[o + 4, j] = c * (qc * p1 - qs * p2)
+            out[o + 5, j] = c * (qc * p2 + qs * p1)
+            out[o + 6, j] = c * (qc * p3 + qs * p0)
+
+
+@njit(cache=True, nogil=True)
+def _rotate_matrix_rows(M, delta, nh, N):  # pragma: no cover
+    """Each row of ``M`` (r, n) replaced in place by ``G(delta)`` applied to it
+    (:func:`rotorid.multibody.stepper.rotate_blade_vector`'s expressions, the
+    trigonometry once per call)."""
+    n = M.shape[1]
+    nq = nh + 7 * N
+    cd, sd = np.cos(delta), np.sin(delta)
+    qc, qs = np.cos(0.5 * delta), np.sin(0.5 * delta)
+    for i in range(M.shape[0]):
+        for b in range(N):
+            o = nh + 7 * b
+            a, bb = M[i, o], M[i, o + 1]
+            M[i, o] = cd * a - sd * bb
+            M[i, o + 1] = sd * a + cd * bb
+            p0, p1, p2, p3 = M[i, o + 3], M[i, o + 4], M[i, o + 5], M[i, o + 6]
+            M[i, o + 3] = qc * p0 - qs * p3
+            M[i, o + 4] = qc * p1 - qs * p2
+            M[i, o + 5] = qc * p2 + qs * p1
+            M[i, o + 6] = qc * p3 + qs * p0
+            v = nq + nh + 6 * b
+            if v + 1 < n:
+                a, bb = M[i, v], M[i, v + 1]
+                M[i, v] = cd * a - sd * bb
+                M[i, v + 1] = sd * a + cd * bb
 
 
 @njit(cache=True, nogil=True)
