@@ -6,6 +6,9 @@ Plain script, prints a table, asserts nothing. Run
 SPD covariances and sparse rows of the sizes of the paper case (62 states + inputs:
 table3's 5 kinematic rows of 3 entries, gauges_accel's 10 rows of ~25) and of 16 bodies
 per blade (242); CPU time (process time) of 2000 calls in a compiled loop, best of 5.
+A second table times the Newton matrix's Schur-complement inverse (``factor_newton``) by
+Gauss-Jordan (``_rotor_kernels.invert``) and by LAPACK (``np.linalg.inv``) at the sizes of
+4, 8, 16 and 32 bodies per blade (m = 30, 58, 114, 226): the reason for ``_GJ_MAX``.
 """
 
 from __future__ import annotations
@@ -18,6 +21,19 @@ from rich.console import Console
 from rich.table import Table
 
 from rotorid.estimation import _rotor_kernels as rk
+
+
+@njit
+def _inv_loop(A, n, which):  # pragma: no cover
+    out = np.empty_like(A)
+    s = 0.0
+    for _ in range(n):
+        if which == 0:
+            rk.invert(A, out)
+        else:
+            rk._lapack_inverse(A, out)
+        s += out[0, 0]
+    return s
 
 
 @njit
@@ -60,6 +76,25 @@ def main() -> None:
         table.add_row(str(n_a), f"{m} x {k}", f"{1e6 * res[0]:.1f} µs", f"{1e6 * res[1]:.1f} µs",
                       f"{res[0] / res[1]:.2f}")
     Console().print(table)
+    inv = Table(title="Schur complement inverse, m x m (CPU time per call, best of 3)")
+    for col in ("bodies per blade", "m", "Gauss-Jordan", "LAPACK", "ratio"):
+        inv.add_column(col, justify="right")
+    for n_b in (4, 8, 16, 32):
+        m = 2 + 7 * n_b
+        A = rng.standard_normal((m, m)) + m * np.eye(m)
+        res = []
+        for which in (0, 1):
+            _inv_loop(A, 2, which)
+            reps = max(5, 200_000 // m**2)
+            best = np.inf
+            for _ in range(3):
+                c0 = time.process_time()
+                _inv_loop(A, reps, which)
+                best = min(best, (time.process_time() - c0) / reps)
+            res.append(best)
+        inv.add_row(str(n_b), str(m), f"{1e6 * res[0]:.1f} µs", f"{1e6 * res[1]:.1f} µs",
+                    f"{res[0] / res[1]:.2f}")
+    Console().print(inv)
 
 
 if __name__ == "__main__":

@@ -142,7 +142,8 @@ def factor_newton(J, blocks):  # pragma: no cover
     coordinates ``q`` and the rest ``b = (v, mu)``, stores ``[A^{-1}, B, C A^{-1},
     S^{-1}]`` with the Schur complement ``S = D - C A^{-1} B``. ``A`` (the kinematic rows
     on ``q``) is block diagonal, one scalar per hinge and one 7 x 7 block per body, and is
-    inverted block by block. Returns False if a block or ``S`` is singular.
+    inverted block by block; ``S`` by :func:`invert` up to ``_GJ_MAX`` unknowns, by LAPACK
+    above (faster from ~8 bodies per blade). Returns False if a block or ``S`` is singular.
     """
     m = blocks.shape[1]
     Ainv = blocks[0]
@@ -195,7 +196,27 @@ def factor_newton(J, blocks):  # pragma: no cover
                 for kk in range(bcnt[k]):
                     j = bcols[k, kk]
                     S[i, j] -= a * Bm[k, j]
-    return invert(S, Sinv)
+    if m <= _GJ_MAX:
+        return invert(S, Sinv)
+    return _lapack_inverse(S, Sinv)
+
+
+# Above this size the Schur complement is inverted by LAPACK (getrf + getri), below by
+# :func:`invert`: CPU time per inverse, one core, 2026-12-15
+# (``bench/bench_update_forms.py``, second table): m = 30 (4 bodies per blade) 10.1 µs
+# both; 58 (8 bodies) 68 against 41 µs; 114 (16) 504 against 217 µs; 226 (32) 3 968
+# against 1 279 µs. The paper's 4 bodies keep Gauss-Jordan (bit for bit as before).
+_GJ_MAX = 40
+
+
+@njit(cache=True, nogil=True)
+def _lapack_inverse(A, out):  # pragma: no cover
+    """``out = A^{-1}`` by LAPACK (``np.linalg.inv``); False if singular or not finite."""
+    try:
+        out[:, :] = np.linalg.inv(A)
+    except Exception:  # noqa: BLE001 - numba: LinAlgError for a singular or non-finite A
+        return False
+    return True
 
 
 @njit(cache=True, nogil=True)
