@@ -2,7 +2,8 @@
 
 Plain script: prints a table per layout, asserts nothing. Run
 ``.venv/bin/python bench/bench_estimate.py [--duration 2.0] [--layout table3 gauges_accel]
-[--gain full steady] [--scaling]`` (strain gauges and accelerometers: dense measurement
+[--gain full steady] [--scaling] [--input-model harmonic:2]`` (``--input-model``: the
+filter's ``filter.input_model``, the harmonic one with ``--gain full`` only; strain gauges and accelerometers: dense measurement
 rows, input feed-through; ``filter.gain`` full and steady side by side; ``--scaling``: the
 cost per step against the bodies per blade N_b in {4, 8, 16, 32} with the exponent of its
 growth and FilterPy's predict + update at each size, one core). The measurements come from a short Exudyn reference
@@ -11,6 +12,11 @@ run of the same config (its time is not counted). Also prints FilterPy's linear
 filter algebra alone. The rotor filter runs one thread per blade when there are several
 cores (``rotorid.estimation.rotor_filter``): the script times the filter pinned to one
 core (the issue's target: >= 5x real time) and on all the cores it may use.
+
+Forward flight (``--config configs/forward.yaml``, issue 14): the filter follows the
+reference run's applied pitch controls (known inputs, as the estimate stage reads them from
+``sensors/controls``) and the tilted shaft's gravity; ``filter.gain: steady`` falls back
+to full there (``docs/filter.md``).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from rotorid.config import load_problem
 from rotorid.estimation.rotor_filter import _usable_cores, run_rotor_filter
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.sensors import sample_sensors
+from rotorid.spec import rotor_out_of_hover
 
 
 def filterpy_step_seconds(n_a: int, n_y: int, n_steps: int = 2000) -> float:
@@ -70,6 +77,9 @@ def main() -> None:
     ap.add_argument("--scaling", action="store_true",
                     help="per-step cost against N_b (one core, --scaling-duration s)")
     ap.add_argument("--scaling-duration", type=float, default=0.3)
+    ap.add_argument("--input-model", default="random_walk",
+                    help="filter.input_model: random_walk, or harmonic[:H] (default H = 2, "
+                         "q_input for every coefficient)")
     args = ap.parse_args()
     if args.scaling:
         _bench_scaling(args)
@@ -81,6 +91,7 @@ def main() -> None:
         aero_ramp=min(pb.simulation.aero_ramp, args.duration / 2),
     )
     pb = dataclasses.replace(pb, simulation=sim)
+    pb = _with_input_model(pb, args.input_model)
     lays = [pb.layout(name) for name in args.layout]
     ref = simulate_reference(pb.rotor, pb.aero, pb.reference, sim, "aero",
                              bodies_per_blade=pb.user_model.bodies_per_blade, layouts=lays)
@@ -96,16 +107,32 @@ def _measurements(pb, lay, ref):
     return np.stack([ch[n][1] for n in names], axis=1)
 
 
+def _with_input_model(pb, spec: str):
+    """``pb`` with ``filter.input_model`` ``random_walk`` or ``harmonic[:H]``."""
+    kind, _, h = spec.partition(":")
+    if kind == "random_walk":
+        return pb
+    H = int(h) if h else 2
+    return dataclasses.replace(pb, filter=dataclasses.replace(
+        pb.filter, input_model="harmonic", input_harmonics=H,
+        q_input_harmonics=(pb.filter.q_input,) * (H + 1)))
+
+
 def _with_gain(pb, gain):
     return dataclasses.replace(pb, filter=dataclasses.replace(pb.filter, gain=gain))
 
 
-def _timed(pb, lay, ys, repeat):
+def _controls(pb, ref):
+    """The reference run's applied pitch controls in forward flight (None in hover)."""
+    return np.asarray(ref.controls, dtype=float) if rotor_out_of_hover(pb.rotor) else None
+
+
+def _timed(pb, lay, ys, repeat, controls=None):
     """Median wall and CPU seconds of ``repeat`` runs, and the last estimate."""
     walls, cpus = [], []
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
-        est = run_rotor_filter(pb, lay, ys)
+        est = run_rotor_filter(pb, lay, ys, controls=controls)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     return float(np.median(walls)), float(np.median(cpus)), est
@@ -113,21 +140,24 @@ def _timed(pb, lay, ys, repeat):
 
 def _bench_layout(pb, sim, lay, ref, args) -> None:
     ys = _measurements(pb, lay, ref)
+    ctrl = _controls(pb, ref)
     n_steps = sim.n_steps
     all_cpus = _affinity()
     runs = {}
     for gain in args.gain:
         pg = _with_gain(pb, gain)
-        run_rotor_filter(pg, lay, ys[:20])  # JIT warm-up
+        run_rotor_filter(pg, lay, ys[:20], controls=None if ctrl is None else ctrl[:20])
         for label, cpus in (("one core", set(sorted(all_cpus)[:1])), ("all cores", all_cpus)):
             _set_affinity(cpus)
-            wall, cpu, est = _timed(pg, lay, ys, args.repeat)
+            wall, cpu, est = _timed(pg, lay, ys, args.repeat, ctrl)
             runs[(gain, label)] = (wall, cpu, min(pb.rotor.n_blades, _usable_cores()), est)
         _set_affinity(all_cpus)
     n_x = est.x.shape[2]
-    n_p = est.p.shape[2]
+    # the input states: the forces, or their harmonic coefficients (filter.input_model)
+    n_p = (est.p if est.input_coefficients is None else est.input_coefficients).shape[2]
     fp = filterpy_step_seconds(n_x + n_p, len(lay.sensors))
-    table = Table(title=f"rotor filter, {args.config}, layout {lay.name}, dt = {sim.dt} s, "
+    table = Table(title=f"rotor filter, {args.config}, layout {lay.name}, input model "
+                        f"{args.input_model}, dt = {sim.dt} s, "
                         f"{args.duration} s (median of {args.repeat}; load average "
                         f"{os.getloadavg()[0]:.1f})")
     table.add_column("quantity")

@@ -37,7 +37,7 @@ from rotorid.estimation import _rotor_kernels as rk
 from rotorid.estimation import rotor_filter as rf
 from rotorid.multibody.jacobian import blade_jacobian
 from rotorid.multibody.sensors import measure_with_dynamics
-from rotorid.multibody.stepper import rotate_blade_vector
+from rotorid.multibody.stepper import rotate_blade_vector, set_pitch_controls
 from rotorid.multibody.system import blade_residual_only
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.sensors import sample_sensors
@@ -77,7 +77,8 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                    blocks_save, ref_save, blade, n_blades, tt, psi_hub, om, w, a0, a1, g_eff,
                    nh, mass, inertia, c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac,
                    input_bodies, E, tol, max_iter, blocks, ref, Qd, Rd, kinds, sints,
-                   sfloats, dummy_std, quat, vidx, symmetric, acc):  # pragma: no cover
+                   sfloats, dummy_std, quat, vidx, symmetric, g_x, ctrl, use_ctrl,
+                   acc):  # pragma: no cover
     """``filter_steps`` of the full gain with cycle counters; ``acc`` (len(PARTS),) += cycles."""
     t0 = _rdtsc()
     n_x = X.shape[2]
@@ -149,13 +150,15 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                 dx[i] -= x_prev[i]
             for j in range(n_p):
                 dpv[j] = p[j] - p_prev[j]
+        if use_ctrl:
+            set_pitch_controls(chain_par, ctrl[k + 1])
         t1 = _rdtsc()
         acc[2] += t1 - t0
         ok = rk.blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                            a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                            hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
                            Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
-                           keep, J_keep, Jp_keep, zdot_keep, psi_prev, False)
+                           keep, J_keep, Jp_keep, zdot_keep, psi_prev, False, g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -186,6 +189,8 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                     r_acc[ov + a] = -mass[b] * zdot_keep[ov + a]
                     r_acc[ov + 3 + a] = -inertia[b, a] * zdot_keep[ov + 3 + a]
                 r_acc[ov + 2] -= mass[b] * g_eff[k + 1]
+                if g_x[k + 1] != 0.0:
+                    r_acc[ov] -= mass[b] * g_x[k + 1]
         measure_with_dynamics(z, psi_new, nh, mass, inertia, c_in, c_out, kst, chain_par,
                               input_bodies, kinds, sints, sfloats, r_acc, J_keep, Jp_keep,
                               y_pred, Hd, True)
@@ -309,9 +314,15 @@ class _Capture:
         self._orig = rk.filter_steps
 
     def __call__(self, *a):
+        if (len(a) > 70 and a[70] >= 0) or a[48] > 0 or a[61] >= 0:
+            # the harmonic input model, a steady table or the smoother's records: not
+            # instrumented, the library's loop
+            self._orig(*a)
+            return
         self.last = a
-        # the full-gain call: filter_steps' arguments up to vidx (the steady ones after)
-        profiled_steps(*a[:48], a[52], self.acc)  # a[52]: symmetric
+        # the full-gain call: filter_steps' arguments up to vidx, the update form
+        # (symmetric), tilted gravity and the pitch controls
+        profiled_steps(*a[:48], a[52], a[67], a[68], a[69], self.acc)
 
     def __enter__(self):
         rk.filter_steps = self

@@ -129,6 +129,7 @@ def _run_compiled(args, pb, lay, um, model, st, Qd, P0, Rd, signal, n_y, per_rev
     gain_err = np.full(W + 1, np.nan)
     rec = Replay.disabled()
     om = np.full(W + 1, float(pb.rotor.omega))
+    g_x, ctrl = np.zeros(W + 1), np.zeros((W + 1, 3))  # hover: no shaft tilt, no cyclic
     trace: list[tuple[int, float, float, float, float]] = []
     fallbacks = 0
     t0 = time.perf_counter()
@@ -147,7 +148,7 @@ def _run_compiled(args, pb, lay, um, model, st, Qd, P0, Rd, signal, n_y, per_rev
                             Qd, Rd, model.table_all.kinds, model.table_all.ints,
                             model.table_all.floats, pb.filter.dummy_std, model.quat_index,
                             vidx, *tab, gain_err, rec.k0, rec.z, rec.Pf, rec.Pm, rec.F,
-                            rec.G)
+                            rec.G, g_x, ctrl, False)
             if status[0] == rk.STOP_NONE:
                 break
             k = int(status[1])  # redo step k in Python (as run_rotor_filter does)

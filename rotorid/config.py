@@ -320,7 +320,14 @@ class AeroConfig(_Section):
 
 class ReferenceConfig(_Section):
     engine: Literal["exudyn"] = Field(default="exudyn", description="Reference engine.")
-    nodes_per_blade: int = Field(default=5, ge=2, le=65, description="Beam nodes per blade, -.")
+    # 25 nodes: the linear (two-node, constant-curvature) Exudyn beam element converges in
+    # h^2, and 24 elements put the second flap mode of the uniform rotating cantilever within
+    # 0.4 % of the classical table (5 nodes, the seed's mesh: +16.5 %; docs/modes.md). The
+    # paper configs keep the seed's 5 explicitly.
+    nodes_per_blade: int = Field(
+        default=25, ge=2, le=65,
+        description="Beam nodes per blade, - (default 25: the first two flap and lag modes "
+        "converged within 0.5 %; the seed's mesh is 5).")
     aero_gauss_points: int = Field(
         default=4, ge=1, le=10, description="Aero Gauss points per beam element, -."
     )
@@ -334,7 +341,33 @@ class ReferenceConfig(_Section):
     )
 
 
+class ParameterScaleConfig(_Section):
+    """Relative errors of the user's model (the user model, the filter and the lift
+    reconstruction), never the reference: the user believes ``scale x`` the true value."""
+
+    EIyy: float = Field(default=1.0, gt=0, le=10, description="Factor on the flap bending "
+                        "stiffness EIyy (blade and distribution), -.")
+    EIzz: float = Field(default=1.0, gt=0, le=10, description="Factor on the lag bending "
+                        "stiffness EIzz, -.")
+    GJ: float = Field(default=1.0, gt=0, le=10, description="Factor on the torsional "
+                      "stiffness GJ, -.")
+    EA: float = Field(default=1.0, gt=0, le=10, description="Factor on the axial stiffness "
+                      "EA (and the shear stiffness GA), -.")
+    mass: float = Field(default=1.0, gt=0, le=10, description="Factor on the mass per length "
+                        "and the section inertias, -.")
+    lift_slope: float = Field(default=1.0, gt=0, le=10, description="Factor on "
+                              "aero.lift_slope (linear lift model), -.")
+    hinge_damping: float = Field(default=1.0, ge=0, le=100, description="Factor on every "
+                                 "hinge's damping, -.")
+
+
 class UserModelConfig(_Section):
+    parameter_scale: ParameterScaleConfig | None = Field(
+        default=None,
+        description="Model error of the user's model alone (the user model, the filter, the "
+        "lift reconstruction; never the reference), e.g. {EIyy: 1.1} for a 10 % flap "
+        "stiffness error; default none: identical to the reference's parameters.",
+    )
     bodies_per_blade: int = Field(default=4, ge=2, le=64, description="Rigid bodies N_b, -.")
     bdf_order: Literal[1, 2] = Field(default=1, description="BDF order (1 as the seed), -.")
     structural_damping: float = Field(
@@ -492,6 +525,11 @@ class NoiseConfig(_Section):
     seed: int = Field(default=20201, ge=0, description="Seed of the noise generator, -.")
 
 
+#: Why ``filter.smoother`` is refused with ``filter.input_model: harmonic``.
+HARMONIC_SMOOTHER_REASON = ("the RTS smoother does not support input_model harmonic yet: "
+                            "set smoother false (and no --smooth) or input_model random_walk")
+
+
 class FilterConfig(_Section):
     unknown_inputs: list[BodyName] = Field(
         default=["elem3", "elem4"], min_length=1,
@@ -559,10 +597,39 @@ class FilterConfig(_Section):
         "the lift and report use the smoothed one. `rotorid estimate --smooth` sets it.",
     )
 
+    input_model: Literal["random_walk", "harmonic"] = Field(
+        default="random_walk",
+        description="Model of the unknown inputs: random_walk (seed eq. 10-11, each input "
+        "a random walk) or harmonic (each input a Fourier series in the blade azimuth up "
+        "to input_harmonics, a random walk on its coefficients: follows the 1/rev, 2/rev "
+        "lift of forward flight without lag, docs/filter.md, 'Input model').",
+    )
+    input_harmonics: int = Field(
+        default=2, ge=1, le=8,
+        description="Highest azimuthal harmonic of the harmonic input model (per rev), -.",
+    )
+    q_input_harmonics: list[Annotated[float, Field(gt=0)]] | None = Field(
+        default=None,
+        description="Q per step of the harmonic model's coefficients, harmonic 0 (mean), "
+        "1, ..., input_harmonics (cosine and sine alike), N^2; default q_input for all.",
+    )
+
     @model_validator(mode="after")
     def _inputs(self) -> FilterConfig:
         if len(set(self.unknown_inputs)) != len(self.unknown_inputs):
             raise _FieldError(("unknown_inputs",), self.unknown_inputs, "lists a body twice")
+        if self.input_model == "harmonic":
+            q = self.q_input_harmonics
+            if q is not None and len(q) != self.input_harmonics + 1:
+                raise _FieldError(("q_input_harmonics",), q,
+                                  f"needs input_harmonics + 1 = {self.input_harmonics + 1} "
+                                  "values (harmonic 0 to input_harmonics)")
+            if self.gain == "steady":
+                raise _FieldError(("gain",), self.gain,
+                                  "the steady gain is not available with input_model "
+                                  "harmonic (its input model is time-varying): use gain full")
+            if self.smoother:
+                raise _FieldError(("smoother",), self.smoother, HARMONIC_SMOOTHER_REASON)
         return self
 
 
@@ -599,7 +666,12 @@ class ModesConfig(_Section):
                           description="Include gravity in the steady rotating state (droop).")
     aerodynamics: bool = Field(
         default=False, description="Include the quasi-steady strip aerodynamics at the "
-        "solved uniform inflow in the user model's linearisation (the reference has none).")
+        "solved uniform inflow in both models' linearisations (hover only).")
+    reference_nodes: int | None = Field(
+        default=None, ge=2, le=65,
+        description="Also linearise the reference at this many uniform beam nodes (a "
+        "converged beam beside the configured reference_model.nodes_per_blade, e.g. 25), "
+        "stored as modes.h5 group reference_converged, -; unset: the configured mesh only.")
 
     @model_validator(mode="after")
     def _range(self) -> ModesConfig:
@@ -1166,6 +1238,7 @@ STAGE_READS: dict[str, tuple[str, ...]] = {
     ),
     "reconstruct-lift": (
         "rotor", "blade", "flight", "aero", "lift", "simulation.aero_ramp", "output",
+        "user_model.parameter_scale",
     ),
     "report": ("report",),
     "modes": ("rotor", "blade", "flight", "aero", "reference_model", "user_model", "modes",
@@ -1560,6 +1633,9 @@ def to_problem(config: Config) -> spec.Problem:
             newton_tolerance=c.user_model.newton_tolerance,
             newton_max_iterations=c.user_model.newton_max_iterations,
             corotating_bdf=c.user_model.corotating_bdf,
+            parameter_scale=(() if c.user_model.parameter_scale is None else tuple(
+                (k, float(v)) for k, v in c.user_model.parameter_scale.model_dump().items()
+                if v != 1.0)),
         ),
         reference=spec.ReferenceSpec(
             engine=c.reference_model.engine,
@@ -1600,6 +1676,13 @@ def to_problem(config: Config) -> spec.Problem:
             steady_tolerance=f.steady_tolerance,
             update_form=f.update_form,
             smoother=f.smoother,
+            input_model=f.input_model,
+            input_harmonics=f.input_harmonics if f.input_model == "harmonic" else 0,
+            q_input_harmonics=(
+                () if f.input_model != "harmonic"
+                else tuple(f.q_input_harmonics) if f.q_input_harmonics is not None
+                else (f.q_input,) * (f.input_harmonics + 1)
+            ),
         ),
         lift=spec.LiftSpec(n_stations=c.lift.n_stations,
                            band_nis_calibration=c.lift.band_nis_calibration,
