@@ -419,8 +419,10 @@ def smooth_blade(
         xs_all[k0:k1] = xf
         keep(slice(k0, k1), Pf)
     xs = xs_all[:, :n_x].copy()
-    qp = xs[:, quat]
-    xs[:, quat] = qp / np.linalg.norm(qp, axis=-1, keepdims=True)
+    # the constraint projection of the smoothed states; the last is the filter's posterior,
+    # already projected (normalising it again would move it by round-off)
+    qp = xs[:-1, quat]
+    xs[:-1, quat] = qp / np.linalg.norm(qp, axis=-1, keepdims=True)
     if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(P_diag))):
         raise FilterDiverged("non-finite smoothed estimate (the backward pass)")
     return BladeSmoothed(xs, xs_all[:, n_x:].copy(), P_diag, P_input, Pv)
