@@ -486,11 +486,12 @@ class FilterSpec:
         (True) or to the named layouts only (see :meth:`dummy_for`).
     dummy_std : float, m
     gain : {"steady", "full"}
-        ``steady``: the converged (or revolution-periodic) gain and covariance once they
-        have converged in a stationary stretch, ``full``: the covariance propagated at
-        every step (:func:`rotorid.estimation._rotor_kernels.filter_steps`).
+        ``steady``: the Riccati solution's (or revolution-periodic) gain and covariance
+        on a settled stationary stretch (:mod:`rotorid.estimation.riccati`), ``full``: the
+        covariance propagated at every step
+        (:func:`rotorid.estimation._rotor_kernels.filter_steps`).
     steady_tolerance : float
-        Convergence test of the steady gain (see ``docs/filter.md``).
+        Engagement and check test of the steady gain (see ``docs/filter.md``).
     update_form : {"symmetric", "joseph"}
         Covariance update of the compiled loop's full steps:
         :func:`rotorid.estimation._rotor_kernels.symmetric_update_sparse` (``P - U^T U``)
@@ -566,7 +567,8 @@ class ReferenceSpec:
     ----------
     engine : {"exudyn"}
     nodes_per_blade : int
-        Beam nodes per blade (5 as the seed's MBDyn model).
+        Beam nodes per blade (the config schema defaults to 25, docs/modes.md; this
+        dataclass keeps 5, the seed's MBDyn mesh, for direct constructions).
     aero_gauss_points : int
         Gauss points per beam element at which the aerodynamic loads are evaluated.
     spectral_radius : float
