@@ -492,6 +492,11 @@ class FilterSpec:
         (:func:`rotorid.estimation._rotor_kernels.filter_steps`).
     steady_tolerance : float
         Engagement and check test of the steady gain (see ``docs/filter.md``).
+    update_form : {"symmetric", "joseph"}
+        Covariance update of the compiled loop's full steps:
+        :func:`rotorid.estimation._rotor_kernels.symmetric_update_sparse` (``P - U^T U``)
+        or :func:`~rotorid.estimation._rotor_kernels.joseph_update_sparse`; ``gain:
+        steady`` always uses the symmetric form.
     smoother : bool
         Also run the fixed-interval RTS smoother (:mod:`rotorid.estimation.smoother`).
     input_model : {"random_walk", "harmonic"}
@@ -516,6 +521,7 @@ class FilterSpec:
     dummy_std: float = 1e-2
     gain: str = "full"
     steady_tolerance: float = 1e-3
+    update_form: str = "symmetric"
     smoother: bool = False
     input_model: str = "random_walk"
     input_harmonics: int = 0

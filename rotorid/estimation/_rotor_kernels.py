@@ -4,7 +4,7 @@ One numba call per blade step (:func:`blade_step`: modified Newton on the block-
 Newton matrix, the exact Jacobian evaluated within ``100 tol`` of the solution, the
 ``(v, mu)`` rows of ``F`` and ``G`` by the implicit function theorem) and one per stretch
 of filter steps (:func:`filter_steps`: model step, covariance prediction from those rows
-(:func:`propagate_structured`), measurement, Joseph update and constraint projection for
+(:func:`propagate_structured`), measurement, update and constraint projection for
 many steps). They compute what ``BladeFilterModel.step`` and
 :func:`rotorid.estimation.akf.predict` / :func:`~rotorid.estimation.akf.update` compute
 in Python (to rounding and the Newton tolerance), with the model's compiled kernels
@@ -147,7 +147,8 @@ def factor_newton(J, blocks):  # pragma: no cover
     coordinates ``q`` and the rest ``b = (v, mu)``, stores ``[A^{-1}, B, C A^{-1},
     S^{-1}]`` with the Schur complement ``S = D - C A^{-1} B``. ``A`` (the kinematic rows
     on ``q``) is block diagonal, one scalar per hinge and one 7 x 7 block per body, and is
-    inverted block by block. Returns False if a block or ``S`` is singular.
+    inverted block by block; ``S`` by :func:`invert` up to ``_GJ_MAX`` unknowns, by LAPACK
+    above (faster from ~8 bodies per blade). Returns False if a block or ``S`` is singular.
     """
     m = blocks.shape[1]
     Ainv = blocks[0]
@@ -200,7 +201,27 @@ def factor_newton(J, blocks):  # pragma: no cover
                 for kk in range(bcnt[k]):
                     j = bcols[k, kk]
                     S[i, j] -= a * Bm[k, j]
-    return invert(S, Sinv)
+    if m <= _GJ_MAX:
+        return invert(S, Sinv)
+    return _lapack_inverse(S, Sinv)
+
+
+# Above this size the Schur complement is inverted by LAPACK (getrf + getri), below by
+# :func:`invert`: CPU time per inverse, one core, 2026-12-15
+# (``bench/bench_update_forms.py``, second table): m = 30 (4 bodies per blade) 10.1 µs
+# both; 58 (8 bodies) 68 against 41 µs; 114 (16) 504 against 217 µs; 226 (32) 3 968
+# against 1 279 µs. The paper's 4 bodies keep Gauss-Jordan (bit for bit as before).
+_GJ_MAX = 40
+
+
+@njit(cache=True, nogil=True)
+def _lapack_inverse(A, out):  # pragma: no cover
+    """``out = A^{-1}`` by LAPACK (``np.linalg.inv``); False if singular or not finite."""
+    try:
+        out[:, :] = np.linalg.inv(A)
+    except Exception:  # noqa: BLE001 - numba: LinAlgError for a singular or non-finite A
+        return False
+    return True
 
 
 @njit(cache=True, nogil=True)
@@ -483,16 +504,13 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot_keep)
     Sinv = blocks[3]
     Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
-    row = np.empty(n)
     for i in range(m):
         for j in range(m):
             Phi[i, j] = -c * Y[i, j]
             Phi[i, m + j] = c * (Sinv[i, j] * E[m + j])
-        if w != 0.0:
-            # row i of F_b E-scaled, times G(w h) = G(-w h) applied to the row
-            row[:] = Phi[i]
-            rotate_blade_vector(row, nh, N, -w * h, work)
-            Phi[i, :] = work
+    if w != 0.0:
+        # each row of F_b E-scaled, times G(w h) = G(-w h) applied to the row
+        _rotate_matrix_rows(Phi, -w * h, nh, N)
     Jpb = np.empty((m, n_p))
     for j in range(n_p):
         for i in range(m):
@@ -539,23 +557,57 @@ def full_step_jacobians(blocks, Phi, Gb, c, w, h, nh, N, F, G):  # pragma: no co
 def _scaled_rotated_q(M, c, delta, nh, N, out):  # pragma: no cover
     """``out[i, j] = c (G(delta) M[:, j])_i`` for the ``m`` rows of ``out`` (the ``q`` part).
 
-    ``M`` (n, k), any layout; ``out`` (m, k). ``delta = 0`` skips the rotation.
+    ``M`` (n, k), any layout; ``out`` (m, k). ``delta = 0`` skips the rotation. The rows
+    ``G`` turns (each body's x, y position pair and its Euler-parameter pairs, as
+    :func:`rotorid.multibody.stepper.rotate_blade_vector`, the same expressions) are
+    mixed in place of a per-column copy and rotation: the trigonometry once per call.
     """
     m, k = out.shape
+    for i in range(m):
+        for j in range(k):
+            out[i, j] = c * M[i, j]
     if delta == 0.0:
-        for i in range(m):
-            for j in range(k):
-                out[i, j] = c * M[i, j]
         return
-    n = M.shape[0]
-    col = np.empty(n)
-    rot = np.empty(n)
-    for j in range(k):
-        for i in range(n):
-            col[i] = M[i, j]
-        rotate_blade_vector(col, nh, N, delta, rot)
-        for i in range(m):
-            out[i, j] = c * rot[i]
+    cd, sd = np.cos(delta), np.sin(delta)
+    qc, qs = np.cos(0.5 * delta), np.sin(0.5 * delta)
+    for b in range(N):
+        o = nh + 7 * b
+        for j in range(k):
+            a, bb = M[o, j], M[o + 1, j]
+            out[o, j] = c * (cd * a - sd * bb)
+            out[o + 1, j] = c * (sd * a + cd * bb)
+            p0, p1, p2, p3 = M[o + 3, j], M[o + 4, j], M[o + 5, j], M[o + 6, j]
+            out[o + 3, j] = c * (qc * p0 - qs * p3)
+            out[o + 4, j] = c * (qc * p1 - qs * p2)
+            out[o + 5, j] = c * (qc * p2 + qs * p1)
+            out[o + 6, j] = c * (qc * p3 + qs * p0)
+
+
+@njit(cache=True, nogil=True)
+def _rotate_matrix_rows(M, delta, nh, N):  # pragma: no cover
+    """Each row of ``M`` (r, n) replaced in place by ``G(delta)`` applied to it
+    (:func:`rotorid.multibody.stepper.rotate_blade_vector`'s expressions, the
+    trigonometry once per call)."""
+    n = M.shape[1]
+    nq = nh + 7 * N
+    cd, sd = np.cos(delta), np.sin(delta)
+    qc, qs = np.cos(0.5 * delta), np.sin(0.5 * delta)
+    for i in range(M.shape[0]):
+        for b in range(N):
+            o = nh + 7 * b
+            a, bb = M[i, o], M[i, o + 1]
+            M[i, o] = cd * a - sd * bb
+            M[i, o + 1] = sd * a + cd * bb
+            p0, p1, p2, p3 = M[i, o + 3], M[i, o + 4], M[i, o + 5], M[i, o + 6]
+            M[i, o + 3] = qc * p0 - qs * p3
+            M[i, o + 4] = qc * p1 - qs * p2
+            M[i, o + 5] = qc * p2 + qs * p1
+            M[i, o + 6] = qc * p3 + qs * p0
+            v = nq + nh + 6 * b
+            if v + 1 < n:
+                a, bb = M[i, v], M[i, v + 1]
+                M[i, v] = cd * a - sd * bb
+                M[i, v + 1] = sd * a + cd * bb
 
 
 @njit(cache=True, nogil=True)
@@ -702,6 +754,21 @@ def _whitened_rows(P, hi, hv, cnt, nu, r_diag):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def _whitened_nis(X, n_real):  # pragma: no cover
+    """NIS ``nu^T S^-1 nu`` of the first ``n_real`` rows (the real channels; the dummy
+    rows after them are not counted) from the whitened innovations ``w = L^-1 nu``, the
+    last column of :func:`_whitened_rows`' ``X``: ``sum_i w_i^2``. NaN without real
+    channels (``n_real = 0``: only dummies)."""
+    if n_real == 0:
+        return np.nan
+    c = X.shape[1] - 1
+    nis = 0.0
+    for i in range(n_real):
+        nis += X[i, c] * X[i, c]
+    return nis
+
+
+@njit(cache=True, nogil=True)
 def _back_substitute(L, X):  # pragma: no cover
     """``X <- L^{-T} X`` in place (``L`` lower triangular, ``X`` (m, k), rows contiguous)."""
     m = L.shape[0]
@@ -736,11 +803,7 @@ def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out):  # 
     Mt, L, X, ok = _whitened_rows(P, hi, hv, cnt, nu, r_diag)
     if not ok:
         return P, nu, np.nan, False, 0.0, 0.0, 0.0
-    nis = 0.0
-    for i in range(n_real):
-        nis += X[i, n_a] * X[i, n_a]
-    if n_real == 0:
-        nis = np.nan
+    nis = _whitened_nis(X, n_real)
     _back_substitute(L, X)
     # K = M S^{-1} = X[:, :n_a]^T;  K nu = M S^{-1} nu
     dxa = np.zeros(n_a)
@@ -772,8 +835,8 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
 
     With ``U = L^{-1} H P`` and ``w = L^{-1} nu`` (``S = L L^T``): ``K = U^T L^{-1}``,
     ``dx = K nu = U^T w``, ``P+ = P - K S K^T = P - U^T U``, equal to the Joseph form
-    for the optimal gain (the form the steady gain uses; ``filter.gain: full`` keeps the
-    Joseph form). One rank-m product with the ``n_a x n_a`` covariance instead of two and
+    for the optimal gain (``filter.update_form: symmetric``, the default, and always with
+    ``filter.gain: steady``; ``update_form: joseph`` keeps the Joseph form). One rank-m product with the ``n_a x n_a`` covariance instead of two and
     no ``W H^T``; the result is symmetrised and scanned as there (a variance below
     ``-1e-10`` of the largest stops the compiled loop, whose Python redo is Joseph's).
     Same arguments and returns.
@@ -782,11 +845,7 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
     Mt, L, X, ok = _whitened_rows(P, hi, hv, cnt, nu, r_diag)
     if not ok:
         return P, nu, np.nan, False, 0.0, 0.0, 0.0
-    nis = 0.0
-    for i in range(n_real):
-        nis += X[i, n_a] * X[i, n_a]
-    if n_real == 0:
-        nis = np.nan
+    nis = _whitened_nis(X, n_real)
     U = np.ascontiguousarray(X[:, :n_a])
     w = np.ascontiguousarray(X[:, n_a])
     dxa = np.dot(U.T, w)
@@ -1027,7 +1086,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     compared step's :func:`_steady_error` with the resolution ``floor`` (n_a,) (NaN where
     none was made). ``symmetric``: the
     full steps update with :func:`symmetric_update_sparse` instead of
-    :func:`joseph_update_sparse` (``filter.gain: steady``).
+    :func:`joseph_update_sparse` (``filter.update_form: symmetric`` or ``gain: steady``).
 
     Smoother hook (:mod:`rotorid.estimation.smoother`, ``Replay``; ``rec_k0 = -1`` and
     size-1 arrays when nothing is recorded): with ``rec_k0 >= 0`` step ``k``

@@ -31,13 +31,15 @@ Speed
 -----
 A blade step is one compiled call (:mod:`rotorid.estimation._rotor_kernels`), and
 :func:`run_rotor_filter` runs each blade's whole filter loop (step, covariance
-prediction, measurement, Joseph update, projection) compiled, in stretches of 200 steps,
+prediction, measurement, update, projection) compiled, in stretches of 200 steps,
 one thread per blade when there are several cores (the kernels release the GIL). Steps
 with a missing measurement, and any step the compiled loop cannot complete, are redone
 by the Python path (:func:`rotorid.estimation.akf.predict` / ``update`` on
 :class:`BladeFilterModel`), which handles dropouts and raises the canonical errors.
-``filter.gain: steady`` (experimental, ``docs/filter.md``) updates in the symmetric form
-and stores the gain of a stationary hover stretch (:func:`_steady_tables`).
+The compiled loop's update is the optimal gain's symmetric form ``P - U^T U``
+(``filter.update_form: symmetric``, the default; ``joseph`` for the Joseph form, which the
+Python path always uses). ``filter.gain: steady`` (experimental, ``docs/filter.md``)
+stores the gain of a stationary hover stretch (:func:`_steady_tables`).
 
 Measurements
 ------------
@@ -969,8 +971,9 @@ def _steady_tables(pb: Problem, sensors, cols: np.ndarray, m: int, n_a: int, tb:
     # the table comes from the Riccati solution (_engage_riccati), not from the filter's
     # own covariance converging (docs/filter.md)
     sst[rk.SST_RICCATI] = 1.0 if n_tab > 0 else 0.0
-    return (n_tab, stride, n_agree, periodic, f.gain == "steady" and allow,
-            float(f.steady_tolerance),
+    # the full steps' update form; the steady gain (hover only) always the symmetric one
+    symmetric = (f.gain == "steady" and allow) or f.update_form == "symmetric"
+    return (n_tab, stride, n_agree, periodic, symmetric, float(f.steady_tolerance),
             STEADY_FLOOR * np.ascontiguousarray(np.diagonal(P0)), n_check,
             np.zeros((size, m, n_a)),
             np.zeros((size, m, m)), np.zeros((size, n_a, n_a)), sst)
