@@ -23,7 +23,6 @@ from rotorid import artefacts
 from rotorid.config import (
     ABSENT,
     Config,
-    ConfigError,
     config_yaml,
     section_differences,
     section_hash,
@@ -31,7 +30,7 @@ from rotorid.config import (
     to_problem,
 )
 from rotorid.progress import console, markup
-from rotorid.spec import Problem, forward_flight_features
+from rotorid.spec import Problem
 
 
 @dataclass(frozen=True)
@@ -86,24 +85,6 @@ def describe_differences(diffs: list[tuple[str, Any, Any]], there: str, here: st
         names = ", ".join(k for k, _, _ in more[:4]) + (", ..." if len(more) > 4 else "")
         shown += f" (and {len(more)} more: {names})"
     return shown
-
-
-def refuse_forward_flight(ctx: StageContext, stage: str, reason: str | None = None) -> None:
-    """Refuse (ConfigError, exit 2) a forward-flight config for a hover-only stage.
-
-    The lift reconstruction and the report model hover with uniform inflow (the seed's
-    case); in forward flight they would run silently wrong. Issue 14 lifts this (the
-    estimate stage already runs in forward flight: ``docs/filter.md``).
-    Raised before the stage reads or writes anything, one row per forward-flight field.
-    ``reason``: the message (default: the identification stages').
-    """
-    feats = forward_flight_features(ctx.problem.rotor, ctx.problem.aero)
-    if feats:
-        reason = reason or (
-            f"identification in forward flight is not supported yet (issue 14): {stage} "
-            "models hover with uniform inflow; `rotorid simulate` runs the models in forward "
-            "flight (docs/forward_flight.md)")
-        raise ConfigError(ctx.config_path, [(f, v, reason) for f, v in feats])
 
 
 def check_sections(
