@@ -44,6 +44,7 @@ def run(
     force: bool = False,
     quiet: bool = True,
     measurements: str | Path | None = None,
+    jobs: int | None = 1,
 ) -> dict[str, Any]:
     """Run pipeline stages from Python, with the command line's caching and checks.
 
@@ -61,6 +62,10 @@ def run(
     quiet : no progress bars or status lines.
     measurements : a measurement file for ``estimate`` instead of ``reference.h5``
         (``rotorid estimate --measurements``).
+    jobs : worker processes for the independent parts (the reference's two load cases,
+        the layouts' estimate and reconstruct-lift), ``None`` for the usable cores (what
+        ``rotorid run`` does); 1 runs everything in this process. Above 1 a script needs
+        the ``if __name__ == "__main__":`` guard (:mod:`rotorid.parallel`).
 
     Returns
     -------
@@ -96,7 +101,7 @@ def run(
                             encoding="utf-8")
     to_problem(cfg)  # resolves referenced files (polar) before anything runs
     ctx = StageContext(config=cfg, config_path=cfg_path, workdir=workdir, force=force,
-                       quiet=quiet)
+                       quiet=quiet, jobs=jobs)
     with workdir_lock(workdir):  # one writer per work directory, as the command line
         return run_stages(ctx, wanted, layouts, measurements)
 
@@ -112,8 +117,6 @@ def run_stages(
     The one definition of the pipeline's order, shared by :func:`run` and ``rotorid run``;
     the arguments and the returned dict are :func:`run`'s.
     """
-    from rotorid.stages.estimate import estimate_stage
-    from rotorid.stages.lift import reconstruct_lift_stage
     from rotorid.stages.reference import simulate_reference_stage
     from rotorid.stages.report import report_stage
     from rotorid.stages.user_model import simulate_user_model_stage
@@ -127,17 +130,66 @@ def run_stages(
         out["simulate-reference"] = simulate_reference_stage(ctx)
     if "simulate-user-model" in stages:
         out["simulate-user-model"] = simulate_user_model_stage(ctx)
-    for lay in lays:  # layout by layout, as `rotorid run` always has
-        if "estimate" in stages:
-            out[f"estimate[{lay}]"] = estimate_stage(ctx, lay, own)
-        if "reconstruct-lift" in stages:
-            out[f"reconstruct-lift[{lay}]"] = reconstruct_lift_stage(ctx, lay)
+    chain = [s for s in ("estimate", "reconstruct-lift") if s in stages]
+    if chain:
+        out.update(_layout_stages(ctx, lays, chain, own))
     if "modes" in stages:
         from rotorid.stages.modes import modes_stage
 
         out["modes"] = modes_stage(ctx)
     if "report" in stages:
         out["report"] = report_stage(ctx, lays)
+    return out
+
+
+def layout_chain(ctx: StageContext, layout: str, chain: Sequence[str],
+                 measurements: Path | None) -> dict[str, Any]:
+    """``estimate`` then ``reconstruct-lift`` (those in ``chain``) of one layout.
+
+    Module level: a worker process of :func:`_layout_stages` runs it.
+    """
+    from rotorid.stages.estimate import estimate_stage
+    from rotorid.stages.lift import reconstruct_lift_stage
+
+    out: dict[str, Any] = {}
+    if "estimate" in chain:
+        out[f"estimate[{layout}]"] = estimate_stage(ctx, layout, measurements)
+    if "reconstruct-lift" in chain:
+        out[f"reconstruct-lift[{layout}]"] = reconstruct_lift_stage(ctx, layout)
+    return out
+
+
+def _layout_stages(ctx: StageContext, lays: Sequence[str], chain: Sequence[str],
+                   measurements: Path | None) -> dict[str, Any]:
+    """The per-layout stages of every layout: layout by layout in this process, or, with
+    ``ctx.jobs`` above 1 and several layouts, the layouts spread over worker processes
+    (:func:`rotorid.parallel.worth_processes`; each layout's stages are independent of the others' and
+    deterministic, so the artefacts are those of the serial run).
+
+    The returned dict is in layout order either way. The first failing layout (in layout
+    order) raises its error once the layouts already running have finished; the queued
+    ones do not start (every stage writes atomically, so no artefact is half written).
+    """
+    from rotorid.parallel import portable, process_pool, resolve_jobs, unwrap, worth_processes
+
+    workers = worth_processes(ctx.jobs, ctx.problem.simulation.n_steps, len(lays))
+    if workers < 2:
+        out: dict[str, Any] = {}
+        for lay in lays:
+            out.update(layout_chain(ctx, lay, chain, measurements))
+        return out
+    ctx.say(f"{' + '.join(chain)} of {len(lays)} layouts on {workers} worker processes")
+    # one filter thread per blade in a worker when the cores outnumber the workers
+    threads = max(1, resolve_jobs(ctx.jobs) // workers)
+    out = {}
+    with process_pool(workers, threads) as pool:
+        futures = [pool.submit(portable, layout_chain, ctx, lay, chain, measurements)
+                   for lay in lays]
+        for future in futures:
+            ok, value = future.result()
+            if not ok:  # as the serial loop: no layout starts after a failed one
+                pool.shutdown(wait=True, cancel_futures=True)
+            out.update(unwrap((ok, value)))
     return out
 
 

@@ -189,7 +189,9 @@ def _context(config: Path, workdir: Path | None, force: bool, quiet: bool,
             "cached next to the code, so later runs start in seconds", soft_wrap=True,
         )
     wd = workdir if workdir is not None else Path("data/runs") / path.stem
-    return StageContext(config=cfg, config_path=path, workdir=wd, force=force, quiet=quiet)
+    # jobs=None: the command line may use every usable core (rotorid.parallel)
+    return StageContext(config=cfg, config_path=path, workdir=wd, force=force, quiet=quiet,
+                        jobs=None)
 
 
 #: How long a command waits for another rotorid holding the work directory, s.
@@ -756,9 +758,14 @@ def run_cmd(
     workdir: WorkdirOpt = None,
     force: ForceOpt = False,
     quiet: QuietOpt = False,
+    jobs: Annotated[int | None, typer.Option(
+        "--jobs", "-j", min=1, max=256, show_default="the usable cores",
+        help="Worker processes for the independent parts: the reference's two load cases, "
+             "the layouts' estimate and reconstruct-lift (1: all in this process).",
+    )] = None,
 ) -> None:
     """Run every stage, for every sensor layout of the config."""
-    ctx = _context(config, workdir, force, quiet)
+    ctx = dataclasses.replace(_context(config, workdir, force, quiet), jobs=jobs)
     _guard(lambda: _run_all(ctx), ctx)
 
 

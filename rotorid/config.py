@@ -58,6 +58,10 @@ class ConfigError(Exception):
         lines = "; ".join(f"{loc}: {reason} (given: {value})" for loc, value, reason in problems)
         super().__init__(f"invalid config {self.path}: {lines}")
 
+    def __reduce__(self) -> tuple[Any, tuple[str, list[tuple[str, str, str]]]]:
+        # picklable with its fields (a worker process raises it in the parent)
+        return type(self), (self.path, self.problems)
+
 
 # ----------------------------------------------------------------------------- models
 

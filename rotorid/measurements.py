@@ -66,6 +66,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -100,6 +101,10 @@ class MeasurementError(Exception):
         self.problems = problems
         lines = "; ".join(f"{w}: {reason} (given: {value})" for w, value, reason in problems)
         super().__init__(f"invalid measurements {self.path}: {lines}")
+
+    def __reduce__(self) -> tuple[Any, tuple[str, list[tuple[str, str, str]]]]:
+        # picklable with its fields (a worker process raises it in the parent)
+        return type(self), (self.path, self.problems)
 
 
 @dataclass(frozen=True)

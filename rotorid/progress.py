@@ -12,6 +12,7 @@ as is: a work directory called ``runs[/b]`` must print as it is, not crash the l
 
 from __future__ import annotations
 
+import os
 import re
 import string
 import sys
@@ -71,8 +72,13 @@ def markup(template: str, *args: object) -> Text:
     return out
 
 
+#: Set in worker processes (:mod:`rotorid.parallel`): several bars from several processes
+#: would overwrite each other on one terminal; their status lines still print.
+NO_BARS_ENV = "ROTORID_NO_PROGRESS_BARS"
+
+
 def _enabled(quiet: bool) -> bool:
-    return not quiet and sys.stderr.isatty()
+    return not quiet and sys.stderr.isatty() and not os.environ.get(NO_BARS_ENV)
 
 
 def _columns(*extra: TextColumn) -> tuple:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class FilterDiverged(RuntimeError):
     """The filter produced a non-physical state and cannot continue.
@@ -40,6 +42,10 @@ class FilterDiverged(RuntimeError):
         self.time = time
         self.block = block
         super().__init__(self._message())
+
+    def __reduce__(self) -> tuple[Any, tuple[str, int | None, float | None, int | None]]:
+        # picklable with its fields (a worker process raises it in the parent)
+        return type(self), (self.reason, self.step, self.time, self.block)
 
     def _message(self) -> str:
         where = []

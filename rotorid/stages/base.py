@@ -42,6 +42,10 @@ class StageContext:
     workdir: Path
     force: bool = False
     quiet: bool = False
+    #: Worker processes for the independent parts of a stage or run (None: the usable
+    #: cores, as ``rotorid run``; 1: everything in this process). See
+    #: :mod:`rotorid.parallel`.
+    jobs: int | None = 1
     _problem: list[Problem] = field(default_factory=list, repr=False)
 
     @property

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from rotorid.progress import progress_bar
+from rotorid.progress import console, progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
 from rotorid.stages.coords import (
     ComponentUnits,
@@ -133,27 +133,60 @@ def trim_summary(trim: Any) -> dict[str, Any]:
     }
 
 
+#: The reference's load cases, in the artefact's order.
+CASES = ("gravity", "aero")
+
+
+def _simulate_case(pb: Any, case: str, progress: Any = None) -> Any:
+    """One load case of the reference (module level: a worker process runs it)."""
+    from rotorid.reference.exudyn_model import simulate_reference
+
+    # the trim acts on the aerodynamic case; gravity alone holds the start controls
+    rotor = pb.rotor if case == "aero" else replace(pb.rotor, trim=None)
+    return simulate_reference(rotor, pb.aero, pb.reference, pb.simulation, case, progress,
+                              bodies_per_blade=pb.user_model.bodies_per_blade,
+                              layouts=pb.layouts)
+
+
+def simulate_cases(pb: Any, quiet: bool, jobs: int | None) -> dict[str, Any]:
+    """Both load cases, ``{"gravity": ReferenceResult, "aero": ReferenceResult}``.
+
+    With two or more ``jobs`` (:func:`rotorid.parallel.worth_processes`: and at least
+    :data:`rotorid.parallel.MIN_STEPS` steps), the gravity case runs in a worker process while this process runs
+    the aerodynamic case (with its progress bar): the cases are independent and Exudyn is
+    deterministic, so the results are those of the serial run, bit for bit.
+    """
+    from rotorid.parallel import process_pool, worth_processes
+
+    n = pb.simulation.n_steps
+    if worth_processes(jobs, n, len(CASES)) < 2:
+        results = {}
+        for case in CASES:
+            with progress_bar(f"reference [{case}]", n, quiet) as adv:
+                results[case] = _simulate_case(pb, case, adv)
+        return results
+    with process_pool(1) as pool:
+        gravity = pool.submit(_simulate_case, pb, "gravity")
+        if not quiet:
+            console.print("  reference [gravity] runs in a worker process, beside [aero]")
+        with progress_bar("reference [aero]", n, quiet) as adv:
+            aero = _simulate_case(pb, "aero", adv)
+        return {"gravity": gravity.result(), "aero": aero}
+
+
 def simulate_reference_stage(ctx: StageContext) -> StageOutcome:
     """Run the reference for both load cases, sample every configured sensor, write."""
     out = ctx.path(OUTPUT)
 
     def compute():
-        from rotorid.reference.exudyn_model import simulate_reference
         from rotorid.reference.sensors import body_centre_span, sample_sensors
 
         pb = ctx.problem
         rotor, nb = pb.rotor, pb.user_model.bodies_per_blade
         s_bodies = body_centre_span(nb, rotor.blade.length)
         datasets: dict[str, Any] = {}
-        results = {}
-        for case in ("gravity", "aero"):
-            # the trim acts on the aerodynamic case; gravity alone holds the start controls
-            case_rotor = rotor if case == "aero" else replace(rotor, trim=None)
-            with progress_bar(f"reference [{case}]", pb.simulation.n_steps, ctx.quiet) as adv:
-                results[case] = simulate_reference(
-                    case_rotor, pb.aero, pb.reference, pb.simulation, case, adv,
-                    bodies_per_blade=nb, layouts=pb.layouts,
-                )
+        results = simulate_cases(pb, ctx.quiet, ctx.jobs)
+        for case in CASES:
             datasets[case] = _case_datasets(results[case], s_bodies, rotor.omega)
         assert pb.noise is not None
         rng = np.random.default_rng(pb.noise.seed)
