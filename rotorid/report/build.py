@@ -182,6 +182,12 @@ def build_report(
                     if figures else [])
             warnings = {lay: run.warnings for lay, run in runs.items()}
             title, intro = "rotorid report: your measurements", _MEASURED_INTRO
+            if any(run.forward for run in runs.values()):
+                from rotorid.report.forward import RECORD_MISSING
+
+                intro += (" <p><b>Forward flight.</b> The rotor-disk plot, the lift against "
+                          "azimuth with its band and the inputs over a revolution are shown "
+                          f"per layout. {RECORD_MISSING}</p>")
         else:
             made = (report_figures(inputs, w, style, tmp / FIGURES_DIR, planform, config_yaml)
                     if figures else [])

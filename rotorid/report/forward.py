@@ -45,6 +45,11 @@ __all__ = [
     "disk_figure",
     "azimuth_figure",
     "inputs_azimuth_figure",
+    "RECORD_MISSING",
+    "record_lift_harmonics",
+    "record_disk_figure",
+    "record_azimuth_figure",
+    "record_inputs_azimuth_figure",
 ]
 
 #: r/R of the lift-against-azimuth figure (flight-test airloads stations).
@@ -279,6 +284,129 @@ def inputs_azimuth_figure(inputs: ReportInputs, est: EstimateData, omega: float,
             kw = blade_style(style.estimate_color, b, o.size)
             kw["ls"] = "--"
             ax.plot(psi[o, b], est.p[sel][o, b, j], lw=1.2, label=f"estimated, blade {b}", **kw)
+        ax.set_title(f"input on {name}", fontsize=9)
+        ax.set_ylabel("force [N]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right", ncol=2)
+    axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
+    axes[-1, 0].set_xticks(np.arange(0, 361, 45))
+    return fig
+
+
+# ----------------------------------------------------------------------------- records
+# A user's own record (``rotorid estimate --measurements``) has no reference truth: the
+# record report (:mod:`rotorid.report.measured`) shows the reconstruction alone, on the
+# record's own azimuth (its rotor speed may vary), and says what it cannot show.
+
+#: What a record's forward-flight report leaves out, and why (shown on the page).
+RECORD_MISSING = (
+    "No reference lift: a record carries no truth, so the reference and difference disks, "
+    "the reference curves and the forward-flight error metrics (lift_disk_rms_error_pct, "
+    "lift_harmonics_error_pct, input_harmonics_error_pct, input_harmonics_lag_deg) are not "
+    "shown; the reconstruction's own harmonics at r/R = 0.865 are "
+    "(lift_harmonics_amplitude_N_per_m).")
+
+
+def record_last_revolution(azimuth: np.ndarray) -> np.ndarray:
+    """The samples of the last whole revolution of a record's hub azimuth (rad, unwrapped,
+    shape (n_t,)): ``psi > psi_end - 2 pi``."""
+    return azimuth > azimuth[-1] - 2.0 * np.pi + 1e-12
+
+
+def record_blade_azimuth(azimuth: np.ndarray, n_blades: int) -> np.ndarray:
+    """``psi_b = psi_hub + 2 pi b / n_blades`` (n_t, n_blades), rad."""
+    return azimuth[:, None] + 2.0 * np.pi * np.arange(n_blades)[None, :] / n_blades
+
+
+def record_lift_harmonics(time: np.ndarray, azimuth: np.ndarray, radius: np.ndarray,
+                          lift: np.ndarray, n_harmonics: int = 2) -> dict[str, float]:
+    """Amplitudes of the 0 .. ``n_harmonics``/rev harmonics of a record's reconstructed lift
+    at ``r/R =`` :data:`HARMONIC_STATION` (last revolution, mean over the blades), N/m.
+
+    ``time`` (n_t,) s, ``azimuth`` (n_t,) rad, ``radius`` (n_s,) m, ``lift`` (n_t, n_bl,
+    n_s) N/m. Returns ``{"0": A0, "1": A1, ...}``.
+    """
+    rr = HARMONIC_STATION * float(radius[-1])
+    at = _at_station(radius, lift, rr)
+    psi = record_blade_azimuth(azimuth, at.shape[1])
+    sel = record_last_revolution(azimuth)
+    amps = np.mean([harmonic_analysis(time, psi[:, b], at[:, b], n_harmonics,
+                                      mask=sel).amplitude
+                    for b in range(at.shape[1])], axis=0)
+    return {str(h): float(a) for h, a in enumerate(amps)}
+
+
+def record_disk_figure(azimuth: np.ndarray, radius: np.ndarray, lift: np.ndarray,
+                       blade: int = 0) -> Figure:
+    """A record's reconstructed lift on the rotor disk, last revolution of ``blade``.
+
+    ``azimuth`` (n_t,) rad, the hub's; ``radius`` (n_s,) m; ``lift`` (n_t, n_bl, n_s) N/m.
+    """
+    sel = record_last_revolution(azimuth)
+    psi = record_blade_azimuth(azimuth[sel], lift.shape[1])[:, blade]
+    values = lift[sel][:, blade]
+    fig = plt.figure(figsize=(6.2, 4.8))
+    ax = fig.add_subplot(1, 1, 1, projection="polar")
+    mesh = _polar(ax, psi, radius, values, float(values.min()), float(values.max()),
+                  "viridis")
+    ax.set_title("reconstructed (no reference for a record)", fontsize=9)
+    fig.colorbar(mesh, ax=ax, label="dL/dr [N/m]", pad=0.1)
+    return fig
+
+
+def record_azimuth_figure(azimuth: np.ndarray, radius: np.ndarray, lift: np.ndarray,
+                          lift_std: np.ndarray, style: ReportStyle) -> Figure:
+    """A record's reconstructed lift against azimuth at :data:`AIRLOAD_STATIONS`, last
+    revolution, every blade, with the nominal 95 % band (``lift_std``, N/m)."""
+    R = float(radius[-1])
+    sel = record_last_revolution(azimuth)
+    n_bl = lift.shape[1]
+    psi = np.degrees(np.mod(record_blade_azimuth(azimuth[sel], n_bl), 2.0 * np.pi))
+    fig, axes = plt.subplots(len(AIRLOAD_STATIONS), 1, figsize=(7, 7.5), sharex=True,
+                             squeeze=False)
+    for ax, x in zip(axes[:, 0], AIRLOAD_STATIONS, strict=True):
+        rr = x * R
+        rec = _at_station(radius, lift[sel], rr)
+        sd = _at_station(radius, lift_std[sel], rr)
+        for b in range(n_bl):
+            o = np.argsort(psi[:, b])
+            p = psi[o, b]
+            kw = blade_style(style.estimate_color, b, p.size)
+            ax.fill_between(p, rec[o, b] - _Z95 * sd[o, b], rec[o, b] + _Z95 * sd[o, b],
+                            color=kw["color"], alpha=0.2, lw=0, label=f"95 % band, blade {b}")
+            kw["ls"] = "--"
+            ax.plot(p, rec[o, b], lw=1.2, label=f"reconstructed, blade {b}", **kw)
+        ax.set_title(f"r/R = {x:.3f} (r = {rr:.3g} m)", fontsize=9)
+        ax.set_ylabel("dL/dr [N/m]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right", ncol=2)
+    axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
+    axes[-1, 0].set_xticks(np.arange(0, 361, 45))
+    return fig
+
+
+def record_inputs_azimuth_figure(azimuth: np.ndarray, p: np.ndarray, p_cov: np.ndarray,
+                                 input_bodies: tuple[str, ...], style: ReportStyle) -> Figure:
+    """A record's estimated inputs over its last revolution against the blade azimuth,
+    every blade, with ±2σ of the filter's input covariance.
+
+    ``p`` (n_t, n_bl, n_p) N, ``p_cov`` (n_t, n_bl, n_p, n_p) N^2.
+    """
+    sel = record_last_revolution(azimuth)
+    n_bl = p.shape[1]
+    psi = np.degrees(np.mod(record_blade_azimuth(azimuth[sel], n_bl), 2.0 * np.pi))
+    fig, axes = plt.subplots(len(input_bodies), 1, figsize=(7, 2.4 * len(input_bodies) + 0.8),
+                             sharex=True, squeeze=False)
+    for j, (ax, name) in enumerate(zip(axes[:, 0], input_bodies, strict=True)):
+        for b in range(n_bl):
+            o = np.argsort(psi[:, b])
+            kw = blade_style(style.estimate_color, b, o.size)
+            val = p[sel][o, b, j]
+            sd = np.sqrt(np.maximum(p_cov[sel][o, b, j, j], 0.0))
+            ax.fill_between(psi[o, b], val - 2 * sd, val + 2 * sd, color=kw["color"],
+                            alpha=0.15, lw=0)
+            kw["ls"] = "--"
+            ax.plot(psi[o, b], val, lw=1.2, label=f"estimated, blade {b}", **kw)
         ax.set_title(f"input on {name}", fontsize=9)
         ax.set_ylabel("force [N]")
         ax.grid(True, alpha=0.3)

@@ -17,6 +17,11 @@ against the synthetic reference). Per layout it shows what the estimate itself c
   filter's own consistency check;
 * a drawing of the layout on the blade planform, the estimated hinge angles, and, with the
   lift, the lift at three stations and the rotor thrust and inflow against time.
+* in forward flight (the lift artefact has ``forward/``), what needs no reference: the
+  reconstructed lift on the rotor disk, the lift against azimuth at r/R = 0.675, 0.865,
+  0.965 with its band and the inputs over the last revolution, on the record's own hub
+  azimuth (:mod:`rotorid.report.forward`, "records"); the page says what is missing (the
+  reference and difference disks, the error metrics: there is no reference lift).
 
 The sensor, NIS, innovation, hinge-angle and layout figures are the reference report's own
 (:mod:`rotorid.report.diagnostics`, :mod:`rotorid.report.planform`).
@@ -24,7 +29,9 @@ The sensor, NIS, innovation, hinge-angle and layout figures are the reference re
 Metrics (``metrics.json``): ``nis_mean``, ``nis_fraction_in_95pct_bounds`` and
 ``n_measurements``, ``filter_realtime_factor``,
 the last-revolution mean of each input (``steady_input_N``, N, mean over the blades) and,
-with the lift, the reconstructed rotor thrust (``reconstructed_thrust_N``, N).
+with the lift, the reconstructed rotor thrust (``reconstructed_thrust_N``, N); in forward
+flight the amplitudes of the reconstruction's 0, 1 and 2/rev harmonics at r/R = 0.865
+(``lift_harmonics_amplitude_N_per_m.<layout>.{0,1,2}``, N/m, mean over the blades).
 """
 
 from __future__ import annotations
@@ -121,6 +128,11 @@ class MeasuredRun:
         ``p``, ``p_cov``, ``hinge_angles`` and the lift are the RTS smoother's.
     lift_history : LiftHistory or None
         The reconstruction over time, when ``lift_<layout>.h5`` exists.
+    azimuth : ndarray, shape (n_t,), rad, or None
+        The record's hub azimuth (``hub/azimuth``, unwrapped; the record's own when it
+        has one); None: ``omega t``.
+    forward : bool
+        The lift was reconstructed in forward flight (``forward/`` in the lift artefact).
     """
 
     layout: str
@@ -143,6 +155,12 @@ class MeasuredRun:
     n_used: int | None = None
     lift_history: LiftHistory | None = None
     smoothed: bool = False
+    azimuth: np.ndarray | None = None
+    forward: bool = False
+
+    def hub_azimuth(self, omega: float) -> np.ndarray:
+        """The hub azimuth at every sample (n_t,), rad: the record's, else ``omega t``."""
+        return self.azimuth if self.azimuth is not None else omega * self.time
 
     @property
     def dof(self) -> int:
@@ -185,14 +203,16 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
                            "channels/measured", "channels/estimated", "nis", "innovations",
                            "bodies/radius", *sm]
                           + _present(path, ["channels/units", "state_names", "x",
-                                            "hinge_angles", "hinge"]),
+                                            "hinge_angles", "hinge", "hub/azimuth"]),
                           layout=lay)
         for key in ("p", "P_input", "hinge_angles") if smoothed else ():
             d[key] = d[f"smoothed/{key}"]  # the smoother's estimate (offline identification)
         lift_path = workdir / lift_file(lay)
         lr = lf = ls = None
         hist: LiftHistory | None = None
+        forward = False
         if lift_path.exists():
+            forward = bool(_present(lift_path, ["forward/inflow"]))
             g = read_datasets(lift_path, "reconstruct-lift", schemas["reconstruct-lift"],
                               ["stations/radius", "steady/lift", "steady/lift_std", "time",
                                "lift", "lift_std", "thrust", "lambda_i"], layout=lay)
@@ -216,6 +236,9 @@ def load_measured(workdir: Path, layouts: Sequence[str], schemas: dict[str, int]
             hinge_angles=estimate_angles(d),
             warnings=_warnings(prov[path.name].extra),
             n_used=_n_used(prov[path.name].extra), lift_history=hist, smoothed=smoothed,
+            azimuth=(np.asarray(d["hub/azimuth"], dtype=float) if "hub/azimuth" in d
+                     else None),
+            forward=forward,
         )
     return runs, prov
 
@@ -227,6 +250,7 @@ def measured_metrics(runs: dict[str, MeasuredRun], prov: dict[str, Provenance],
         "nis_mean": {}, "nis_fraction_in_95pct_bounds": {}, "n_measurements": {},
         "filter_realtime_factor": {},
         "steady_input_N": {}, "reconstructed_thrust_N": {},
+        "lift_harmonics_amplitude_N_per_m": {},
     }
     for lay, run in runs.items():
         nis = nis_summary(run.nis, run.dof, 1)
@@ -241,6 +265,12 @@ def measured_metrics(runs: dict[str, MeasuredRun], prov: dict[str, Provenance],
         if run.lift is not None and run.lift_radius is not None:
             m["reconstructed_thrust_N"][lay] = float(
                 np.sum(np.trapezoid(run.lift, run.lift_radius, axis=-1)))
+        h = run.lift_history
+        if run.forward and h is not None and run.lift_radius is not None:
+            from rotorid.report.forward import record_lift_harmonics
+
+            m["lift_harmonics_amplitude_N_per_m"][lay] = record_lift_harmonics(  # type: ignore[assignment]
+                h.time, run.hub_azimuth(omega), run.lift_radius, h.lift)
     return {k: v for k, v in m.items() if v}
 
 
@@ -289,6 +319,8 @@ def measured_figures(runs: dict[str, MeasuredRun], omega: float, style: ReportSt
                        f"Layout {lay}: rotor thrust and uniform inflow ratio of the "
                        "reconstruction against time (seed eq. 18); it follows the config's "
                        "aerodynamic ramp (simulation.aero_ramp).", sec))
+        if run.forward and h is not None and run.lift_radius is not None:
+            out.extend(_forward_figures(run, omega, style, out_dir, slug, sec))
         if run.hinge_angles:
             fig = hinge_angle_figure(run.time, run.hinge_angles, None, None, style)
             fig.suptitle(f"Layout {lay}: estimated hinge angles", fontsize=10)
@@ -348,3 +380,43 @@ def _lift(run: MeasuredRun, style: ReportStyle, out_dir: Path, slug: str) -> Pat
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     return _save(fig, out_dir, f"lift_{slug}.png", style)
+
+
+def _forward_figures(run: MeasuredRun, omega: float, style: ReportStyle, out_dir: Path,
+                     slug: str, sec: str) -> list[ReportFigure]:
+    """The forward-flight figures a record can have: the reconstruction on the disk, the
+    lift against azimuth with its band and the inputs over a revolution (no reference)."""
+    from rotorid.report.forward import (
+        AIRLOAD_STATIONS,
+        RECORD_MISSING,
+        record_azimuth_figure,
+        record_disk_figure,
+        record_inputs_azimuth_figure,
+    )
+
+    h, r, lay = run.lift_history, run.lift_radius, run.layout
+    assert h is not None and r is not None
+    psi = run.hub_azimuth(omega)
+    out = []
+    fig = record_disk_figure(psi, r, h.lift)
+    fig.suptitle(f"Layout {lay}: reconstructed lift on the rotor disk, last revolution, "
+                 "blade 0", fontsize=10)
+    out.append(ReportFigure(_save(fig, out_dir, f"lift_disk_{slug}.png", style),
+               f"Layout {lay}: reconstructed lift per unit span on the rotor disk over the "
+               "record's last revolution of blade 0, seen from above with the flight "
+               "direction up (ψ = 180°) and the advancing side (ψ = 90°) on the right. "
+               f"{RECORD_MISSING}", sec))
+    fig = record_azimuth_figure(psi, r, h.lift, h.lift_std, style)
+    fig.suptitle(f"Layout {lay}: reconstructed lift against azimuth", fontsize=10)
+    stations = ", ".join(f"{x:g}" for x in AIRLOAD_STATIONS)
+    out.append(ReportFigure(_save(fig, out_dir, f"lift_azimuth_{slug}.png", style),
+               f"Layout {lay}: reconstructed lift per unit span against the blade azimuth at "
+               f"r/R = {stations} over the last revolution, every blade; {BAND_NOTE}. No "
+               "reference curve: a record has no truth.", sec))
+    fig = record_inputs_azimuth_figure(psi, run.p, run.p_cov, run.input_bodies, style)
+    fig.suptitle(f"Layout {lay}: estimated inputs over one revolution", fontsize=10)
+    out.append(ReportFigure(_save(fig, out_dir, f"inputs_azimuth_{slug}.png", style),
+               f"Layout {lay}: {'smoothed' if run.smoothed else 'estimated'} inputs p "
+               "against the blade azimuth over the last revolution, every blade, ±2σ of the "
+               "filter's input covariance (no reference body lift for a record).", sec))
+    return out

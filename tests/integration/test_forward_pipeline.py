@@ -83,3 +83,57 @@ def test_lift_artefact_carries_the_forward_flight_reconstruction(forward_run):
     # the pitch follows the known controls' cyclic: theta0 + 0.5 deg cos psi - 1 deg sin psi
     p = np.degrees(d["forward/pitch"][late])
     assert p.max() - p.min() == pytest.approx(2 * np.hypot(0.5, 1.0), rel=0.02)
+
+
+def _harmonic_amplitudes(psi: np.ndarray, values: np.ndarray, n: int = 2) -> np.ndarray:
+    """Least-squares a0 + sum a_h cos(h psi) + b_h sin(h psi): amplitudes |a0|, hypot."""
+    cols = [np.ones_like(psi)]
+    for h in range(1, n + 1):
+        cols += [np.cos(h * psi), np.sin(h * psi)]
+    c = np.linalg.lstsq(np.stack(cols, axis=1), values, rcond=None)[0]
+    return np.array([abs(c[0]), *(np.hypot(c[2 * h - 1], c[2 * h]) for h in range(1, n + 1))])
+
+
+def test_a_forward_flight_record_gets_its_disk_azimuth_and_input_figures(forward_run, tmp_path):
+    """Issue 14, "fix what users hit": the report of a user's record in forward flight shows
+    the reconstructed disk, the lift against azimuth with its band and the inputs over a
+    revolution, says what is missing (no reference lift), and reports the reconstruction's
+    own harmonics (checked against an independent least-squares fit)."""
+    wd, lay = forward_run
+    cfg_path = next(wd.parent.glob("*.yaml"))
+    cfg = read_yaml(cfg_path)
+    cfg["report"]["figures"] = True
+    path = tmp_path / "record.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    rec = tmp_path / "rec.csv"
+    res = runner.invoke(app, ["measurements", "export", str(rec), "--layout", lay,
+                              "--config", str(cfg_path), "--workdir", str(wd), "--quiet"])
+    assert res.exit_code == 0, res.output
+    own = tmp_path / "own"
+    base = ["--config", str(path), "--workdir", str(own), "--quiet"]
+    for cmd in (["estimate", "--layout", lay, "--measurements", str(rec)],
+                ["reconstruct-lift", "--layout", lay], ["report"]):
+        res = runner.invoke(app, [*cmd, *base])
+        assert res.exit_code == 0, (cmd, res.output)
+    page = (own / "report" / "index.html").read_text()
+    for kind in ("lift_disk", "lift_azimuth", "inputs_azimuth"):
+        assert f"figures/{kind}_{lay}.png" in page, kind
+        assert (own / "report" / "figures" / f"{kind}_{lay}.png").stat().st_size > 10_000
+    assert "No reference lift" in page and "Forward flight" in page
+    m = json.loads((own / "report" / "metrics.json").read_text())
+    for key in FORWARD_METRIC_KEYS:  # graded against a truth the record does not have
+        assert key not in m, key
+    amps = m["lift_harmonics_amplitude_N_per_m"][lay]
+    d = artefacts.read_datasets(own / f"lift_{lay}.h5", "reconstruct-lift",
+                                SCHEMA_VERSIONS["reconstruct-lift"],
+                                ["time", "lift", "stations/radius"], layout=lay)
+    t, r = d["time"], d["stations/radius"]
+    om = cfg["flight"]["rotor_speed_rpm"] * np.pi / 30.0
+    last = t > t[-1] - 2 * np.pi / om + 1e-12
+    at = np.array([[np.interp(0.865 * r[-1], r, d["lift"][k, b]) for b in range(2)]
+                   for k in np.flatnonzero(last)])
+    want = np.mean([_harmonic_amplitudes(om * t[last] + np.pi * b, at[:, b])
+                    for b in range(2)], axis=0)
+    # the same least-squares problem solved two ways: round-off only
+    np.testing.assert_allclose([amps[str(h)] for h in range(3)], want, rtol=1e-6, atol=1e-6)
+    assert want[1] > 0.05 * want[0]  # a real 1/rev in forward flight (mu = 0.2)

@@ -9,8 +9,6 @@ that the workers engage (they do from ``parallel.MIN_STEPS`` steps in a real run
 
 from __future__ import annotations
 
-import dataclasses
-
 import h5py
 import numpy as np
 import pytest
@@ -18,16 +16,12 @@ import yaml
 
 from rotorid import parallel
 from rotorid.api import run
-from rotorid.config import ConfigError, load_problem
+from rotorid.config import ConfigError
 from rotorid.estimation.errors import FilterDiverged
 from rotorid.measurements import MeasurementError
 from tests.conftest import ROOT
 
 SMOKE = ROOT / "configs" / "smoke.yaml"
-
-
-def _raise(err: Exception) -> None:
-    raise err
 
 
 def _datasets(path) -> dict[str, np.ndarray]:
@@ -43,29 +37,14 @@ def _differing(a: dict, b: dict) -> list[str]:
     return [k for k in a if not np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f")]
 
 
-def test_reference_cases_in_a_worker_equal_the_serial_run(monkeypatch):
-    from rotorid.stages.reference import simulate_cases
-
-    pb = load_problem(SMOKE)
-    pb = dataclasses.replace(pb, simulation=dataclasses.replace(pb.simulation, duration=0.25))
-    serial = simulate_cases(pb, True, 1)
-    monkeypatch.setattr(parallel, "MIN_STEPS", 0)
-    assert parallel.worth_processes(2, pb.simulation.n_steps, 2) == 2
-    both = simulate_cases(pb, True, 2)
-    for case in ("gravity", "aero"):
-        for f in dataclasses.fields(serial[case]):
-            x, y = getattr(serial[case], f.name), getattr(both[case], f.name)
-            if isinstance(x, np.ndarray):
-                assert np.array_equal(x, y), (case, f.name)
-
-
 def test_layouts_on_workers_write_the_serial_artefacts(tmp_path, monkeypatch):
     cfg = yaml.safe_load(SMOKE.read_text())
     cfg["simulation"].update(duration=0.3, gravity_ramp=0.1, aero_ramp=0.1)
     cfg["sensors"]["layouts"] = {k: cfg["sensors"]["layouts"][k] for k in ("table2", "table3")}
     stages = ["simulate-reference", "simulate-user-model", "estimate", "reconstruct-lift"]
     run(cfg, tmp_path / "serial", stages, jobs=1)
-    monkeypatch.setattr(parallel, "MIN_STEPS", 0)
+    monkeypatch.setattr(parallel, "MIN_STEPS", 0)  # both load cases and both layouts
+    assert parallel.worth_processes(2, 300, 2) == 2
     out = run(cfg, tmp_path / "workers", stages, jobs=2)
     assert list(out) == ["simulate-reference", "simulate-user-model", "estimate[table2]",
                          "reconstruct-lift[table2]", "estimate[table3]",
@@ -80,22 +59,22 @@ def test_layouts_on_workers_write_the_serial_artefacts(tmp_path, monkeypatch):
     assert not any(o.ran for o in again.values())
 
 
-@pytest.mark.parametrize("err", [
-    ConfigError("c.yaml", [("filter.q_input", "-1", "must be positive")]),
-    MeasurementError("rig.csv", [("column theta0", "abc", "not a number")]),
-    FilterDiverged("covariance not PSD", 12, 0.012, 1),
-])
-def test_a_workers_error_reaches_the_parent_with_its_fields(err):
-    with parallel.process_pool(1) as pool:
-        outcome = pool.submit(parallel.portable, _raise, err).result()
-    with pytest.raises(type(err)) as got:
-        parallel.unwrap(outcome)
-    assert str(got.value) == str(err) and vars(got.value) == vars(err)
+def test_a_workers_error_reaches_the_parent_with_its_fields():
+    errors = [ConfigError("c.yaml", [("filter.q_input", "-1", "must be positive")]),
+              MeasurementError("rig.csv", [("column theta0", "abc", "not a number")]),
+              FilterDiverged("covariance not PSD", 12, 0.012, 1)]
+    with parallel.process_pool(1) as pool:  # unwrap((False, err)) raises err in the worker
+        outcomes = [pool.submit(parallel.portable, parallel.unwrap, (False, err)).result()
+                    for err in errors]
+    for err, outcome in zip(errors, outcomes, strict=True):
+        with pytest.raises(type(err)) as got:
+            parallel.unwrap(outcome)
+        assert str(got.value) == str(err) and vars(got.value) == vars(err)
 
 
 def test_an_unpicklable_error_still_reaches_the_parent():
     class Local(Exception):  # defined in a function: pickle cannot find it
         pass
 
-    ok, value = parallel.portable(_raise, Local("the message"))
+    ok, value = parallel.portable(parallel.unwrap, (False, Local("the message")))
     assert not ok and isinstance(value, RuntimeError) and "Local: the message" in str(value)
