@@ -165,8 +165,21 @@ def interp_along(r_new: np.ndarray, r: np.ndarray, values: np.ndarray) -> np.nda
     r = np.asarray(r, dtype=float)
     order = np.argsort(r, kind="stable")
     r, v = r[order], np.asarray(values, dtype=float)[..., order]
-    flat = v.reshape(-1, v.shape[-1])
-    out = np.stack([np.interp(r_new, r, row) for row in flat])
+    x = np.asarray(r_new, dtype=float).ravel()
+    if r.size < 2 or np.any(np.diff(r) <= 0.0) or not np.all(np.isfinite(v)):
+        flat = v.reshape(-1, v.shape[-1])  # the general case: numpy's own, row by row
+        out = np.stack([np.interp(x, r, row) for row in flat])
+        return out.reshape(v.shape[:-1] + np.shape(r_new))
+    # np.interp's arithmetic on every row at once (bit for bit: the same slope and the same
+    # end and node cases), instead of one call per row of a (time x blade x ...) history
+    n = r.size
+    j = np.clip(np.searchsorted(r, x, side="right") - 1, 0, n - 2)
+    slope = (v[..., j + 1] - v[..., j]) / (r[j + 1] - r[j])
+    out = slope * (x - r[j]) + v[..., j]
+    on_node = x == r[j]
+    out = np.where(on_node, v[..., j], out)
+    out = np.where(x >= r[-1], v[..., -1:], out)
+    out = np.where(x < r[0], v[..., :1], out)
     return out.reshape(v.shape[:-1] + np.shape(r_new))
 
 
