@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["MIN_STEPS", "worth_processes", "usable_cores", "resolve_jobs", "process_pool", "portable", "unwrap"]
+__all__ = ["MIN_STEPS", "worth_processes", "usable_cores", "resolve_jobs", "process_pool", "portable", "unwrap", "render_figure"]
 
 
 #: Steps below which a piece of work (a load case, a layout's estimate) costs less than
@@ -123,3 +123,23 @@ def process_pool(workers: int, threads_per_worker: int = 1) -> Iterator[Any]:
                 proc.terminate()
             for proc in procs:
                 proc.join()
+
+
+def render_figure(data: bytes, path: str, dpi: int) -> str:
+    """Lay out and write a pickled matplotlib figure as a PNG (a report worker's job).
+
+    The figure's own drawing (``tight_layout`` and Agg's rendering) is most of a report's
+    time; the figure pickled by the parent renders to the same pixels here.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = pickle.loads(data)
+    try:
+        fig.tight_layout()
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
+    return path

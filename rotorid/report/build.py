@@ -14,6 +14,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 from rich.markup import escape
@@ -32,6 +33,7 @@ from rotorid.report.measured import (
 from rotorid.report.metrics import compute_metrics, flat_items
 from rotorid.report.modes import load_modes, modes_figures, modes_metrics
 from rotorid.report.planform import Planform
+from rotorid.report.style import rendering_in_workers
 
 FIGURES_DIR = "figures"
 _MEASURED_INTRO = """Estimates from your own measurements (<code>rotorid estimate
@@ -122,6 +124,7 @@ def build_report(
     schema_versions: Mapping[str, int] = SCHEMA_VERSIONS,
     planform: Planform | None = None,
     figures: bool = True,
+    workers: int = 1,
 ) -> ReportResult:
     """Read the artefacts of ``workdir`` and write the report into ``out_dir``.
 
@@ -150,6 +153,9 @@ def build_report(
     figures : bool
         Draw the figures (``report.figures``); False: ``metrics.json`` and ``index.html``
         only.
+    workers : int
+        Worker processes that write the figures (:func:`rotorid.report.style.
+        rendering_in_workers`; the same PNGs); 1: all in this process.
 
     Raises
     ------
@@ -177,9 +183,10 @@ def build_report(
     try:
         tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
         (tmp / METRICS).write_text(json.dumps(metrics, indent=2) + "\n")
+        with rendering_in_workers(workers if figures else 1):
+            made = _figures(measured, runs if measured else inputs, w, style,
+                            tmp / FIGURES_DIR, planform, config_yaml, figures, modes)
         if measured:
-            made = (measured_figures(runs, w, style, tmp / FIGURES_DIR, planform, config_yaml)
-                    if figures else [])
             warnings = {lay: run.warnings for lay, run in runs.items()}
             title, intro = "rotorid report: your measurements", _MEASURED_INTRO
             if any(run.forward for run in runs.values()):
@@ -189,12 +196,8 @@ def build_report(
                           "azimuth with its band and the inputs over a revolution are shown "
                           f"per layout. {RECORD_MISSING}</p>")
         else:
-            made = (report_figures(inputs, w, style, tmp / FIGURES_DIR, planform, config_yaml)
-                    if figures else [])
             warnings = {lay: est.warnings for lay, est in inputs.estimates.items()}
             title, intro = "rotorid report", None
-        if modes is not None and figures:
-            made = [*made, *modes_figures(modes, style, tmp / FIGURES_DIR)]
         paths = [f.path for f in made]
         rel = [(f"{FIGURES_DIR}/{f.path.name}", f.caption, f.section) for f in made]
         html = render_index(metrics, rel, config_yaml, provenance, title=title, intro=intro,
@@ -209,6 +212,19 @@ def build_report(
         figures=[out_dir / FIGURES_DIR / p.name for p in paths],
         index=out_dir / INDEX,
     )
+
+
+def _figures(measured: bool, data: Any, omega: float, style: ReportStyle, out_dir: Path,
+             planform: Planform | None, config_yaml: str, figures: bool, modes: Any
+             ) -> list[Any]:
+    """Every figure of the page, in page order (none if not ``figures``)."""
+    if not figures:
+        return []
+    made = (measured_figures(data, omega, style, out_dir, planform, config_yaml) if measured
+            else report_figures(data, omega, style, out_dir, planform, config_yaml))
+    if modes is not None:
+        made = [*made, *modes_figures(modes, style, out_dir)]
+    return made
 
 
 def metrics_table(metrics: Mapping[str, Mapping[str, float]]) -> Table:

@@ -7,10 +7,13 @@ colour-blind reader still separates them): blade ``b`` gets the marker
 
 from __future__ import annotations
 
+import pickle
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -45,10 +48,52 @@ class ReportStyle:
     user_model_color: str = "tab:blue"
 
 
+#: The figures being written by worker processes (:func:`rendering_in_workers`).
+_pending: list[list[Any]] = []
+
+
+@contextmanager
+def rendering_in_workers(workers: int) -> Iterator[None]:
+    """Within the block :func:`save` hands each figure to one of ``workers`` processes
+    (:func:`rotorid.parallel.render_figure`) and returns at once; the block ends when every
+    figure is written (a worker's error is raised here). ``workers`` < 2: no-op.
+    """
+    if workers < 2:
+        yield
+        return
+    from rotorid.parallel import process_pool
+
+    with process_pool(workers) as pool:
+        futures: list[Any] = []
+        _pending.append([pool, futures])
+        try:
+            yield
+        finally:
+            _pending.pop()
+        for f in futures:  # every PNG on disk before the report is assembled
+            f.result()
+
+
 def save(fig: Figure, out_dir: Path, name: str, style: ReportStyle) -> Path:
-    """Write ``fig`` as ``out_dir/name`` (PNG at ``style.dpi``), close it, return the path."""
+    """Write ``fig`` as ``out_dir/name`` (PNG at ``style.dpi``), close it, return the path.
+
+    Inside :func:`rendering_in_workers` the figure is pickled and written by a worker
+    process (the same pixels); a figure that cannot be pickled is written here.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / name
+    if _pending:
+        pool, futures = _pending[-1]
+        try:
+            data = pickle.dumps(fig)
+        except Exception:  # noqa: BLE001 - e.g. a lambda formatter: draw it here
+            data = None
+        if data is not None:
+            from rotorid.parallel import render_figure
+
+            plt.close(fig)
+            futures.append(pool.submit(render_figure, data, str(path), style.dpi))
+            return path
     fig.tight_layout()
     fig.savefig(path, dpi=style.dpi)
     plt.close(fig)

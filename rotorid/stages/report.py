@@ -101,6 +101,8 @@ def report_stage(ctx: StageContext, layouts: list[str] | None = None) -> ReportR
 
     The provenance chain is checked first (:func:`check_report_provenance`).
     """
+    from rotorid.parallel import worth_processes
+
     t0 = time.perf_counter()
     check_report_provenance(ctx, layouts)
     config_yaml = Path(ctx.config_path).read_text(encoding="utf-8")
@@ -113,6 +115,8 @@ def report_stage(ctx: StageContext, layouts: list[str] | None = None) -> ReportR
         layouts=layouts or _layout_order(ctx),
         planform=planform_from_rotor(ctx.problem.rotor),
         figures=ctx.config.report.figures,
+        # the figures written on worker processes in a long run (rotorid.parallel)
+        workers=worth_processes(ctx.jobs, ctx.problem.simulation.n_steps, 64),
     )
     ctx.say(markup("[green]✓[/] report: {} ({} figures) in {:.1f} s", res.index,
                    len(res.figures), time.perf_counter() - t0))
