@@ -78,3 +78,28 @@ def test_an_unpicklable_error_still_reaches_the_parent():
 
     ok, value = parallel.portable(parallel.unwrap, (False, Local("the message")))
     assert not ok and isinstance(value, RuntimeError) and "Local: the message" in str(value)
+
+
+def test_figures_written_by_workers_are_the_same_png_bytes(tmp_path):
+    from rotorid.report.style import ReportStyle, plt, rendering_in_workers, save
+
+    def figures():  # a line plot with a legend and a polar colour map, as the report's
+        fig, ax = plt.subplots(figsize=(4, 3))
+        t = np.linspace(0.0, 1.0, 500)
+        ax.plot(t, np.sin(2 * np.pi * 3 * t), label="sin")
+        ax.fill_between(t, -0.5, 0.5, alpha=0.2)
+        ax.legend()
+        yield fig, "line.png"
+        fig = plt.figure(figsize=(4, 4))
+        ax = fig.add_subplot(projection="polar")
+        psi, r = np.linspace(0, 2 * np.pi, 60), np.linspace(1.0, 7.0, 20)
+        ax.pcolormesh(psi, r, np.outer(r, np.cos(psi)), shading="nearest")
+        yield fig, "disk.png"
+
+    style = ReportStyle(dpi=60)
+    for fig, name in figures():
+        save(fig, tmp_path / "here", name, style)
+    with rendering_in_workers(2):
+        paths = [save(fig, tmp_path / "workers", name, style) for fig, name in figures()]
+    for p in paths:
+        assert p.read_bytes() == (tmp_path / "here" / p.name).read_bytes(), p.name
