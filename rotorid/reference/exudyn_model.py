@@ -425,6 +425,42 @@ def _hinge_angles(rotor: RotorSpec, blades, hub_states: NodeStates, blade_states
     return out
 
 
+def _hinge_reader(mbs, rotor: RotorSpec, blades, hub_states: NodeStates, kinds: tuple[str, ...]
+                  ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``read(q, v) -> (n_b, n_hinges)``: the angles of the hinges of ``kinds`` of one state.
+
+    The per-step reader of the trim (its flap measurement): the same arithmetic as
+    :func:`_hinge_angles` on only the frames these hinges join (two per hinge instead of
+    every node of every blade), so the same values bit for bit; the other hinges' columns
+    are NaN (not read).
+    """
+    hub_node = hub_states.frames[0].node
+    wanted = [(b, h) for b, bl in enumerate(blades) for h in bl.hinges if h.kind in kinds]
+    frames: dict[int, Any] = {}
+    for _, h in wanted:
+        for f in (h.prev, h.next):
+            if f.node != hub_node:
+                frames.setdefault(f.node, f)
+    states = NodeStates.build(mbs, list(frames.values())) if frames else None
+    column = {node: i for i, node in enumerate(frames)}
+
+    def read(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        out = np.full((rotor.n_blades, len(rotor.hinges)), np.nan)
+        by_node: dict[int, np.ndarray] = {}
+        if states is not None:
+            _, rots, _ = states.evaluate(q[None], v[None])
+            by_node = {node: rots[:, i] for node, i in column.items()}
+        if any(hub_node in (h.prev.node, h.next.node) for _, h in wanted):
+            by_node[hub_node] = hub_states.evaluate(q[None], v[None])[1][:, 0]
+        for b, h in wanted:
+            rel = np.swapaxes(by_node[h.prev.node] @ h.rot_prev, -1, -2) @ (
+                by_node[h.next.node] @ h.rot_next)
+            out[b, h.spec_index] = chain.hinge_angle(h.kind, rel)[0]
+        return out
+
+    return read
+
+
 def simulate_reference(
     rotor: RotorSpec,
     aero: AeroSpec,
@@ -574,8 +610,7 @@ def simulate_reference(
         return consistent_nodal_forces(stations, aero_step(k, q, v).force, n_nodes)
 
     control = pitch_control(
-        rotor, aero, sim, pitch_markers,
-        lambda q, v: _hinge_angles(rotor, blades, hub_states, blade_states, q[None], v[None])[0],
+        rotor, aero, sim, pitch_markers, _hinge_reader(mbs, rotor, blades, hub_states, ("flap",)),
         thrust, lambda: float(state["lambda"]))
 
     q_hist, v_hist, a_hist, wall = solve_with_step_loads(

@@ -7,6 +7,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from rich.text import Text
 
 from rotorid.progress import console, progress_bar
 from rotorid.stages.base import StageContext, StageOutcome, run_cached
@@ -168,7 +169,8 @@ def simulate_cases(pb: Any, quiet: bool, jobs: int | None) -> dict[str, Any]:
     with process_pool(1) as pool:
         gravity = pool.submit(_simulate_case, pb, "gravity")
         if not quiet:
-            console.print("  reference [gravity] runs in a worker process, beside [aero]")
+            console.print(Text("reference [gravity] runs in a worker process, beside "
+                               "[aero]"))
         with progress_bar("reference [aero]", n, quiet) as adv:
             aero = _simulate_case(pb, "aero", adv)
         return {"gravity": gravity.result(), "aero": aero}
