@@ -180,7 +180,8 @@ def interp_along(r_new: np.ndarray, r: np.ndarray, values: np.ndarray) -> np.nda
     out = np.where(on_node, v[..., j], out)
     out = np.where(x >= r[-1], v[..., -1:], out)
     out = np.where(x < r[0], v[..., :1], out)
-    return out.reshape(v.shape[:-1] + np.shape(r_new))
+    # C order as np.stack's: a later mean sums in the same order (the same last bit)
+    return np.ascontiguousarray(out).reshape(v.shape[:-1] + np.shape(r_new))
 
 
 def last_revolutions(time: np.ndarray, omega: float, n_rev: float) -> np.ndarray:

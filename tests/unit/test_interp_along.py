@@ -29,6 +29,7 @@ def test_interp_along_is_np_interp_bit_for_bit():
             x = x[:1]
         got, want = interp_along(x, r, v), _row_by_row(x, r, v)
         assert got.shape == want.shape and np.array_equal(got, want), trial
+        assert got.strides == want.strides, trial  # the same memory order: same later sums
 
 
 def test_interp_along_keeps_numpy_for_repeated_radii_and_nan():
