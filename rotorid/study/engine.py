@@ -17,6 +17,13 @@ on another worker (``distributed.scheduler.allowed-failures`` times, 3 by defaul
 the variant is recorded as failed with ``KilledWorker``). A variant whose pipeline fails
 returns its error, which is recorded; the study goes on.
 
+Share the reference: variants whose config sections read by ``simulate-reference`` are
+equal (a study of the filter's tuning, the layouts' estimates, ``user_model.
+parameter_scale``) have the same reference simulation. It runs once per group, as its own
+task in ``references/<key>/`` (:func:`rotorid.study.variant.run_shared_reference`), and
+the group's variant tasks depend on it and hard-link its ``reference.h5`` into their
+work directories, where the stage's cache finds it up to date.
+
 Compile once: numba keeps compiled kernels in its on-disk cache (``__pycache__`` next to
 the code, or ``NUMBA_CACHE_DIR``), which every process of the machine reads. When the
 cache is cold the client compiles every kernel once (:func:`rotorid.study.variant.warm_up`
@@ -43,12 +50,15 @@ from rotorid.study.variant import (
     SINGLE_THREAD_ENV,
     WORKER_DASK_CONFIG,
     read_record,
+    run_shared_reference,
     run_variant,
     warm_up,
 )
 
 #: Folder of the variants' work directories inside the study folder.
 VARIANTS_DIR = "variants"
+#: Folder of the references shared by groups of variants inside the study folder.
+REFERENCES_DIR = "references"
 
 
 @dataclass(frozen=True)
@@ -109,6 +119,33 @@ def _lost(variant: Variant, layouts: list[str], exc: BaseException) -> dict[str,
 def _payload(study: Study, folder: Path, v: Variant) -> tuple[Any, ...]:
     return (v.config.model_dump(mode="json"), str(variant_dir(folder, v)), study.layouts,
             v.values, v.digest)
+
+
+def reference_groups(variants: list[Variant]) -> dict[str, list[Variant]]:
+    """Variants that share their reference, keyed by the reference stage's cache key.
+
+    Two variants share it when every config section ``simulate-reference`` reads
+    (:data:`rotorid.config.STAGE_READS`: rotor, blade, flight, aero, reference model,
+    simulation, sensors, noise, ...) is equal, e.g. a study over filter tuning or
+    ``user_model.parameter_scale``. Only groups of two or more are returned.
+    """
+    from rotorid.config import section_hash
+
+    groups: dict[str, list[Variant]] = {}
+    for v in variants:
+        groups.setdefault(section_hash(v.config, "simulate-reference"), []).append(v)
+    return {k: g for k, g in groups.items() if len(g) > 1}
+
+
+def _needs_reference(folder: Path, v: Variant) -> bool:
+    from rotorid.stages.reference import OUTPUT
+
+    return not (variant_dir(folder, v) / OUTPUT).exists()
+
+
+def shared_reference_dir(folder: Path, key: str) -> Path:
+    """Work directory of the reference shared by the variants of cache key ``key``."""
+    return folder / REFERENCES_DIR / key[:16]
 
 
 def kernels_cached() -> bool:
@@ -199,10 +236,19 @@ def run_variants(
     t0 = time.perf_counter()
     compile_s = startup = 0.0
     engine, n_workers = "serial", 1
+    # one reference per group of variants that share it (the others link it)
+    groups = reference_groups([v for v in todo if _needs_reference(folder, v)])
+    group_of = {v.index: key for key, g in groups.items() for v in g}
     if todo and workers == 0 and scheduler is None:
+        shared: dict[str, str | None] = {}
         for v in todo:
             progress(len(records), 1, n_failed)
-            records[v.index] = rec = run_variant(*_payload(study, folder, v))
+            key = group_of.get(v.index)
+            if key is not None and key not in shared:
+                shared[key] = run_shared_reference(
+                    v.config.model_dump(mode="json"), str(shared_reference_dir(folder, key)))
+            records[v.index] = rec = run_variant(*_payload(study, folder, v),
+                                                 shared.get(key) if key else None)
             n_failed += rec["status"] != "ok"
         progress(len(records), 0, n_failed)
     elif todo:
@@ -210,7 +256,13 @@ def run_variants(
         t1 = time.perf_counter()
         with _client(scheduler, workers or 0) as (client, engine, n_workers):
             startup = time.perf_counter() - t1
+            refs = {key: client.submit(run_shared_reference,
+                                       g[0].config.model_dump(mode="json"),
+                                       str(shared_reference_dir(folder, key)),
+                                       key=f"rotorid-reference-{key[:16]}", pure=False)
+                    for key, g in groups.items()}
             futures = {client.submit(run_variant, *_payload(study, folder, v),
+                                     refs.get(group_of.get(v.index, "")),
                                      key=f"rotorid-variant-{v.name}", pure=False): v
                        for v in todo}
             pending = dict(futures)

@@ -106,8 +106,66 @@ def _write_record(workdir: Path, record: dict[str, Any]) -> None:
 _RUN_HERE = [0]
 
 
+def run_shared_reference(config: dict[str, Any], workdir: str) -> str | None:
+    """Simulate the reference of a group of variants once, in ``workdir``.
+
+    Variants whose config sections read by ``simulate-reference``
+    (:data:`rotorid.config.STAGE_READS`) are equal have the same reference: the engine
+    runs it once here and every variant of the group links it into its own work directory
+    (:func:`link_reference`), where the stage's cache finds it up to date.
+
+    Returns
+    -------
+    str or None
+        The path of ``reference.h5``, or None if the simulation failed (each variant then
+        runs its own reference, and records its own error).
+    """
+    from rotorid import api
+    from rotorid.stages.reference import OUTPUT
+
+    wd = Path(workdir)
+    wd.mkdir(parents=True, exist_ok=True)
+    try:
+        with single_threaded():
+            api.run(config, wd, stages=["simulate-reference"], quiet=True)
+    except Exception:  # noqa: BLE001 - the variants rerun it and record their errors
+        return None
+    ref = wd / OUTPUT
+    return str(ref) if ref.is_file() else None
+
+
+def link_reference(shared: str | Path, workdir: Path) -> bool:
+    """Put the shared ``reference.h5`` into a variant's work directory (hard link, or a
+    copy across file systems), unless the directory already holds one.
+
+    The reference stage replaces its artefact atomically (a new file), so a variant that
+    reruns it never writes into the shared file.
+
+    Returns
+    -------
+    bool
+        True if the shared reference was linked or copied.
+    """
+    import shutil
+
+    from rotorid.stages.reference import OUTPUT
+
+    dest = workdir / OUTPUT
+    if dest.exists() or not Path(shared).is_file():
+        return False
+    tmp = workdir / f".{OUTPUT}.{os.getpid()}.link"
+    tmp.unlink(missing_ok=True)
+    try:
+        os.link(shared, tmp)
+    except OSError:
+        shutil.copyfile(shared, tmp)
+    os.replace(tmp, dest)
+    return True
+
+
 def run_variant(config: dict[str, Any], workdir: str, layouts: list[str],
-                values: dict[str, Any], digest: str) -> dict[str, Any]:
+                values: dict[str, Any], digest: str,
+                shared_reference: str | None = None) -> dict[str, Any]:
     """Run every stage of one variant in ``workdir``; write and return its record.
 
     Parameters
@@ -123,6 +181,9 @@ def run_variant(config: dict[str, Any], workdir: str, layouts: list[str],
         The varied ``{dotted path: value}`` (stored in the record).
     digest : str
         The config's digest (:func:`rotorid.study.spec.config_digest`).
+    shared_reference : str, optional
+        ``reference.h5`` of the variant's group (:func:`run_shared_reference`), linked
+        into ``workdir`` before the stages run (the cache then reuses it).
 
     Returns
     -------
@@ -134,7 +195,8 @@ def run_variant(config: dict[str, Any], workdir: str, layouts: list[str],
         ``numba_compilations`` (kernels compiled during the variant, not loaded from the
         cache), ``worker`` (host and PID), ``process_variant`` (1 for the first variant
         this process ran: it also paid for the imports and the kernels' cache load),
-        ``values``, ``digest``, ``layouts``.
+        ``values``, ``digest``, ``layouts``, ``reference_shared`` (True if the
+        reference came from the group's shared run).
     """
     from rotorid import api
 
@@ -146,6 +208,7 @@ def run_variant(config: dict[str, Any], workdir: str, layouts: list[str],
     started = time.time()
     t0, cpu0 = time.perf_counter(), time.process_time()
     status, error, metrics = "ok", None, {}
+    shared = bool(shared_reference) and link_reference(shared_reference, wd)
     try:
         with single_threaded():
             out = api.run(config, wd, layouts=layouts, quiet=True)
@@ -170,6 +233,7 @@ def run_variant(config: dict[str, Any], workdir: str, layouts: list[str],
         "values": values,
         "digest": digest,
         "layouts": list(layouts),
+        "reference_shared": shared,
     }
     _write_record(wd, record)
     return record

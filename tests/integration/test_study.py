@@ -18,6 +18,7 @@ from rotorid.cli import app
 from rotorid.report.metrics import flat_items
 from rotorid.stages.study import SCHEMA_VERSION
 from rotorid.study import load_study, run_study
+from rotorid.study.engine import variant_dir
 from tests.integration.study_helpers import assert_same_results, tiny_study
 
 runner = CliRunner()
@@ -94,3 +95,26 @@ def test_local_cluster_equals_serial_bit_for_bit(study_serial, tmp_path):
     assert all(r["numba_compilations"] == 0 for r in rep.records)
     assert len(workers) >= 1
     assert_same_results(out, tmp_path / "dask", 2)
+
+
+def test_variants_with_the_same_reference_share_one_simulation(tmp_path):
+    # the filter's tuning is not read by the reference: both variants have one reference
+    study = tiny_study(tmp_path, {"filter.q_input": [1.0, 4.0]})
+    rep, _ = run_study(load_study(study), tmp_path / "out", workers=0)
+    assert [r["status"] for r in rep.records] == ["ok", "ok"]
+    assert all(r["reference_shared"] for r in rep.records)
+    shared = list((tmp_path / "out" / "references").glob("*/reference.h5"))
+    assert len(shared) == 1
+    variants = load_study(study).variants
+    inodes = {(variant_dir(tmp_path / "out", v) / "reference.h5").stat().st_ino
+              for v in variants}
+    assert inodes == {shared[0].stat().st_ino}  # linked, not simulated again
+    # the same results as a variant that simulates its own reference
+    alone = tmp_path / "alone"
+    from rotorid import api
+
+    api.run(variants[1].config, alone, layouts=["table2"], quiet=True)
+    own = json.loads((alone / "report" / "metrics.json").read_text())
+    got = rep.records[1]["metrics"]
+    for key in ("thrust_N", "lift_reconstructed_rel_error_pct", "lift_direct_rel_error_pct"):
+        assert got[key] == own[key], key
