@@ -389,12 +389,66 @@ class FlightInputs:
         measurement side's record, never the reference's truth).
     position_rot : ndarray, shape (n_t, n_blades, n_b, 3), m
         Estimated body-centre positions on each blade's hub-rotating axes.
+    inplane_velocity : {"positions", "states"}
+        Where the bodies' in-plane (``i2``) velocity comes from: ``"positions"`` (default)
+        the kinematics of ``position_rot`` (:func:`kinematic_velocity`, central
+        differences: no lag), ``"states"`` the velocities given to
+        :func:`reconstruct_lift` as they are (the seed's choice). Forward flight only
+        (``docs/forward_flight.md``, "In-plane velocity from the positions").
     """
 
     time: np.ndarray
     hub_azimuth: np.ndarray
     controls: np.ndarray
     position_rot: np.ndarray
+    inplane_velocity: str = "positions"
+
+
+#: Sources of the in-plane body velocity in forward flight (:class:`FlightInputs`).
+INPLANE_VELOCITY_SOURCES = ("positions", "states")
+
+
+def kinematic_velocity(time: np.ndarray, hub_azimuth: np.ndarray,
+                       position_rot: np.ndarray) -> np.ndarray:
+    """Body velocities on the hub-rotating axes from the time history of the positions.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n_t,), s
+        Increasing (non-uniform steps allowed), at least two samples.
+    hub_azimuth : ndarray, shape (n_t,), rad
+        Azimuth of the hub-rotating axes (wrapped or unwrapped).
+    position_rot : ndarray, shape (n_t, ...) with last axis 3, m
+        Positions on the rotating axes ``i1, i2, i3``.
+
+    Returns
+    -------
+    ndarray, same shape as ``position_rot``, m/s
+        The absolute velocity on the rotating axes.
+
+    Notes
+    -----
+    With ``x = R_z(psi) p`` on the hub axes, ``R^T x_dot = p_dot + Omega i3 x p``:
+
+    .. math:: v_1 = \\dot p_1 - \\Omega p_2, \\quad v_2 = \\dot p_2 + \\Omega p_1, \\quad
+              v_3 = \\dot p_3,
+
+    ``p_dot`` and ``Omega = d psi / d t`` by second-order central differences
+    (``numpy.gradient``, one-sided at the ends): centred in time, so a harmonic is neither
+    delayed nor (to ``O((h Omega)^2)``) attenuated.
+    """
+    t = np.asarray(time, dtype=float)
+    p = np.asarray(position_rot, dtype=float)
+    if t.ndim != 1 or t.size < 2 or p.shape[0] != t.size or p.shape[-1] != 3:
+        raise ValueError(f"kinematic_velocity: time {t.shape} (>= 2 samples) and positions "
+                         f"{p.shape} (n_t, ..., 3) do not match")
+    edge = 2 if t.size > 2 else 1
+    om = np.gradient(np.unwrap(np.asarray(hub_azimuth, dtype=float)), t, edge_order=edge)
+    om = om.reshape((t.size,) + (1,) * (p.ndim - 2))
+    v = np.gradient(p, t, axis=0, edge_order=edge)
+    v[..., 0] -= om * p[..., 1]
+    v[..., 1] += om * p[..., 0]
+    return v
 
 
 @njit(cache=True)
@@ -617,6 +671,18 @@ def _reconstruct_forward(rotor, aero, r_bodies, v_rot, v_cov, v_cov_model, r, w_
         if np.shape(arr) != shape or not np.all(np.isfinite(arr)):
             raise ValueError(f"flight inputs: {name} must be finite with shape {shape}; got "
                              f"{np.shape(arr)}")
+    if flight.inplane_velocity not in INPLANE_VELOCITY_SOURCES:
+        raise ValueError(f"flight inputs: inplane_velocity {flight.inplane_velocity!r} is "
+                         f"not one of {INPLANE_VELOCITY_SOURCES}")
+    if flight.inplane_velocity == "positions" and n_t >= 2:
+        # The filter's model carries no in-plane aerodynamic force (its unknown inputs are
+        # normal forces), so its in-plane velocity states follow the azimuthal (1/rev) lag
+        # motion late, behind corrections the position updates carry at once: on
+        # configs/forward.yaml table3 their 1/rev at the tip body is 0.029 m/s off, more
+        # than the motion itself, the positions' kinematics 0.009 m/s (docs/results.md).
+        v_rot = np.array(v_rot, dtype=float)
+        v_rot[..., 1] = kinematic_velocity(flight.time, flight.hub_azimuth,
+                                           flight.position_rot)[..., 1]
     rb = np.asarray(r_bodies, dtype=float)
     A = fit_matrix(rb, r)
     vs = np.ascontiguousarray(np.einsum("sb,tlbc->tlsc", A, v_rot))

@@ -17,7 +17,7 @@ import numpy as np
 
 from rotorid import artefacts
 from rotorid.band import reconstruct_with_band
-from rotorid.lift import last_revolution_mean
+from rotorid.lift import FlightInputs, last_revolution_mean
 from rotorid.progress import markup, progress_bar
 from rotorid.spec import c1_ramp, forward_flight_features, user_aero
 from rotorid.stages.base import (
@@ -39,7 +39,9 @@ from rotorid.stages.estimate import estimate_output
 #: 7: forward flight (issue 14): ``forward/`` (inflow, hub coefficients, blade pitch).
 #: 8: same layout; the bands' model error uncorrelated between bodies and the NIS factor
 #: allowed below 1 (rotorid/band.py): every band changes, so old artefacts are stale.
-SCHEMA_VERSION = 8
+#: 9: same layout; in forward flight the bodies' in-plane velocity from the estimated
+#: positions' kinematics (rotorid.lift.kinematic_velocity, ``extra.inplane_velocity``).
+SCHEMA_VERSION = 9
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
 SUMMARY_DROP = ("fit/*", "filtered/fit/*")
@@ -214,7 +216,8 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                           "nis_factor": res.nis_factor,
                           "band_nis_calibration": pb.lift.band_nis_calibration,
                           "band_model_error": pb.lift.band_model_error,
-                          "estimate": "smoothed" if smoothed else "filtered"}
+                          "estimate": "smoothed" if smoothed else "filtered",
+                          **({"inplane_velocity": FlightInputs.inplane_velocity} if forward else {})}
 
     return run_cached(
         ctx, stage="reconstruct-lift", schema_version=SCHEMA_VERSION,

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from rotorid.config import load_problem
-from rotorid.lift import FlightInputs, reconstruct_lift, section_axes
+from rotorid.lift import FlightInputs, kinematic_velocity, reconstruct_lift, section_axes
 from rotorid.multibody.simulate import simulate_user_model
 from rotorid.multibody.system import build_user_model
 from rotorid.spec import c1_ramp
@@ -140,8 +140,10 @@ def test_forward_band_matches_monte_carlo():
     n_mc = 4000
     t, pos, vel = _rigid_forward(rot, n_mc, r_b, beta=0.02)
     # one azimuth for every sample, so that they are draws of the same state
+    # the velocities as given (the samples are draws of them, not of the positions)
     flight = FlightInputs(t, np.full(t.size, 0.7),
-                          np.tile([rot.collective, 0.0, rot.cyclic_sin], (t.size, 1)), pos)
+                          np.tile([rot.collective, 0.0, rot.cyclic_sin], (t.size, 1)), pos,
+                          inplane_velocity="states")
     cov = np.broadcast_to(cov_blade, (n_mc, rot.n_blades, 2 * n_b, 2 * n_b))
     rec = reconstruct_lift(rot, aero, r_b, vel, cov, n_stations=12, flight=flight)
     chol = np.linalg.cholesky(cov_blade)
@@ -155,3 +157,66 @@ def test_forward_band_matches_monte_carlo():
     # retreating blade near the root, sigma 0.2 N/m) the second order shows (+13 %)
     np.testing.assert_allclose(mc.lift.std(axis=0), rec.lift_std[0], rtol=0.05,
                                atol=0.01 * rec.lift_std[0].max())
+
+
+def _lagging_blade(n_t, r_b, e=0.269, zeta0=-0.01, zeta1=0.004, beta=0.03, jitter=0.0,
+                   speed_ripple=0.0, seed=0):
+    """A rigid blade lagging ``zeta = zeta0 + zeta1 sin psi`` about a hinge at ``e`` with a
+    coning ``beta``, on a hub whose speed may ripple (``Omega (1 + a sin psi)``) and with
+    jittered sample times: positions and their exact velocities on the rotating axes."""
+    rng = np.random.default_rng(seed)
+    om0 = 2.0 * np.pi
+    t = np.arange(n_t) * 1e-3 + jitter * 1e-3 * rng.uniform(-0.3, 0.3, n_t)
+    psi = om0 * t - speed_ripple * np.cos(om0 * t)
+    om = om0 * (1.0 + speed_ripple * np.sin(om0 * t))
+    zeta = zeta0 + zeta1 * np.sin(psi)
+    zdot = zeta1 * np.cos(psi) * om
+    rho = (r_b - e) * np.cos(beta)
+    shape = (n_t, 2, r_b.size)
+    z, zd, o = (np.broadcast_to(a[:, None, None], shape) for a in (zeta, zdot, om))
+    pos = np.zeros(shape + (3,))
+    pos[..., 0] = e + rho * np.cos(z)
+    pos[..., 1] = rho * np.sin(z)
+    pos[..., 2] = (r_b - e) * np.sin(beta)
+    vel = np.zeros_like(pos)
+    # v = p_dot + Omega i3 x p
+    vel[..., 0] = -rho * np.sin(z) * zd - o * pos[..., 1]
+    vel[..., 1] = rho * np.cos(z) * zd + o * pos[..., 0]
+    return t, psi, pos, vel
+
+
+def test_kinematic_velocity_of_a_lagging_blade():
+    """Closed form of a rigid blade lagging at 1/rev on a hub with a 5 % speed ripple,
+    jittered samples: central differences to O(h^2) (measured 2.2e-5 m/s at the ends; a
+    one-sided difference is 1e-3 m/s off, a missing Omega x p 40 m/s)."""
+    r_b = np.array([1.3, 3.1, 4.8, 6.6])
+    t, psi, pos, vel = _lagging_blade(2000, r_b, jitter=1.0, speed_ripple=0.05)
+    np.testing.assert_allclose(kinematic_velocity(t, psi, pos), vel, rtol=0, atol=1e-4)
+    with pytest.raises(ValueError, match="kinematic_velocity"):
+        kinematic_velocity(t[:1], psi[:1], pos[:1])
+
+
+def test_forward_inplane_velocity_from_the_positions():
+    """Forward flight (Drees, cyclic): a 1/rev bias on the given in-plane velocities (the
+    filter's lagging velocity states) leaves the default reconstruction unchanged, it
+    takes them from the positions; with ``inplane_velocity="states"`` it shows."""
+    pb = load_problem(CONFIG)
+    rot = dataclasses.replace(pb.rotor, trim=None, cyclic_cos=np.deg2rad(0.2),
+                              cyclic_sin=np.deg2rad(-1.5))
+    r_b = rot.root_radius + (np.arange(4) + 0.5) * rot.blade.length / 4
+    t, psi, pos, vel = _lagging_blade(1001, r_b)
+    ctrl = np.tile([rot.collective, rot.cyclic_cos, rot.cyclic_sin], (t.size, 1))
+    biased = vel.copy()
+    biased[..., 1] += 0.004 * r_b * np.sin(psi)[:, None, None]
+
+    def rec(v, source):
+        return reconstruct_lift(rot, pb.aero, r_b, v, n_stations=12,
+                                flight=FlightInputs(t, psi, ctrl, pos, source)).lift
+
+    exact = rec(vel, "states")
+    scale = np.abs(exact).max()
+    # the differences' O(h^2): 1e-6 of the largest lift; the bias moves it 1e-2
+    np.testing.assert_allclose(rec(biased, "positions"), exact, rtol=0, atol=1e-5 * scale)
+    assert np.abs(rec(biased, "states") - exact).max() > 1e-3 * scale
+    with pytest.raises(ValueError, match="inplane_velocity"):
+        rec(vel, "fit")
