@@ -11,6 +11,11 @@ ingredient at a time is replaced by the estimate's (``estimate_<layout>.h5``):
   (the section axes' flap / lag slope and the stations' hub positions);
 * ``controls``: the estimate's record of the controls against the reference's applied ones.
 
+Every swap uses the velocity states as given (``FlightInputs.inplane_velocity="states"``);
+"all estimated" is the pipeline's reconstruction (in-plane velocity from the estimated
+positions, the default), "all estimated, states" the same from the velocity states (before
+that default), "user model (own run)" the user model's own simulation (its own trim).
+
 For each, the complex 1/rev coefficient of the lift at r/R = 0.865 (``c_1 = (2/N) sum
 L e^{-i psi}`` over a whole revolution, blade ``b`` in its own azimuth) is compared with
 the reference's: the changes of ``c_1`` are additive to first order, so they say which term
@@ -97,10 +102,9 @@ def main(workdir: str, layout: str, config: str = "configs/forward.yaml",
     ctl_e = np.asarray(est["controls"], dtype=float)[keep]
     s_t = c1_ramp(tk, pb.simulation.aero_ramp)
 
-    def rec(pos, vel, ctl):
-        r = reconstruct_lift(pb.rotor, pb.aero, rb, vel, None, pb.lift.n_stations,
-                             load_scale=s_t, flight=FlightInputs(tk, hub, ctl, pos))
-        return r
+    def rec(pos, vel, ctl, source="positions"):
+        return reconstruct_lift(pb.rotor, pb.aero, rb, vel, None, pb.lift.n_stations,
+                                load_scale=s_t, flight=FlightInputs(tk, hub, ctl, pos, source))
 
     rr = HARMONIC_STATION * pb.rotor.radius
     r_ref = ref["aero/stations/radius"]
@@ -123,6 +127,11 @@ def main(workdir: str, layout: str, config: str = "configs/forward.yaml",
     cases["true + est pos_xy"] = (p, vel_t, ctl_t)
     cases["true + est controls"] = (pos_t, vel_t, ctl_e)
     cases["all estimated"] = (pos_e, vel_e, ctl_e)
+    cases["all estimated, states"] = (pos_e, vel_e, ctl_e)
+    # the user model's own simulation (its own trim): the model error the filter inherits
+    cases["user model (own run)"] = (np.asarray(um["aero/bodies/position_rotating"])[keep],
+                                     np.asarray(um["aero/bodies/velocity_rotating"])[keep],
+                                     np.asarray(um["aero/controls"], dtype=float)[keep])
 
     res = {}
     c_floor = None
@@ -132,7 +141,9 @@ def main(workdir: str, layout: str, config: str = "configs/forward.yaml",
     lines.append(f"{'case':24s} {'amp err % (last rev, blade mean)':>32s}  dc1 vs floor "
                  "(N/m, mean of revs and blades: re, im)  per-rev amp err % blade0/blade1")
     for name, (pp, vv, cc) in cases.items():
-        r = rec(pp, vv, cc)
+        # the swaps are of the velocity states themselves ("states"); the pipeline's
+        # default takes the in-plane velocity from the positions ("all estimated")
+        r = rec(pp, vv, cc, "positions" if name == "all estimated" else "states")
         L = _at_station(r.r, r.lift, rr)
         c = c1_per_rev(tk, psi, L, nr)
         if c_floor is None:
