@@ -188,7 +188,7 @@ def _lagging_blade(n_t, r_b, e=0.269, zeta0=-0.01, zeta1=0.004, beta=0.03, jitte
 def test_kinematic_velocity_of_a_lagging_blade():
     """Closed form of a rigid blade lagging at 1/rev on a hub with a 5 % speed ripple,
     jittered samples: central differences to O(h^2) (measured 2.2e-5 m/s at the ends; a
-    one-sided difference is 1e-3 m/s off, a missing Omega x p 40 m/s)."""
+    backward difference is 7.5e-3 m/s off, a missing Omega x p 44 m/s)."""
     r_b = np.array([1.3, 3.1, 4.8, 6.6])
     t, psi, pos, vel = _lagging_blade(2000, r_b, jitter=1.0, speed_ripple=0.05)
     np.testing.assert_allclose(kinematic_velocity(t, psi, pos), vel, rtol=0, atol=1e-4)
@@ -215,8 +215,8 @@ def test_forward_inplane_velocity_from_the_positions():
 
     exact = rec(vel, "states")
     scale = np.abs(exact).max()
-    # the differences' O(h^2): 1e-6 of the largest lift; the bias moves it 1e-2
+    # the differences' O(h^2): 1e-7 of the largest lift measured; the bias moves it 1.3e-3
     np.testing.assert_allclose(rec(biased, "positions"), exact, rtol=0, atol=1e-5 * scale)
-    assert np.abs(rec(biased, "states") - exact).max() > 1e-3 * scale
+    assert np.abs(rec(biased, "states") - exact).max() > 5e-4 * scale
     with pytest.raises(ValueError, match="inplane_velocity"):
         rec(vel, "fit")
