@@ -14,7 +14,9 @@ ingredient at a time is replaced by the estimate's (``estimate_<layout>.h5``):
 Every swap uses the velocity states as given (``FlightInputs.inplane_velocity="states"``);
 "all estimated" is the pipeline's reconstruction (in-plane velocity from the estimated
 positions, the default), "all estimated, states" the same from the velocity states (before
-that default), "user model (own run)" the user model's own simulation (its own trim).
+that default), "est, true mean lag" the pipeline's with the estimated blade state turned
+about the lag hinge to the truth's mean lag angle of the window (per blade), "user model
+(own run)" the user model's own simulation (its own trim).
 
 For each, the complex 1/rev coefficient of the lift at r/R = 0.865 (``c_1 = (2/N) sum
 L e^{-i psi}`` over a whole revolution, blade ``b`` in its own azimuth) is compared with
@@ -126,6 +128,25 @@ def main(workdir: str, layout: str, config: str = "configs/forward.yaml",
     p[..., :2] = pos_e[..., :2]
     cases["true + est pos_xy"] = (p, vel_t, ctl_t)
     cases["true + est controls"] = (pos_t, vel_t, ctl_e)
+    # the estimate with the truth's mean lag angle: the whole blade state turned about the
+    # lag hinge (a rotation about i3 commutes with Omega i3 x, so velocities turn alike)
+    e_lag = next((h.offset for h in pb.rotor.hinges if h.kind == "lag"), 0.0)
+
+    def lag(p):
+        d = p[:, :, -1] - p[:, :, 0]
+        return np.arctan2(d[..., 1], d[..., 0]).mean(axis=0)  # (n_bl,)
+
+    dz = lag(pos_t) - lag(pos_e)
+    c, s_ = np.cos(dz)[None, :, None], np.sin(dz)[None, :, None]
+
+    def turn(a, centre):
+        out = a.copy()
+        x = a[..., 0] - centre
+        out[..., 0] = centre + c * x - s_ * a[..., 1]
+        out[..., 1] = s_ * x + c * a[..., 1]
+        return out
+
+    cases["est, true mean lag"] = (turn(pos_e, e_lag), turn(vel_e, 0.0), ctl_e)
     cases["all estimated"] = (pos_e, vel_e, ctl_e)
     cases["all estimated, states"] = (pos_e, vel_e, ctl_e)
     # the user model's own simulation (its own trim): the model error the filter inherits
@@ -143,7 +164,8 @@ def main(workdir: str, layout: str, config: str = "configs/forward.yaml",
     for name, (pp, vv, cc) in cases.items():
         # the swaps are of the velocity states themselves ("states"); the pipeline's
         # default takes the in-plane velocity from the positions ("all estimated")
-        r = rec(pp, vv, cc, "positions" if name == "all estimated" else "states")
+        r = rec(pp, vv, cc, "positions" if name in ("all estimated", "est, true mean lag")
+                else "states")
         L = _at_station(r.r, r.lift, rr)
         c = c1_per_rev(tk, psi, L, nr)
         if c_floor is None:
