@@ -69,6 +69,10 @@ __all__ = [
     "revolution_samples",
     "lag_balance_angle",
     "flap_balance_error",
+    "lag_dynamics",
+    "turn_about_hinges",
+    "rotate_about_lag_hinge",
+    "hinge_alternative_error",
     "integrated_autocorrelation_time",
     "steady_band",
     "BandedLift",
@@ -392,6 +396,74 @@ def flap_balance_error(rotor: RotorSpec, r: np.ndarray, lift: np.ndarray,
     return (have - required) / inertia
 
 
+def lag_dynamics(rotor: RotorSpec, time: np.ndarray, r: np.ndarray,
+                      inplane_force: np.ndarray, r_bodies: np.ndarray,
+                 z_bodies: np.ndarray, vz_bodies: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Lag motion that the reconstructed in-plane loads drive through the lag hinge.
+
+    The forward-flight generalisation of :func:`lag_balance_angle`: a rigid blade on the
+    lag hinge at ``e`` (the user's blade mass, hinge offset and damper), forced by the
+    reconstructed in-plane aerodynamic moment and by the Coriolis moment of the estimated
+    flapping, integrated from rest at ``t = 0`` (the loads ramp in from zero):
+
+    .. math:: I \\ddot\\zeta + c \\dot\\zeta + \\Omega^2 e S \\zeta
+              = \\int f (r - e)\\,dr + 2 \\Omega \\sum_b m_b z_b \\dot z_b
+              \\frac{r_b - e}{r_b},
+
+    ``I = int m (r - e)^2 dr``, ``S = int m (r - e) dr`` (``m`` the blade's mass per length,
+    ``m_b`` the bodies' masses from it), ``f`` the in-plane force along ``i2``, ``z_b``
+    and ``dz_b/dt`` the estimated body heights and vertical velocities in the rotating
+    frame (a body flapping up moves towards the shaft and leads: the Coriolis force
+    ``2 Omega m z zdot / r`` along ``i2``).
+
+    Parameters
+    ----------
+    rotor : RotorSpec
+    time : ndarray, shape (n_t,), s
+    r : ndarray, shape (n_s,), m
+        Stations of ``inplane_force``.
+    inplane_force : ndarray, shape (n_t, n_bl, n_s), N/m
+    r_bodies : ndarray, shape (n_b,), m
+    z_bodies, vz_bodies : ndarray, shape (n_t, n_bl, n_b), m and m/s
+
+    Returns
+    -------
+    (zeta, zeta_dot) : ndarray, shape (n_t, n_bl), rad and rad/s, or None
+        The lag angle and rate (positive = lead); None without a lag hinge outboard of
+        the shaft. In steady rotation without forcing variation ``zeta`` tends to
+        :func:`lag_balance_angle` (small angles).
+    """
+    from scipy.signal import lsim
+
+    lag = [h for h in rotor.hinges if h.kind == "lag"]
+    if not lag or lag[0].offset <= 0.0 or rotor.omega <= 0.0:
+        return None
+    e, c, om = lag[0].offset, lag[0].damping, rotor.omega
+    s = np.linspace(0.0, rotor.blade.length, 400)
+    rr = rotor.root_radius + s
+    m = np.asarray(rotor.blade.at("mass_per_length", s), dtype=float)
+    inertia = np.trapezoid(m * (rr - e) ** 2, rr)
+    stiff = om**2 * e * np.trapezoid(m * (rr - e), rr)
+    w = np.zeros_like(r)
+    d = np.diff(r)
+    w[:-1] += 0.5 * d
+    w[1:] += 0.5 * d
+    moment = np.asarray(inplane_force, dtype=float) @ (w * (r - e))
+    rb = np.asarray(r_bodies, dtype=float)
+    m_b = body_integrated_lift(rr, m, body_edges(rb, rotor.root_radius, rotor.radius))
+    moment = moment + 2.0 * om * (np.asarray(z_bodies) * np.asarray(vz_bodies)) @ (
+        m_b * (rb - e) / rb)
+    t = np.asarray(time, dtype=float)
+    a = np.array([[0.0, 1.0], [-stiff / inertia, -c / inertia]])
+    b = np.array([[0.0], [1.0 / inertia]])
+    zeta, rate = np.empty(moment.shape), np.empty(moment.shape)
+    for j in range(moment.shape[1]):
+        _, _, x = lsim((a, b, np.eye(2), np.zeros((2, 1))), moment[:, j], t - t[0])
+        zeta[:, j], rate[:, j] = x[:, 0], x[:, 1]
+    return zeta, rate
+
+
 def integrated_autocorrelation_time(x: np.ndarray) -> np.ndarray:
     """Integrated autocorrelation time along axis 0, in samples (Sokal's window).
 
@@ -444,6 +516,124 @@ def steady_band(time: np.ndarray, omega: float, lift: np.ndarray, std_filter: np
     s_f = last_revolution_mean(t, std_filter, omega) * np.sqrt(np.minimum(1.0, tau / max(n, 1)))
     s_m = last_revolution_mean(t, std_model, omega)
     return np.sqrt(kappa * s_f**2 + s_m**2)
+
+
+#: Samples per revolution on which the lag alternative's lift is reconstructed (its error
+#: is a one-revolution envelope of a 1-2/rev difference).
+ALTERNATIVE_SAMPLES_PER_REV = 120
+
+
+def turn_about_hinges(position_rot: np.ndarray, velocity_rot: np.ndarray,
+                      dzeta: np.ndarray, dbeta: np.ndarray, lag_offset: float,
+                      flap_offset: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """The estimated blade turned rigidly about its flap hinge, then its lag hinge.
+
+    Parameters
+    ----------
+    position_rot, velocity_rot : ndarray, shape (n_t, n_bl, n_b, 3), m and m/s
+        Body positions and (absolute) velocities on the hub-rotating axes.
+    dzeta, dbeta : ndarray, shape (n_t, n_bl), rad
+        Rotation about ``e_z`` through the lag hinge ``(lag_offset, 0, 0)`` (positive:
+        lead) and about ``-e_y`` through the flap hinge ``(flap_offset, 0, 0)`` (positive:
+        up).
+    lag_offset, flap_offset : float, m
+    omega : float, rad/s
+
+    Returns
+    -------
+    position, velocity : ndarray, shape (n_t, n_bl, n_b, 3)
+        ``x' = T(x)`` with ``T`` the two rigid turns; ``v' = Omega e_z x x' + R v_rel``,
+        ``v_rel = v - Omega e_z x x`` the velocity relative to the hub's rotation turned
+        with the blade (``R`` the turns' rotation).
+    """
+    p = np.asarray(position_rot, dtype=float)
+    v = np.asarray(velocity_rot, dtype=float)
+    spin = lambda x: np.stack([-omega * x[..., 1], omega * x[..., 0],  # noqa: E731
+                               np.zeros_like(x[..., 0])], axis=-1)
+    rel = v - spin(p)
+    cb, sb = np.cos(dbeta)[..., None], np.sin(dbeta)[..., None]
+    cz, sz = np.cos(dzeta)[..., None], np.sin(dzeta)[..., None]
+
+    def flap(x, about):
+        return np.stack([about + cb * (x[..., 0] - about) - sb * x[..., 2], x[..., 1],
+                         sb * (x[..., 0] - about) + cb * x[..., 2]], axis=-1)
+
+    def lag(x, about):
+        return np.stack([about + cz * (x[..., 0] - about) - sz * x[..., 1],
+                         sz * (x[..., 0] - about) + cz * x[..., 1], x[..., 2]], axis=-1)
+
+    x2 = lag(flap(p, flap_offset), lag_offset)
+    rel2 = lag(flap(rel, 0.0), 0.0)
+    return x2, spin(x2) + rel2
+
+
+def rotate_about_lag_hinge(position_rot: np.ndarray, velocity_rot: np.ndarray,
+                           dzeta: np.ndarray, offset: float, omega: float
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`turn_about_hinges` about the lag hinge only."""
+    return turn_about_hinges(position_rot, velocity_rot, dzeta, np.zeros_like(dzeta), offset,
+                             0.0, omega)
+
+
+def hinge_alternative_error(rotor: RotorSpec, aero: AeroSpec, lift_spec: LiftSpec,
+                            time: np.ndarray, r_bodies: np.ndarray, velocity_rot: np.ndarray,
+                            flight: FlightInputs, lift: np.ndarray, dzeta: np.ndarray,
+                            dbeta: np.ndarray, load_scale: np.ndarray | None, window: int
+                            ) -> np.ndarray:
+    """Forward flight: model error of the lift from the hinges' balances (N/m).
+
+    The lift is reconstructed once more (on :data:`ALTERNATIVE_SAMPLES_PER_REV` steps per
+    revolution) from the estimated blade turned about its hinges to where their balances
+    put it (:func:`turn_about_hinges`): about the lag hinge by ``dzeta``, the angle of
+    :func:`lag_dynamics` minus the estimated lag angle, and about the flap hinge by
+    ``dbeta``, minus the one-revolution mean of :func:`flap_balance_error` (a steady
+    balance: the flap's 1/rev dynamics are near resonance, so only its mean is used). The
+    one-revolution moving RMS of the difference of that lift from the reconstruction,
+    interpolated linearly in time to every step, is the term.
+
+    In forward flight the free stream's components at a section depend on the direction
+    of the span line: a lag angle off by ``d zeta`` changes the section's tangential
+    velocity by about ``mu Omega R d zeta cos psi``, a flap angle off by ``d beta`` its
+    normal velocity by about ``mu Omega R d beta cos psi``: 1/rev lift errors (in hover
+    they are invisible: the rotation's velocity does not depend on these angles). A layout that does not observe the lag motion keeps the
+    filter model's lag angle, e.g. -8.8 deg against the balance's -1.7 deg on
+    ``configs/forward.yaml`` ``table2`` (docs/results.md).
+
+    Parameters
+    ----------
+    lift : ndarray, shape (n_t, n_bl, n_s), N/m
+        The reconstruction (the seed's kinematics).
+    dzeta, dbeta : ndarray, shape (n_t, n_bl), rad
+        The turns (:func:`turn_about_hinges`).
+    window : int
+        Samples in one revolution.
+
+    Returns
+    -------
+    ndarray, shape (n_t, n_bl, n_s), N/m
+    """
+    from scipy.interpolate import interp1d
+
+    t = np.asarray(time, dtype=float)
+    k = max(1, window // ALTERNATIVE_SAMPLES_PER_REV)
+    idx = np.arange(0, t.size, k)
+    if idx[-1] != t.size - 1:
+        idx = np.append(idx, t.size - 1)
+    off = {h.kind: h.offset for h in rotor.hinges}
+    pos, vel = turn_about_hinges(np.asarray(flight.position_rot)[idx],
+                                 np.asarray(velocity_rot)[idx], np.asarray(dzeta)[idx],
+                                 np.asarray(dbeta)[idx], off.get("lag", 0.0),
+                                 off.get("flap", 0.0), rotor.omega)
+    sub = FlightInputs(t[idx], np.asarray(flight.hub_azimuth)[idx],
+                       np.asarray(flight.controls)[idx], pos)
+    alt = reconstruct_lift(rotor, aero, r_bodies, vel, None, lift_spec.n_stations, None,
+                           load_scale=None if load_scale is None else np.asarray(load_scale)[idx],
+                           flight=sub)
+    d2 = (alt.lift - np.asarray(lift)[idx]) ** 2
+    env = np.sqrt(moving_mean(d2, max(1, int(round(window / k)))))
+    if idx.size == t.size:
+        return env
+    return interp1d(t[idx], env, axis=0, assume_sorted=True)(t)
 
 
 def revolution_samples(time: np.ndarray, omega: float) -> int:
@@ -569,6 +759,23 @@ def reconstruct_with_band(
                            v_cov_model=cov_model, flight=flight)
     s_f = rec.lift_std
     s_m = rec.lift_std_model if rec.lift_std_model is not None else np.zeros_like(s_f)
+    lag_motion = None
+    if (flight is not None and lift_spec.band_model_error and hinge_angles is not None
+            and "lag" in hinge_names and rec.inplane_force is not None):
+        v_rot = np.asarray(velocity_rot, dtype=float)
+        lag_motion = lag_dynamics(rotor, time, rec.r, rec.inplane_force, r_bodies,
+                                  flight.position_rot[..., 2], v_rot[..., 2])
+    if lag_motion is not None:
+        dzeta = lag_motion[0] - np.asarray(hinge_angles, dtype=float)[..., hinge_names.index("lag")]
+        dbeta = np.zeros_like(dzeta)
+        if "flap" in hinge_names:
+            d_beta = flap_balance_error(rotor, rec.r, rec.lift, r_bodies,
+                                        np.asarray(position_fixed, dtype=float)[..., 2])
+            if d_beta is not None:
+                dbeta = -moving_mean(d_beta, win)
+        s_hinge = hinge_alternative_error(rotor, aero, lift_spec, time, r_bodies, velocity_rot,
+                                          flight, rec.lift, dzeta, dbeta, load_scale, win)
+        s_m = np.sqrt(s_m**2 + s_hinge**2)
     total = np.sqrt(kappa * s_f**2 + s_m**2)
     edges = body_edges(r_bodies, rotor.root_radius, rotor.radius)
     body = body_integrated_lift(rec.r, rec.lift, edges)[..., input_index]
@@ -581,7 +788,8 @@ def reconstruct_with_band(
         h_model = np.zeros_like(h_f)
         if (lift_spec.band_model_error and hinge_angles is not None and "lag" in hinge_names
                 and rec.inplane_force is not None):
-            zeta_eq = lag_balance_angle(rotor, rec.r, rec.inplane_force)
+            zeta_eq = (lag_balance_angle(rotor, rec.r, rec.inplane_force)
+                       if lag_motion is None else lag_motion[0])
             if zeta_eq is not None:
                 j = hinge_names.index("lag")
                 d = np.asarray(hinge_angles, dtype=float)[..., j] - zeta_eq

@@ -39,6 +39,7 @@ __all__ = [
     "HARMONIC_STATION",
     "FORWARD_METRIC_KEYS",
     "disk_lift",
+    "disk_band",
     "forward_metrics",
     "lift_disk_rms_error_pct",
     "lift_harmonics_error_pct",
@@ -53,7 +54,8 @@ AIRLOAD_STATIONS = (0.675, 0.865, 0.965)
 HARMONIC_STATION = 0.865
 #: Metric keys added to ``metrics.json`` when a layout is in forward flight.
 FORWARD_METRIC_KEYS = ("lift_disk_rms_error_pct", "lift_harmonics_error_pct",
-                       "input_harmonics_error_pct", "input_harmonics_lag_deg")
+                       "input_harmonics_error_pct", "input_harmonics_lag_deg",
+                       "lift_band_coverage_mean", "lift_band_sharpness_mean")
 #: Half-width of the drawn bands in standard deviations (nominal 95 %).
 _Z95 = 1.959963984540054
 
@@ -100,6 +102,35 @@ def disk_lift(inputs: ReportInputs, lift: LiftData, omega: float
                          "station range")
     sel = last_revolution_mask(lift.time, omega)
     return r, sel, _interp(r, r_ref, ref.lift[sel]), lift.lift[sel][..., inside]
+
+
+def disk_band(inputs: ReportInputs, lift: LiftData, omega: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference lift, reconstruction and band over the disk at the reference's stations.
+
+    The last revolution, every blade, the reference's own aero stations inside the
+    reconstruction's range (as the hover band metrics: the smooth reconstruction and its
+    band are interpolated there, not the reference's piecewise-linear profile to the
+    reconstruction's stations, which adds a zigzag of its own).
+
+    Returns
+    -------
+    reference, reconstructed, std : ndarray, shape (n_sel, n_bl, n_in), N/m
+        ``aero/lift``, ``lift`` and ``lift_std`` (the total one-sigma band).
+    """
+    ref = inputs.reference
+    if ref.time.shape != lift.time.shape or not np.allclose(ref.time, lift.time, rtol=0,
+                                                            atol=1e-9):
+        raise ValueError(f"lift_{lift.layout}.h5 and reference.h5 have different time grids")
+    r = ref.station_radius
+    inside = (r >= lift.station_radius[0] - 1e-12) & (r <= lift.station_radius[-1] + 1e-12)
+    if not np.any(inside):
+        raise ValueError(f"lift_{lift.layout}.h5 has no reference aero station inside its "
+                         "station range")
+    sel = last_revolution_mask(lift.time, omega)
+    r = r[inside]
+    return (ref.lift[sel][..., inside], _interp(r, lift.station_radius, lift.lift[sel]),
+            _interp(r, lift.station_radius, lift.lift_std[sel]))
 
 
 def lift_disk_rms_error_pct(reference: np.ndarray, reconstructed: np.ndarray) -> float:

@@ -49,11 +49,18 @@ METRIC_DESCRIPTIONS: dict[str, str] = {
                                  "on an input body, %",
     "lift_reconstructed_rel_error_pct": "distribution error of the steady reconstructed lift, %",
     "lift_band_coverage": "fraction of (blade, reference station) pairs whose steady reference "
-                          "lift lies inside the nominal 95 % band, -",
+                          "lift lies inside the nominal 95 % band; in forward flight of "
+                          "(step of the last revolution, blade, station) triples over the "
+                          "disk, -",
     "lift_band_sharpness": "mean half-width of the 95 % lift band over the RMS error of the "
-                           "reconstruction (about 2 when calibrated), -",
+                           "reconstruction (about 2 when calibrated; in forward flight over "
+                           "the disk), -",
+    "lift_band_coverage_mean": "forward flight: lift_band_coverage of the revolution-mean "
+                               "lift distribution, -",
+    "lift_band_sharpness_mean": "forward flight: lift_band_sharpness of the revolution-mean "
+                                "lift distribution, -",
     "coverage": "empirical coverage of the nominal 50/90/95 % bands: lift (steady, per "
-                "station), inputs and hinge angles (every step of the last revolution), -",
+                "station; in forward flight over the disk), inputs and hinge angles (every step of the last revolution), -",
     "stage_seconds": "wall time of each stage's last run, s",
     "filter_steps_per_second": "filter steps per wall-clock second, 1/s",
     "filter_realtime_factor": "simulated seconds filtered per wall-clock second, -",

@@ -450,6 +450,7 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
             raise MetricError(f"lift_direct_rel_error_pct: estimate_{lay}.h5 has no input")
         m["lift_direct_rel_error_pct"][lay] = max(errs)
 
+    band_mean: dict[str, tuple[float, float]] = {}
     for lay, lift in inputs.lifts.items():
         mask, ref_lift = reference_lift_at(inputs, lift.station_radius)
         if not np.any(mask):
@@ -464,6 +465,17 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
         if ref_at.size == 0:
             raise MetricError(f"lift_band_coverage: lift_{lay}.h5 has no reference aero "
                               "station inside its station range")
+        if lift.forward:
+            # forward flight: the band over the disk (r x psi, last revolution); the
+            # revolution-mean figures are kept as lift_band_{coverage,sharpness}_mean
+            from rotorid.report.forward import disk_band
+
+            band_mean[lay] = (band_coverage(ref_at, est_at, sd_at),
+                              band_sharpness(ref_at, est_at, sd_at))
+            try:
+                ref_at, est_at, sd_at = disk_band(inputs, lift, omega)
+            except ValueError as exc:
+                raise MetricError(f"lift_band_coverage: {exc}") from None
         m["lift_band_coverage"][lay] = band_coverage(ref_at, est_at, sd_at)
         m["lift_band_sharpness"][lay] = band_sharpness(ref_at, est_at, sd_at)
         cov = m["coverage"]
@@ -509,6 +521,9 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
             m.update(forward_metrics(inputs, omega))
         except ValueError as exc:
             raise MetricError(f"lift_disk_rms_error_pct: {exc}") from None
+        for lay, (c, sh) in band_mean.items():
+            m["lift_band_coverage_mean"][lay] = c
+            m["lift_band_sharpness_mean"][lay] = sh
     return check_finite(m)
 
 

@@ -271,3 +271,65 @@ def test_model_error_covariance_keeps_each_bodys_block_only():
             np.testing.assert_array_equal(blk[..., i, j], full[..., i, j] if same else 0.0)
     with pytest.raises(ValueError, match="4 bodies"):
         model_error_covariance(d, n_bodies=4)
+
+
+# ----------------------------------------------------------------------------- forward flight
+
+
+def test_turning_about_the_lag_hinge_keeps_a_rigid_rotation(problem):
+    """A straight blade at lag angle z0 turning with the hub (absolute velocity
+    Omega e_z x x on the rotating axes) turned by dz about the hinge is the straight blade
+    at z0 + dz, still turning with the hub (closed form)."""
+    from rotorid.band import rotate_about_lag_hinge
+
+    om, e = 6.0, 0.3
+    r = np.linspace(1.0, 7.0, 4)
+    z0 = np.array([[-0.1, 0.05]])  # (n_t = 1, n_bl = 2)
+    dz = np.array([[0.12, -0.03]])
+
+    def blade(z):
+        x = np.stack([e + (r - e)[None, None] * np.cos(z)[..., None],
+                      (r - e)[None, None] * np.sin(z)[..., None],
+                      np.full((1, 2, r.size), 0.02)], axis=-1)
+        v = np.stack([-om * x[..., 1], om * x[..., 0], np.zeros_like(x[..., 0])], axis=-1)
+        return x, v
+
+    x, v = blade(z0)
+    x2, v2 = rotate_about_lag_hinge(x, v, dz, e, om)
+    xe, ve = blade(z0 + dz)
+    np.testing.assert_allclose(x2, xe, atol=1e-12)
+    np.testing.assert_allclose(v2, ve, atol=1e-12)
+
+
+def test_lag_dynamics_are_the_closed_forms_of_a_rigid_lagging_blade(problem):
+    """Uniform blade, uniform in-plane force f0 plus a 1/rev part f1 cos(Omega t): the
+    lag angle tends to M0 / (Omega^2 e S) (the small-angle lag_balance_angle) plus the
+    1/rev response of I z'' + c z' + K z = M1 cos(Omega t), amplitude
+    M1 / |K - I Omega^2 + i c Omega|, with I = m int (r - e)^2, S = m int (r - e)."""
+    from rotorid.band import lag_balance_angle, lag_dynamics
+
+    rotor = problem.rotor
+    om = rotor.omega
+    hinge = next(h for h in rotor.hinges if h.kind == "lag")
+    e, c = hinge.offset, hinge.damping
+    m = float(rotor.blade.at("mass_per_length", 0.0))
+    r0, R = rotor.root_radius, rotor.radius
+    inertia = m * ((R - e) ** 3 - (r0 - e) ** 3) / 3.0
+    first = m * ((R - e) ** 2 - (r0 - e) ** 2) / 2.0
+    K = om**2 * e * first
+    r = np.linspace(r0, R, 200)
+    t = np.arange(0.0, 40.0, 2e-3)  # 40 revolutions: the slow lag mode (about 2 s) settles
+    f0, f1 = -0.5, 0.4  # N/m
+    f = (f0 + f1 * np.cos(om * t))[:, None, None] * np.ones((1, 1, r.size))
+    lever = ((R - e) ** 2 - (r0 - e) ** 2) / 2.0  # int (r - e) dr
+    zeta, rate = lag_dynamics(rotor, t, r, f, np.array([3.0]), np.zeros((t.size, 1, 1)),
+                              np.zeros((t.size, 1, 1)))
+    late = t > t[-1] - 2.0 * np.pi / om
+    closed = (f0 * lever / K
+              + np.real(f1 * lever / (K - inertia * om**2 + 1j * c * om)
+                        * np.exp(1j * om * t[late])))
+    np.testing.assert_allclose(zeta[late, 0], closed, rtol=0, atol=2e-3 * np.max(np.abs(closed)))
+    np.testing.assert_allclose(rate[late, 0], np.gradient(closed, t[late]), rtol=0,
+                               atol=5e-3 * np.max(np.abs(np.gradient(closed, t[late]))))
+    steady = lag_balance_angle(rotor, r, np.full((1, r.size), f0))
+    assert float(steady[0]) == pytest.approx(f0 * lever / K, rel=1e-4)
