@@ -62,6 +62,7 @@ __all__ = [
     "moving_mean",
     "rotating_positions",
     "velocity_model_error",
+    "kinematic_periodic_covariance",
     "model_error_covariance",
     "body_edges",
     "body_integrated_lift",
@@ -207,6 +208,48 @@ def velocity_model_error(position_rot: np.ndarray, velocity_rot: np.ndarray, ome
     bias = moving_mean(rel, window)
     d_kin = -np.concatenate([bias[..., 1], bias[..., 2]], axis=-1)
     return {"section_frame": d_frame, "kinematics": d_kin}
+
+
+def kinematic_periodic_covariance(time: np.ndarray, position_rot: np.ndarray,
+                                  velocity_rot: np.ndarray, omega: float, window: int
+                                  ) -> np.ndarray:
+    """Forward flight: the kinematic-consistency term along the azimuth (m^2/s^2).
+
+    At every instant the velocity states should be the hub's rotation of the position
+    states plus their rate of change on the rotating axes,
+    ``v = Omega e_z x r + dr/dt``; the filter corrects both independently, and in forward
+    flight their disagreement ``e = v - Omega e_z x r - dr/dt`` (``dr/dt`` by central
+    differences) has 1-2/rev parts. Its one-revolution mean is the hover term of
+    :func:`velocity_model_error`; its periodic part ``e - mean(e)`` enters here, as the
+    one-revolution moving mean of its square (an envelope: the truth's error need not
+    share its phase), each body's ``i2`` and ``i3`` components, bodies uncorrelated
+    (:func:`model_error_covariance`).
+
+    Parameters
+    ----------
+    time : ndarray, shape (n_t,), s
+    position_rot, velocity_rot : ndarray, shape (n_t, n_bl, n_b, 3), m and m/s
+    omega : float, rad/s
+    window : int
+        Samples in one revolution.
+
+    Returns
+    -------
+    ndarray, shape (n_t, n_bl, 2 n_b, 2 n_b)
+    """
+    t = np.asarray(time, dtype=float)
+    p = np.asarray(position_rot, dtype=float)
+    v = np.asarray(velocity_rot, dtype=float)
+    n_b = p.shape[2]
+    if t.size < 3:
+        return np.zeros(p.shape[:2] + (2 * n_b, 2 * n_b))
+    dp = np.gradient(p, t, axis=0)
+    e = np.concatenate([v[..., 1] - omega * p[..., 0] - dp[..., 1],
+                        v[..., 2] - dp[..., 2]], axis=-1)
+    per = e - moving_mean(e, window)
+    outer = per[..., :, None] * per[..., None, :]
+    body = np.arange(2 * n_b) % n_b
+    return moving_mean(outer * (body[:, None] == body[None, :]), window)
 
 
 def model_error_covariance(differences: dict[str, np.ndarray],
@@ -754,6 +797,9 @@ def reconstruct_with_band(
         flight = FlightInputs(np.asarray(time, dtype=float), np.asarray(hub_azimuth, dtype=float),
                               np.asarray(controls, dtype=float),
                               rotating_positions(position_fixed, hub_azimuth))
+        if cov_model is not None:
+            cov_model = cov_model + kinematic_periodic_covariance(
+                time, flight.position_rot, velocity_rot, om, win)
     rec = reconstruct_lift(rotor, aero, r_bodies, velocity_rot, velocity_cov,
                            lift_spec.n_stations, progress, load_scale=load_scale,
                            v_cov_model=cov_model, flight=flight)

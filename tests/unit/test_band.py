@@ -333,3 +333,95 @@ def test_lag_dynamics_are_the_closed_forms_of_a_rigid_lagging_blade(problem):
                                atol=5e-3 * np.max(np.abs(np.gradient(closed, t[late]))))
     steady = lag_balance_angle(rotor, r, np.full((1, r.size), f0))
     assert float(steady[0]) == pytest.approx(f0 * lever / K, rel=1e-4)
+
+
+@pytest.fixture(scope="module")
+def forward_problem():
+    return load_problem(ROOT / "configs" / "forward.yaml")
+
+
+def _rigid_blade(rotor, r_b, n_t, zeta, beta):
+    """A straight rigid blade on its hinges at (zeta, beta) turning with the hub:
+    positions and absolute velocities (n_t, n_bl, n_b, 3) on the hub-rotating axes."""
+    from rotorid.band import turn_about_hinges
+
+    off = {h.kind: h.offset for h in rotor.hinges}
+    n_bl = rotor.n_blades
+    x = np.zeros((n_t, n_bl, r_b.size, 3))
+    x[..., 0] = r_b
+    v = np.zeros_like(x)
+    v[..., 1] = rotor.omega * r_b
+    shape = (n_t, n_bl)
+    return turn_about_hinges(x, v, np.broadcast_to(zeta, shape), np.broadcast_to(beta, shape),
+                             off["lag"], off["flap"], rotor.omega)
+
+
+def test_forward_band_holds_hinge_angles_the_sensors_do_not_see(forward_problem):
+    """Forward flight (mu = 0.2, Drees): the truth is a rigid blade in its own lag and flap
+    balance; the estimate has its lag angle 6 deg and its flap angle 1.5 deg off (what a
+    layout without in-plane sensors gives, docs/results.md) plus velocity noise that the
+    filter's covariance knows. Over the last revolution, every blade and station, on 8
+    seeds, the 95 % band holds the truth's lift at >= 0.90 and is sharp (<= 3); without the
+    hinges (no balance alternative) it holds it at < 0.5; hinge angles near the truth's
+    (a right user model) give a band a fraction as wide."""
+    from rotorid.band import flap_balance_error, lag_balance_angle
+    from rotorid.lift import FlightInputs, reconstruct_lift
+
+    pb = forward_problem
+    rotor, aero = pb.rotor, pb.aero
+    lift_spec = replace(pb.lift, n_stations=16)
+    n_b, dt = 4, 0.02
+    t = np.arange(0.0, 12.0, dt)  # the lag's slow mode (2.3 s) settles from rest
+    n_t, n_bl = t.size, rotor.n_blades
+    r_b = rotor.root_radius + (np.arange(n_b) + 0.5) * rotor.blade.length / n_b
+    psi = rotor.omega * t
+    controls = np.tile([rotor.collective, rotor.cyclic_cos, rotor.cyclic_sin], (n_t, 1))
+    C = np.broadcast_to(np.diag(np.full(2 * n_b, 0.02**2)), (n_t, n_bl, 2 * n_b, 2 * n_b))
+
+    def lift_of(x, v, cov=None):
+        return reconstruct_lift(rotor, aero, r_b, v, cov, lift_spec.n_stations, None,
+                                flight=FlightInputs(t, psi, controls, x))
+
+    zeta, beta = 0.0, 0.0
+    for _ in range(3):  # the truth in its own balance (a fixed point)
+        x, v = _rigid_blade(rotor, r_b, n_t, zeta, beta)
+        rec = lift_of(x, v)
+        zeta = float(np.mean(lag_balance_angle(rotor, rec.r, rec.inplane_force)))
+        beta -= float(np.mean(flap_balance_error(rotor, rec.r, rec.lift, r_b, x[..., 2])))
+    x, v = _rigid_blade(rotor, r_b, n_t, zeta, beta)
+    truth = lift_of(x, v).lift
+    last = t > t[-1] - 2.0 * np.pi / rotor.omega
+    psi_b = psi[:, None] + 2.0 * np.pi * np.arange(n_bl) / n_bl
+    c, s = np.cos(psi_b)[..., None], np.sin(psi_b)[..., None]
+
+    def to_fixed(xr):
+        return np.stack([c * xr[..., 0] - s * xr[..., 1], s * xr[..., 0] + c * xr[..., 1],
+                         xr[..., 2]], axis=-1)
+
+    def band(dzeta, seed, hinges=True, dbeta=np.radians(1.5)):
+        rng = np.random.default_rng(seed)
+        xe, ve = _rigid_blade(rotor, r_b, n_t, zeta + dzeta, beta + dbeta)
+        noise = 0.02 * rng.standard_normal((n_t, n_bl, 2 * n_b))
+        ve = ve.copy()
+        ve[..., 1] += noise[..., :n_b]
+        ve[..., 2] += noise[..., n_b:]
+        ang = np.stack([np.full((n_t, n_bl), zeta + dzeta),
+                        np.full((n_t, n_bl), beta + dbeta)], axis=-1)
+        res = reconstruct_with_band(
+            rotor, aero, lift_spec, t, r_b, to_fixed(xe), psi, ve, C, np.zeros((n_t, n_bl, 1)),
+            np.ones((n_t, n_bl, 1, 1)), [2], rng.chisquare(8 * n_bl, n_t), 8 * n_bl,
+            hinge_angles_std=np.full((n_t, n_bl, 2), 1e-3),
+            hinge_angles=ang if hinges else None, hinge_names=("lag", "flap"),
+            controls=controls)
+        err = (res.lift.lift - truth)[last]
+        sd = res.lift.lift_std[last]
+        return (float(np.mean(np.abs(err) <= 1.96 * sd)),
+                1.96 * float(np.mean(sd)) / float(np.sqrt(np.mean(err**2))), float(np.mean(sd)))
+
+    runs = [band(np.radians(-6.0), seed) for seed in range(8)]
+    cover, sharp, width = np.mean(runs, axis=0)
+    assert cover >= 0.90
+    assert sharp <= 3.0
+    assert band(np.radians(-6.0), 0, hinges=False)[0] < 0.5
+    # the estimate's hinge angles near the truth's: a band a fraction as wide
+    assert band(np.radians(-0.5), 0, dbeta=np.radians(0.1))[2] < 0.3 * width

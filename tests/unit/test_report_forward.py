@@ -23,10 +23,15 @@ FORWARD = {"table2": (1.02, 0.96, 1.10)}
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def workdir(tmp_path_factory):
     wd = tmp_path_factory.mktemp("fwd")
     fx.write_workdir(wd, forward=FORWARD)
-    return build_report(wd, wd / "report", fx.CONFIG_YAML, STYLE, omega=fx.OMEGA)
+    return wd
+
+
+@pytest.fixture(scope="module")
+def report(workdir):
+    return build_report(workdir, workdir / "report", fx.CONFIG_YAML, STYLE, omega=fx.OMEGA)
 
 
 def test_forward_metrics_equal_the_closed_forms(report):
@@ -58,3 +63,36 @@ def test_forward_figures_are_drawn_for_the_forward_layout_only(report):
         assert not any(n.startswith(kind) and n.endswith("_table3.png") for n in names), kind
     page = report.index.read_text(encoding="utf-8")
     assert "lift_disk_rms_error_pct" in page
+
+
+def test_forward_band_metrics_grade_the_disk(workdir, report):
+    """In forward flight lift_band_coverage / lift_band_sharpness and the lift rows of the
+    calibration table are taken over the disk (last revolution, every blade, the
+    reference's stations inside the reconstruction's range), computed here independently
+    from the artefacts; the revolution-mean figures stay as *_mean (the hover layout keeps
+    the revolution mean and has no *_mean key)."""
+    from rotorid.report.inputs import load_inputs
+    from scipy.stats import norm
+
+    m = report.metrics
+    inp = load_inputs(workdir)
+    ref, lift = inp.reference, inp.lifts["table2"]
+    t = lift.time
+    last = t > t[-1] - 2.0 * np.pi / fx.OMEGA + 1e-12
+    rs = ref.station_radius
+    rs_in = (rs >= lift.station_radius[0]) & (rs <= lift.station_radius[-1])
+    truth = ref.lift[last][..., rs_in]
+    at = lambda a: np.apply_along_axis(  # noqa: E731
+        lambda row: np.interp(rs[rs_in], lift.station_radius, row), -1, a[last])
+    err, sd = at(lift.lift) - truth, at(lift.lift_std)
+    for q in (50, 90, 95):
+        cov = np.mean(np.abs(err) <= norm.ppf(0.5 + q / 200) * sd)
+        assert m["coverage"][f"table2.lift.{q}"] == pytest.approx(cov, abs=1e-12)
+    assert m["lift_band_coverage"]["table2"] == pytest.approx(m["coverage"]["table2.lift.95"])
+    assert m["lift_band_sharpness"]["table2"] == pytest.approx(
+        1.959963984540054 * np.mean(sd) / np.sqrt(np.mean(err**2)), rel=1e-9)
+    # the revolution-mean band of the same layout is a different number, kept apart
+    assert set(m["lift_band_coverage_mean"]) == {"table2"}
+    assert m["lift_band_sharpness_mean"]["table2"] != pytest.approx(
+        m["lift_band_sharpness"]["table2"], rel=1e-3)
+    assert "table3" in m["lift_band_coverage"]
