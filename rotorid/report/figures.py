@@ -556,6 +556,7 @@ def _forward_figures(inputs: ReportInputs, lay: str, omega: float, style: Report
     """The forward-flight figures of one layout (:mod:`rotorid.report.forward`)."""
     from rotorid.report.forward import (
         AIRLOAD_STATIONS,
+        FORWARD_BAND_NOTE,
         azimuth_figure,
         disk_figure,
         inputs_azimuth_figure,
@@ -578,7 +579,7 @@ def _forward_figures(inputs: ReportInputs, lay: str, omega: float, style: Report
     add(fig, name("lift_azimuth"),
         f"Layout {lay}: lift per unit span against the blade azimuth at r/R = {stations} over "
         f"the last revolution, reference (solid) and reconstruction (dashed), every blade; "
-        f"{BAND_NOTE}. Metric lift_harmonics_error_pct at r/R = 0.865.", sec)
+        f"{FORWARD_BAND_NOTE}. Metric lift_harmonics_error_pct at r/R = 0.865.", sec)
     fig = inputs_azimuth_figure(inputs, est, omega, style)
     fig.suptitle(f"Layout {lay}: unknown inputs over one revolution", fontsize=10)
     add(fig, name("inputs_azimuth"),

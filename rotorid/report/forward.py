@@ -36,6 +36,7 @@ from rotorid.report.style import ReportStyle, blade_style, plt
 
 __all__ = [
     "AIRLOAD_STATIONS",
+    "FORWARD_BAND_NOTE",
     "HARMONIC_STATION",
     "FORWARD_METRIC_KEYS",
     "disk_lift",
@@ -58,6 +59,17 @@ FORWARD_METRIC_KEYS = ("lift_disk_rms_error_pct", "lift_harmonics_error_pct",
                        "lift_band_coverage_mean", "lift_band_sharpness_mean")
 #: Half-width of the drawn bands in standard deviations (nominal 95 %).
 _Z95 = 1.959963984540054
+#: What the forward-flight band holds, in words (the azimuth figure and its caption).
+FORWARD_BAND_NOTE = (
+    "the band is the nominal 95 % band (±1.96σ) of the lift at every azimuth: the filter "
+    "covariance of the body velocities scaled by its NIS excess, plus the model error of "
+    "alternatives computed from the estimate alone (section-frame velocity components; "
+    "velocity states against the rotation and rate of the position states, mean and "
+    "1-2/rev parts; the blade turned to the angles its lag dynamics and flap balance give, "
+    "whose free-stream velocity differs at 1/rev), a one-revolution envelope. It does not "
+    "hold errors common to every alternative: the aerodynamic and inflow models, a bias "
+    "of the sensors (docs/metrics.md, 'What the bands hold'); metrics lift_band_coverage "
+    "and lift_band_sharpness grade it over the disk")
 
 
 def _interp(r_new: np.ndarray, r: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -284,6 +296,10 @@ def azimuth_figure(inputs: ReportInputs, lift: LiftData, omega: float,
         ax.legend(fontsize=6, loc="lower right", ncol=3)
     axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
     axes[-1, 0].set_xticks(np.arange(0, 361, 45))
+    fig.text(0.01, 0.002, "Band: ±1.96σ at every azimuth; σ² = κ σ_filter² + σ_model² "
+             "(alternatives from the estimate: section frame, kinematic consistency incl. "
+             "1-2/rev, blade at its hinge balances).\nNot in it: the aerodynamic and inflow "
+             "models themselves, sensor bias.", fontsize=6, va="bottom")
     return fig
 
 
@@ -316,4 +332,8 @@ def inputs_azimuth_figure(inputs: ReportInputs, est: EstimateData, omega: float,
         ax.legend(fontsize=6, loc="lower right", ncol=2)
     axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
     axes[-1, 0].set_xticks(np.arange(0, 361, 45))
+    fig.text(0.01, 0.002, "Band: ±1.96σ at every azimuth; σ² = κ σ_filter² + σ_model² "
+             "(alternatives from the estimate: section frame, kinematic consistency incl. "
+             "1-2/rev, blade at its hinge balances).\nNot in it: the aerodynamic and inflow "
+             "models themselves, sensor bias.", fontsize=6, va="bottom")
     return fig

@@ -398,7 +398,7 @@ def test_forward_band_holds_hinge_angles_the_sensors_do_not_see(forward_problem)
         return np.stack([c * xr[..., 0] - s * xr[..., 1], s * xr[..., 0] + c * xr[..., 1],
                          xr[..., 2]], axis=-1)
 
-    def band(dzeta, seed, hinges=True, dbeta=np.radians(1.5)):
+    def band(dzeta, seed, hinges=True, dbeta=0.0261799387799):  # 1.5 deg
         rng = np.random.default_rng(seed)
         xe, ve = _rigid_blade(rotor, r_b, n_t, zeta + dzeta, beta + dbeta)
         noise = 0.02 * rng.standard_normal((n_t, n_bl, 2 * n_b))

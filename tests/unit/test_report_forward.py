@@ -71,8 +71,9 @@ def test_forward_band_metrics_grade_the_disk(workdir, report):
     reference's stations inside the reconstruction's range), computed here independently
     from the artefacts; the revolution-mean figures stay as *_mean (the hover layout keeps
     the revolution mean and has no *_mean key)."""
-    from rotorid.report.inputs import load_inputs
     from scipy.stats import norm
+
+    from rotorid.report.inputs import load_inputs
 
     m = report.metrics
     inp = load_inputs(workdir)
