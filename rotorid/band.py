@@ -73,7 +73,7 @@ __all__ = [
     "lag_dynamics",
     "turn_about_hinges",
     "rotate_about_lag_hinge",
-    "hinge_alternative_error",
+    "forward_model_error",
     "integrated_autocorrelation_time",
     "steady_band",
     "BandedLift",
@@ -618,42 +618,51 @@ def rotate_about_lag_hinge(position_rot: np.ndarray, velocity_rot: np.ndarray,
                              0.0, omega)
 
 
-def hinge_alternative_error(rotor: RotorSpec, aero: AeroSpec, lift_spec: LiftSpec,
-                            time: np.ndarray, r_bodies: np.ndarray, velocity_rot: np.ndarray,
-                            flight: FlightInputs, lift: np.ndarray, dzeta: np.ndarray,
-                            dbeta: np.ndarray, load_scale: np.ndarray | None, window: int
-                            ) -> np.ndarray:
-    """Forward flight: model error of the lift from the hinges' balances (N/m).
+def forward_model_error(rotor: RotorSpec, aero: AeroSpec, lift_spec: LiftSpec,
+                        time: np.ndarray, r_bodies: np.ndarray, velocity_rot: np.ndarray,
+                        flight: FlightInputs, lift: np.ndarray, dzeta: np.ndarray,
+                        dbeta: np.ndarray, cov_periodic: np.ndarray,
+                        load_scale: np.ndarray | None, window: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward flight: the model-error terms of the azimuthally varying lift (N/m).
 
-    The lift is reconstructed once more (on :data:`ALTERNATIVE_SAMPLES_PER_REV` steps per
-    revolution) from the estimated blade turned about its hinges to where their balances
-    put it (:func:`turn_about_hinges`): about the lag hinge by ``dzeta``, the angle of
-    :func:`lag_dynamics` minus the estimated lag angle, and about the flap hinge by
-    ``dbeta``, minus the one-revolution mean of :func:`flap_balance_error` (a steady
-    balance: the flap's 1/rev dynamics are near resonance, so only its mean is used). The
-    one-revolution moving RMS of the difference of that lift from the reconstruction,
-    interpolated linearly in time to every step, is the term.
+    One more reconstruction of the lift, on :data:`ALTERNATIVE_SAMPLES_PER_REV` steps per
+    revolution (the terms are one-revolution envelopes), from the estimated blade turned
+    about its hinges to where their balances put it (:func:`turn_about_hinges`): about
+    the lag hinge by ``dzeta``, the angle of :func:`lag_dynamics` minus the estimated lag
+    angle, and about the flap hinge by ``dbeta``, minus the one-revolution mean of
+    :func:`flap_balance_error` (a steady balance: the flap's 1/rev dynamics are near
+    resonance, so only its mean is used). It carries the periodic kinematic-consistency
+    covariance (:func:`kinematic_periodic_covariance`) through the linearised lift formula
+    at the same time (linearised about the turned blade: the sensitivities of a blade
+    turned by a few degrees differ from the estimate's by that order). Every term is
+    interpolated linearly in time to every step.
 
     In forward flight the free stream's components at a section depend on the direction
     of the span line: a lag angle off by ``d zeta`` changes the section's tangential
     velocity by about ``mu Omega R d zeta cos psi``, a flap angle off by ``d beta`` its
     normal velocity by about ``mu Omega R d beta cos psi``: 1/rev lift errors (in hover
-    they are invisible: the rotation's velocity does not depend on these angles). A layout that does not observe the lag motion keeps the
-    filter model's lag angle, e.g. -8.8 deg against the balance's -1.7 deg on
-    ``configs/forward.yaml`` ``table2`` (docs/results.md).
+    they are invisible: the rotation's velocity does not depend on these angles). A layout
+    that does not observe the lag motion keeps the filter model's lag angle, e.g. -8.8 deg
+    against the balance's -1.7 deg on ``configs/forward.yaml`` ``table2``
+    (docs/results.md).
 
     Parameters
     ----------
     lift : ndarray, shape (n_t, n_bl, n_s), N/m
         The reconstruction (the seed's kinematics).
     dzeta, dbeta : ndarray, shape (n_t, n_bl), rad
-        The turns (:func:`turn_about_hinges`).
+        The turns (:func:`turn_about_hinges`); zeros without hinges.
+    cov_periodic : ndarray, shape (n_t, n_bl, 2 n_b, 2 n_b), m^2/s^2
     window : int
         Samples in one revolution.
 
     Returns
     -------
-    ndarray, shape (n_t, n_bl, n_s), N/m
+    s_periodic, s_hinge, s_hinge_mean : ndarray, shape (n_t, n_bl, n_s), N/m
+        The propagated ``cov_periodic``; the one-revolution moving RMS of the turned
+        blade's lift minus ``lift``; the absolute value of its one-revolution moving mean
+        (the part that does not average out of the revolution-mean lift).
     """
     from scipy.interpolate import interp1d
 
@@ -669,14 +678,16 @@ def hinge_alternative_error(rotor: RotorSpec, aero: AeroSpec, lift_spec: LiftSpe
                                  off.get("flap", 0.0), rotor.omega)
     sub = FlightInputs(t[idx], np.asarray(flight.hub_azimuth)[idx],
                        np.asarray(flight.controls)[idx], pos)
-    alt = reconstruct_lift(rotor, aero, r_bodies, vel, None, lift_spec.n_stations, None,
+    alt = reconstruct_lift(rotor, aero, r_bodies, vel, np.asarray(cov_periodic)[idx],
+                           lift_spec.n_stations, None,
                            load_scale=None if load_scale is None else np.asarray(load_scale)[idx],
                            flight=sub)
-    d2 = (alt.lift - np.asarray(lift)[idx]) ** 2
-    env = np.sqrt(moving_mean(d2, max(1, int(round(window / k)))))
+    d = alt.lift - np.asarray(lift)[idx]
+    w = max(1, int(round(window / k)))
+    out = (alt.lift_std, np.sqrt(moving_mean(d * d, w)), np.abs(moving_mean(d, w)))
     if idx.size == t.size:
-        return env
-    return interp1d(t[idx], env, axis=0, assume_sorted=True)(t)
+        return out
+    return tuple(interp1d(t[idx], a, axis=0, assume_sorted=True)(t) for a in out)
 
 
 def revolution_samples(time: np.ndarray, omega: float) -> int:
@@ -797,31 +808,34 @@ def reconstruct_with_band(
         flight = FlightInputs(np.asarray(time, dtype=float), np.asarray(hub_azimuth, dtype=float),
                               np.asarray(controls, dtype=float),
                               rotating_positions(position_fixed, hub_azimuth))
-        if cov_model is not None:
-            cov_model = cov_model + kinematic_periodic_covariance(
-                time, flight.position_rot, velocity_rot, om, win)
     rec = reconstruct_lift(rotor, aero, r_bodies, velocity_rot, velocity_cov,
                            lift_spec.n_stations, progress, load_scale=load_scale,
                            v_cov_model=cov_model, flight=flight)
     s_f = rec.lift_std
     s_m = rec.lift_std_model if rec.lift_std_model is not None else np.zeros_like(s_f)
+    s_m_steady = s_m
     lag_motion = None
-    if (flight is not None and lift_spec.band_model_error and hinge_angles is not None
-            and "lag" in hinge_names and rec.inplane_force is not None):
-        v_rot = np.asarray(velocity_rot, dtype=float)
-        lag_motion = lag_dynamics(rotor, time, rec.r, rec.inplane_force, r_bodies,
-                                  flight.position_rot[..., 2], v_rot[..., 2])
-    if lag_motion is not None:
-        dzeta = lag_motion[0] - np.asarray(hinge_angles, dtype=float)[..., hinge_names.index("lag")]
-        dbeta = np.zeros_like(dzeta)
-        if "flap" in hinge_names:
+    if flight is not None and lift_spec.band_model_error:
+        dzeta = dbeta = np.zeros(np.shape(hub_azimuth) + (rotor.n_blades,))
+        if hinge_angles is not None and "lag" in hinge_names and rec.inplane_force is not None:
+            v_rot = np.asarray(velocity_rot, dtype=float)
+            lag_motion = lag_dynamics(rotor, time, rec.r, rec.inplane_force, r_bodies,
+                                      flight.position_rot[..., 2], v_rot[..., 2])
+        if lag_motion is not None:
+            dzeta = lag_motion[0] - np.asarray(hinge_angles, dtype=float)[
+                ..., hinge_names.index("lag")]
+        if hinge_angles is not None and "flap" in hinge_names:
             d_beta = flap_balance_error(rotor, rec.r, rec.lift, r_bodies,
                                         np.asarray(position_fixed, dtype=float)[..., 2])
             if d_beta is not None:
                 dbeta = -moving_mean(d_beta, win)
-        s_hinge = hinge_alternative_error(rotor, aero, lift_spec, time, r_bodies, velocity_rot,
-                                          flight, rec.lift, dzeta, dbeta, load_scale, win)
-        s_m = np.sqrt(s_m**2 + s_hinge**2)
+        cov_per = kinematic_periodic_covariance(time, flight.position_rot, velocity_rot, om, win)
+        s_per, s_hinge, s_hinge_mean = forward_model_error(
+            rotor, aero, lift_spec, time, r_bodies, velocity_rot, flight, rec.lift, dzeta,
+            dbeta, cov_per, load_scale, win)
+        s_m = np.sqrt(s_m**2 + s_per**2 + s_hinge**2)
+        # the revolution mean: the 1-2/rev parts average out, the hinge turn's mean does not
+        s_m_steady = np.sqrt(s_m_steady**2 + s_hinge_mean**2)
     total = np.sqrt(kappa * s_f**2 + s_m**2)
     edges = body_edges(r_bodies, rotor.root_radius, rotor.radius)
     body = body_integrated_lift(rec.r, rec.lift, edges)[..., input_index]
@@ -848,6 +862,6 @@ def reconstruct_with_band(
         h_std = np.sqrt(kappa * h_f**2 + h_model**2)
     return BandedLift(
         lift=replace(rec, lift_std=total), lift_std_filter=s_f, lift_std_model=s_m,
-        steady_lift_std=steady_band(time, om, rec.lift, s_f, s_m, kappa), nis_factor=kappa, p_std=np.sqrt(p_var + sp_m**2), p_std_model=sp_m, body_lift=body,
+        steady_lift_std=steady_band(time, om, rec.lift, s_f, s_m_steady, kappa), nis_factor=kappa, p_std=np.sqrt(p_var + sp_m**2), p_std_model=sp_m, body_lift=body,
         hinge_angles_std=h_std, hinge_angles_std_model=h_model,
     )
