@@ -42,6 +42,21 @@ from the user's blade mass and hinge offset); the flap angle's, the rigid flap r
 that would make the estimated deflection balance the reconstructed lift, gravity and the
 centrifugal force about the flap hinge (:func:`flap_balance_error`).
 
+In **forward flight** (the lift reconstructed with the flight's controls) the error varies
+around the azimuth and two more terms enter the lift's model error
+(:func:`forward_model_error`, one sub-sampled extra reconstruction):
+
+3. *kinematic consistency along the azimuth* (:func:`kinematic_periodic_covariance`): the
+   periodic (1-2/rev) part of ``v - Omega e_z x r - dr/dt``, as a one-revolution envelope;
+4. *the blade at its hinge balances*: the lift of the estimated blade turned about its
+   hinges (:func:`turn_about_hinges`) to the lag angle of the user model's rigid lag
+   dynamics under the reconstructed in-plane and Coriolis moments (:func:`lag_dynamics`)
+   and to the flap balance's mean angle (:func:`flap_balance_error`): in forward flight
+   the free stream's components along the section depend on these angles (1/rev).
+
+The steady (revolution-mean) band keeps only what does not average out over a revolution
+(the hover terms and the revolution mean of term 4).
+
 What the bands do **not** hold: errors common to the estimate and every alternative (the
 aerodynamic model itself, the lift slope, the inflow model; a bias of the measured signals),
 and errors the kinematics do not reveal (e.g. a wrong collective).
