@@ -69,7 +69,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rotorid.lift import FlightInputs, LiftReconstruction, reconstruct_lift
+from rotorid.lift import FlightInputs, LiftReconstruction, last_revolution_mean, reconstruct_lift
 from rotorid.spec import AeroSpec, LiftSpec, RotorSpec
 
 __all__ = [
@@ -739,6 +739,9 @@ class BandedLift:
     hinge_angles_std : ndarray, shape (n_t, n_bl, n_h), rad or None
         ``sqrt(kappa) *`` the filter's hinge-angle standard deviation; for the lag hinge,
         with the model-error term ``hinge_angles_std_model`` added in quadrature.
+    steady_lift_std_model : ndarray, shape (n_bl, n_s), N/m, or None
+        The model-error term of ``steady_lift_std`` (its last-revolution mean): in forward
+        flight without the 1-2/rev envelopes, which average out of the mean.
     hinge_angles_std_model : ndarray, shape (n_t, n_bl, n_h), rad or None
         One-revolution moving RMS of the estimated lag angle minus
         :func:`lag_balance_angle` of the reconstructed in-plane loads, and of
@@ -755,6 +758,7 @@ class BandedLift:
     body_lift: np.ndarray
     hinge_angles_std: np.ndarray | None
     hinge_angles_std_model: np.ndarray | None = None
+    steady_lift_std_model: np.ndarray | None = None
 
 
 def reconstruct_with_band(
@@ -879,4 +883,5 @@ def reconstruct_with_band(
         lift=replace(rec, lift_std=total), lift_std_filter=s_f, lift_std_model=s_m,
         steady_lift_std=steady_band(time, om, rec.lift, s_f, s_m_steady, kappa), nis_factor=kappa, p_std=np.sqrt(p_var + sp_m**2), p_std_model=sp_m, body_lift=body,
         hinge_angles_std=h_std, hinge_angles_std_model=h_model,
+        steady_lift_std_model=last_revolution_mean(time, s_m_steady, om),
     )

@@ -27,7 +27,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "simulate-reference": 6,
     "simulate-user-model": 4,
     "estimate": 7,
-    "reconstruct-lift": 8,
+    "reconstruct-lift": 9,
     "modes": 2,
 }
 

@@ -39,7 +39,9 @@ from rotorid.stages.estimate import estimate_output
 #: 7: forward flight (issue 14): ``forward/`` (inflow, hub coefficients, blade pitch).
 #: 8: same layout; the bands' model error uncorrelated between bodies and the NIS factor
 #: allowed below 1 (rotorid/band.py): every band changes, so old artefacts are stale.
-SCHEMA_VERSION = 8
+#: 9: same layout; forward flight: the band holds the azimuthally varying model error
+#: (rotorid/band.py, issue 15): forward-flight bands change, so old artefacts are stale.
+SCHEMA_VERSION = 9
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
 SUMMARY_DROP = ("fit/*", "filtered/fit/*")
@@ -157,7 +159,9 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                 "lift_std_model": (res.lift_std_model, "N/m", tbs, {
                     "long_name": "model-error term of the reconstruction"}),
                 "steady_lift_std_filter": (steady(res.lift_std_filter), "N/m", bs),
-                "steady_lift_std_model": (steady(res.lift_std_model), "N/m", bs),
+                "steady_lift_std_model": (steady(res.lift_std_model)
+                                          if res.steady_lift_std_model is None
+                                          else res.steady_lift_std_model, "N/m", bs),
                 "hinge_angles": (d[f"{first}hinge_angles"], "rad", ("time", "blade", "hinge")),
                 "hinge_angles_std": (res.hinge_angles_std, "rad", ("time", "blade", "hinge"),
                                      {"long_name": "hinge-angle band, one sigma (filter "
