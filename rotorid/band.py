@@ -691,8 +691,8 @@ def forward_model_error(rotor: RotorSpec, aero: AeroSpec, lift_spec: LiftSpec,
                                  np.asarray(velocity_rot)[idx], np.asarray(dzeta)[idx],
                                  np.asarray(dbeta)[idx], off.get("lag", 0.0),
                                  off.get("flap", 0.0), rotor.omega)
-    sub = FlightInputs(t[idx], np.asarray(flight.hub_azimuth)[idx],
-                       np.asarray(flight.controls)[idx], pos)
+    sub = replace(flight, time=t[idx], hub_azimuth=np.asarray(flight.hub_azimuth)[idx],
+                  controls=np.asarray(flight.controls)[idx], position_rot=pos)
     alt = reconstruct_lift(rotor, aero, r_bodies, vel, np.asarray(cov_periodic)[idx],
                            lift_spec.n_stations, None,
                            load_scale=None if load_scale is None else np.asarray(load_scale)[idx],
