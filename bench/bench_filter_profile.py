@@ -217,7 +217,7 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
         acc[6] += t5 - t4
         if symmetric:
             Pu, dxa_u, nis_b, ok2, total, dmin, dmax = rk.symmetric_update_sparse(
-                Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
+                Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt, False)
         else:
             Pu, dxa_u, nis_b, ok2, total, dmin, dmax = rk.joseph_update_sparse(
                 Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)

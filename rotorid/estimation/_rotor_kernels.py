@@ -704,13 +704,16 @@ def _whitened_rows(P, hi, hv, cnt, nu, r_diag):  # pragma: no cover
     :func:`joseph_update_sparse`); ``ok`` False if ``S`` is not positive definite."""
     m = hi.shape[0]
     n_a = P.shape[0]
-    Mt = np.empty((m, n_a))  # M^T = H P
+    # M^T = H P, row r the sum over its entries of hv P[hi, :]: whole rows of P (the
+    # inner loop contiguous and vectorised, no gather), each entry summed from zero in
+    # the order of the row's entries, so the same numbers as an entry-by-entry dot product
+    Mt = np.zeros((m, n_a))
     for r in range(m):
-        for j in range(n_a):
-            acc = 0.0
-            for c in range(cnt[r]):
-                acc += hv[r, c] * P[hi[r, c], j]
-            Mt[r, j] = acc
+        for c in range(cnt[r]):
+            a = hv[r, c]
+            row = hi[r, c]
+            for j in range(n_a):
+                Mt[r, j] += a * P[row, j]
     S = np.empty((m, m))
     for r in range(m):
         for q in range(m):
@@ -830,7 +833,8 @@ def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out):  # 
 
 
 @njit(cache=True, nogil=True)
-def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out):  # pragma: no cover
+def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out,
+                            want_gain=True):  # pragma: no cover
     """:func:`joseph_update_sparse` in the optimal gain's symmetric form, half the work.
 
     With ``U = L^{-1} H P`` and ``w = L^{-1} nu`` (``S = L L^T``): ``K = U^T L^{-1}``,
@@ -839,7 +843,8 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
     ``filter.gain: steady``; ``update_form: joseph`` keeps the Joseph form). One rank-m product with the ``n_a x n_a`` covariance instead of two and
     no ``W H^T``; the result is symmetrised and scanned as there (a variance below
     ``-1e-10`` of the largest stops the compiled loop, whose Python redo is Joseph's).
-    Same arguments and returns.
+    Same arguments and returns; ``want_gain`` False leaves ``L_out`` and ``Kt_out``
+    untouched (the full gain's steps keep no table: no ``L^{-T} U`` back substitution).
     """
     n_a = P.shape[0]
     Mt, L, X, ok = _whitened_rows(P, hi, hv, cnt, nu, r_diag)
@@ -851,9 +856,10 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
     dxa = np.dot(U.T, w)
     Pn = P - np.dot(U.T, U)  # P+ = P - K S K^T = P - U^T U
     total, dmin, dmax = symmetrise_and_scan(Pn)
-    L_out[:, :] = L
-    _back_substitute(L, U)  # K^T = L^{-T} U
-    Kt_out[:, :] = U
+    if want_gain:
+        L_out[:, :] = L
+        _back_substitute(L, U)  # K^T = L^{-T} U
+        Kt_out[:, :] = U
     return Pn, dxa, nis, True, total, dmin, dmax
 
 
@@ -1332,8 +1338,9 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                             cc += 1
                 cnt[i] = cc
             if symmetric:
+                # the gain and the factor of S only for the steady table's entries
                 Pu, dxa_u, nis_b, ok2, total, dmin, dmax = symmetric_update_sparse(
-                    Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
+                    Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt, entry)
             else:
                 Pu, dxa_u, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(
                     Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
