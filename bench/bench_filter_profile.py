@@ -102,6 +102,14 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
     z_prev = np.empty(n_x)
     dx = np.empty(n_x)
     dpv = np.empty(n_p)
+    carry = use_ctrl  # the predictor's carried error in forward flight (filter_steps)
+    for k in range(k0, k1 + 1):
+        if g_x[k] != 0.0:
+            carry = True
+    pred_err = np.zeros(n_x)
+    e_last = np.zeros(n_x)
+    e_old = np.zeros(n_x)
+    e_rot = np.empty(n_x)
     hi = np.zeros((m, n_a), np.int64)
     hv = np.zeros((m, n_a))
     cnt = np.zeros(m, np.int64)
@@ -152,13 +160,29 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                 dpv[j] = p[j] - p_prev[j]
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
+        if carry:
+            e_last[:] = pred_err
+            if have_pred:
+                rotate_blade_vector(e_old, nh, N, omega * h, e_rot)
+                for i in range(n_x):
+                    pred_err[i] = 2.0 * pred_err[i] - e_rot[i]
         t1 = _rdtsc()
         acc[2] += t1 - t0
-        ok = rk.blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
-                           a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
-                           hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                           Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
-                           keep, J_keep, Jp_keep, zdot_keep, psi_prev, False, g_x[k + 1])
+        if carry:
+            ok = rk.blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
+                               a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                               hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
+                               z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                               z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, False,
+                               g_x[k + 1], pred_err)
+            e_old[:] = e_last
+        else:
+            ok = rk.blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
+                               a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                               hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
+                               z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                               z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, False,
+                               g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save

@@ -281,7 +281,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
                z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev=0.0,
-               jac_free=False, g_x=0.0):  # pragma: no cover
+               jac_free=False, g_x=0.0, pred_err=None):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -335,6 +335,17 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         Newton matrix is reused as in hover, the predictor is first order in it and
         Newton converges to the tilted-gravity step. ``Gg`` is then ``dz/dg_eff`` with
         ``g_x / g_eff`` held (the gravity ramp scales both).
+    pred_err : (n,) in/out, optional
+        With ``use_pred``: a correction ``e`` added to the linearised prediction before
+        it is turned with the hub (``z ~ G(omega h) (z_prev + F_prev dx + ... + e)``);
+        on return this step's error of the linearised prediction (the converged state
+        minus the prediction without ``e``), zeros when there was no prediction. What
+        the linearisation leaves out and varies smoothly, the change of the blade pitch
+        with the cyclic over the step and the tilted gravity turning in the blade's
+        frame (forward flight: not equivariant under shaft rotations), is carried over
+        from step to step this way (:func:`filter_steps` passes the last two errors'
+        extrapolation, in forward flight only). Newton converges to the same root,
+        within its tolerance, from either start.
 
     The pitch controls (collective and cyclic, read by the chain at the blade azimuth
     ``psi_b``) are those in ``chain_par``: the caller writes the step's controls
@@ -376,7 +387,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     c = -a1 / h
     work = np.empty(n)
     dz = np.empty(n)
-    if use_pred and ref[1] != 0.0:
+    ref_valid = ref[1] != 0.0
+    if use_pred and ref_valid:
         # F_prev dx + G_prev dp + dz/dg dg, the q rows through the kinematic rows; the
         # linearisation is at hub angle ref[0] (equivariance: F(G x) = G F(x) G^T)
         dl = psi_prev - ref[0]
@@ -398,7 +410,15 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             work[:] = dxr
         for i in range(n):
             work[i] += z_prev[i]
-        rotate_blade_vector(work, nh, N, omega * h, z)
+        if pred_err is not None:
+            # the previous step's error carried over; pred_err then holds this step's
+            # linearised prediction (its error is taken after Newton)
+            for i in range(n):
+                dxr[i] = work[i] + pred_err[i]
+            rotate_blade_vector(dxr, nh, N, omega * h, z)
+            rotate_blade_vector(work, nh, N, omega * h, pred_err)
+        else:
+            rotate_blade_vector(work, nh, N, omega * h, z)
     else:
         rotate_blade_vector(x, nh, N, omega * h, z)  # x turned with the hub
     zdot = np.empty(n)
@@ -483,6 +503,12 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     ref[4] = rho
     if not ok:
         return False
+    if pred_err is not None:
+        if use_pred and ref_valid:
+            for i in range(n):
+                pred_err[i] = z[i] - pred_err[i]
+        else:
+            pred_err[:] = 0.0
     if jac_free and not refreshed:
         # the stored matrix and F, G stay those of the last exact Jacobian
         if keep:
@@ -1052,7 +1078,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                  dummy_std, quat, vidx, n_tab, stride, n_agree, periodic, symmetric,
                  steady_tol, floor, n_check, Ktab, Ltab, Ptab, sst,
                  gain_err, rec_k0, rec_z, rec_Pf, rec_Pm, rec_F,
-                 rec_G, g_x, ctrl, use_ctrl, n_harm=-1):  # pragma: no cover
+                 rec_G, g_x, ctrl, use_ctrl, n_harm=-1,
+                 carry_error=-1):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
     ``ys`` (n_t, n_s) are this blade's measurements; ``X .. Vc`` the records of
@@ -1112,7 +1139,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     ``use_ctrl`` the known pitch controls ``ctrl`` (n_t, 3) ``(theta_0, theta_1c,
     theta_1s)`` (rad) at ``t_k`` are written into ``chain_par`` (this blade's own copy)
     before step ``k``'s model step and measurement, so the blade pitch follows the
-    collective and cyclic at its azimuth.
+    collective and cyclic at its azimuth. There the Newton predictor also carries the
+    last two steps' prediction errors over (:func:`blade_step`'s ``pred_err``);
+    ``carry_error`` 1 forces this on, 0 off, -1 (default) in forward flight only (known
+    controls given or a tilted shaft).
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
@@ -1141,6 +1171,21 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     z_prev = np.empty(n_x)
     dx = np.empty(n_x)
     dpv = np.empty(n_p)
+    # forward flight (the cyclic pitch, a tilted shaft): the predictor also carries the
+    # last steps' errors over (blade_step's pred_err; Newton iterations per step 1.32 ->
+    # 1.03 on configs/forward.yaml, table3); in hover the step is equivariant, the error
+    # is the Kalman correction's second-order term, not smooth, and carrying it over
+    # costs iterations (measured): the linearised prediction is left as it is
+    carry = use_ctrl
+    for k in range(k0, k1 + 1):
+        if g_x[k] != 0.0:
+            carry = True
+    if carry_error >= 0:  # forced on (1) or off (0), for the tests
+        carry = carry_error == 1
+    pred_err = np.zeros(n_x)  # in: the carried correction; out: this step's error
+    e_last = np.zeros(n_x)
+    e_old = np.zeros(n_x)  # the error of the step before
+    e_rot = np.empty(n_x)
     # H in the sparse form of joseph_update_sparse; the dummy rows are pseudo-sensors
     # of the table (multibody.sensors.dummy_table) measured as 0
     K = n_a
@@ -1235,11 +1280,28 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 dpv[j] = pf[j] - p_prev[j]
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
-        ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
-                        a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
-                        hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
-                        keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1])
+        if carry:
+            # the predictor's error extrapolated from the last two steps' (second order,
+            # the older turned with the hub): e_k + (e_k - G(omega h) e_{k-1})
+            e_last[:] = pred_err
+            if have_pred:
+                rotate_blade_vector(e_old, nh, N, omega * h, e_rot)
+                for i in range(n_x):
+                    pred_err[i] = 2.0 * pred_err[i] - e_rot[i]
+            ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
+                            a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                            hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
+                            z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                            z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast,
+                            g_x[k + 1], pred_err)
+            e_old[:] = e_last
+        else:
+            ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
+                            a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                            hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
+                            z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                            z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast,
+                            g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save

@@ -234,3 +234,30 @@ def test_controls_of_wrong_shape_are_refused(problem):
     ys = np.zeros((4, 2 * len(problem.layout("table3").sensors)))
     with pytest.raises(ValueError, match=r"controls of shape \(4, 2\)"):
         run_rotor_filter(problem, problem.layout("table3"), ys, controls=np.zeros((4, 2)))
+
+
+def test_predictor_carrying_its_error_saves_newton_iterations(problem):
+    """Forward flight: the Newton predictor with the last steps' errors carried over (the
+    cyclic pitch and the tilted gravity break the equivariance its linearisation relies
+    on) converges to the same steps within the Newton tolerance, in fewer iterations."""
+    from rotorid.estimation import _rotor_kernels as rk
+
+    pb = problem
+    lay = pb.layout("table3")
+    ctrl = _controls(pb, pb.simulation.n_steps + 1)
+    ys = _synthetic(pb, lay.sensors, ctrl)
+    orig = rk.filter_steps
+    runs = {}
+    for carry in (0, 1):
+        rk.filter_steps = lambda *a, c=carry: orig(*a, c)
+        try:
+            runs[carry] = run_rotor_filter(pb, lay, ys, controls=ctrl)
+        finally:
+            rk.filter_steps = orig
+    off, on = runs[0], runs[1]
+    scale = max(np.abs(off.x).max(), 1.0)
+    np.testing.assert_allclose(on.x, off.x, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(on.p, off.p, rtol=1e-8, atol=1e-8 * np.abs(off.p).max())
+    assert not np.array_equal(on.x, off.x)  # the start did change
+    # measured 2.47 against 3.49 iterations a step (tolerance 1e-12, ramps in 0.02 s)
+    assert on.newton_iterations_per_step < 0.85 * off.newton_iterations_per_step
