@@ -28,7 +28,7 @@ from numba import njit
 from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.estimation.input_model import expand_columns, expand_inputs, harmonic_basis
 from rotorid.multibody.jacobian import blade_jacobian
-from rotorid.multibody.sensors import blade_measure, measure_with_dynamics
+from rotorid.multibody.sensors import measure_with_dynamics
 from rotorid.multibody.stepper import (
     generator_blade_vector,
     rotate_blade_vector,
@@ -1475,25 +1475,3 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         nis[k + 1] = nis_b
     status[0] = STOP_NONE
     status[1] = k1
-
-
-@njit(cache=True, nogil=True)
-def measure_series_controls(X, Pin, psi, omega, ctrl, nh, mass, inertia, c_in, c_out, kst,
-                            beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints,
-                            floats, out):  # pragma: no cover
-    """:func:`rotorid.multibody.sensors.measure_series` with the pitch controls of each
-    sample: ``ctrl`` (n_t, 3) rad written into ``chain_par`` (a copy, changed in place)
-    before ``out[k] = h(X[k], Pin[k])``; the other arguments are ``measure_series``'s."""
-    N = mass.shape[0]
-    n_s = kinds.shape[0]
-    P_body = np.zeros(N)
-    y = np.empty(n_s)
-    H = np.zeros((1, 1))
-    for k in range(X.shape[0]):
-        set_pitch_controls(chain_par, ctrl[k])
-        for j in range(input_bodies.shape[0]):
-            P_body[input_bodies[j]] = Pin[k, j]
-        blade_measure(X[k], P_body, psi[k], omega[k], nh, mass, inertia, c_in, c_out, kst,
-                      beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints, floats,
-                      y, H, False)
-        out[k] = y

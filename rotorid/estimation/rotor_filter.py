@@ -872,7 +872,7 @@ def _run(pb, layout, ys, progress, timebase=None, present=None, noise_std=None,
                     np.ascontiguousarray(psi[:, b]), om_hub)
             if use_ctrl:  # the pitch of each sample (a copy of the chain: threads done)
                 c_ = consts[:7] + (consts[7].copy(),) + consts[8:]
-                rk.measure_series_controls(*args, controls, *c_, out)
+                measure_series(*args, *c_, out, controls)
             else:
                 measure_series(*args, *consts, out)
             for j in station:

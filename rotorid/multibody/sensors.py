@@ -55,6 +55,7 @@ from rotorid.multibody._strain_kernels import inner_strain_grad
 from rotorid.multibody.jacobian import blade_jacobian
 from rotorid.multibody.joints import chain_pose_into
 from rotorid.multibody.quaternion import rotation_matrix, rotation_matrix_derivatives
+from rotorid.multibody.stepper import set_pitch_controls
 from rotorid.multibody.system import UserModel, blade_residual_only
 from rotorid.spec import SensorSpec
 
@@ -518,11 +519,15 @@ def measure_with_dynamics(z, psi, nh, mass, inertia, c_in, c_out, kst, chain_par
 
 @njit(cache=True, nogil=True)
 def measure_series(X, Pin, psi, omega, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
-                   hinge_damp, c_ac, input_bodies, kinds, ints, floats, out):  # pragma: no cover
+                   hinge_damp, c_ac, input_bodies, kinds, ints, floats, out,
+                   ctrl=None):  # pragma: no cover
     """:func:`blade_measure` (no Jacobians) over a record: ``out[k] = h(X[k], Pin[k])``.
 
     ``X`` (n_t, n) blade states, ``Pin`` (n_t, n_p) inputs, ``psi`` (n_t,) blade azimuths
     (rad), ``omega`` (n_t,) hub speeds (rad/s) at the samples, ``out`` (n_t, n_s).
+    ``ctrl`` (n_t, 3), rad, optional: the pitch controls ``(theta_0, theta_1c,
+    theta_1s)`` of each sample, written into ``chain_par`` (changed in place: pass a
+    copy) before its measurement (forward flight); without it the chain's own.
     """
     N = mass.shape[0]
     n_s = kinds.shape[0]
@@ -530,6 +535,8 @@ def measure_series(X, Pin, psi, omega, nh, mass, inertia, c_in, c_out, kst, beta
     y = np.empty(n_s)
     H = np.zeros((1, 1))
     for k in range(X.shape[0]):
+        if ctrl is not None:
+            set_pitch_controls(chain_par, ctrl[k])
         for j in range(input_bodies.shape[0]):
             P_body[input_bodies[j]] = Pin[k, j]
         blade_measure(X[k], P_body, psi[k], omega[k], nh, mass, inertia, c_in, c_out, kst,
