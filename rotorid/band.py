@@ -42,6 +42,21 @@ from the user's blade mass and hinge offset); the flap angle's, the rigid flap r
 that would make the estimated deflection balance the reconstructed lift, gravity and the
 centrifugal force about the flap hinge (:func:`flap_balance_error`).
 
+In **forward flight** (the lift reconstructed with the flight's controls) the error varies
+around the azimuth and two more terms enter the lift's model error
+(:func:`forward_model_error`, one sub-sampled extra reconstruction):
+
+3. *kinematic consistency along the azimuth* (:func:`kinematic_periodic_covariance`): the
+   periodic (1-2/rev) part of ``v - Omega e_z x r - dr/dt``, as a one-revolution envelope;
+4. *the blade at its hinge balances*: the lift of the estimated blade turned about its
+   hinges (:func:`turn_about_hinges`) to the lag angle of the user model's rigid lag
+   dynamics under the reconstructed in-plane and Coriolis moments (:func:`lag_dynamics`)
+   and to the flap balance's mean angle (:func:`flap_balance_error`): in forward flight
+   the free stream's components along the section depend on these angles (1/rev).
+
+The steady (revolution-mean) band keeps only what does not average out over a revolution
+(the hover terms and the revolution mean of term 4).
+
 What the bands do **not** hold: errors common to the estimate and every alternative (the
 aerodynamic model itself, the lift slope, the inflow model; a bias of the measured signals),
 and errors the kinematics do not reveal (e.g. a wrong collective).
@@ -54,7 +69,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rotorid.lift import FlightInputs, LiftReconstruction, reconstruct_lift
+from rotorid.lift import FlightInputs, LiftReconstruction, last_revolution_mean, reconstruct_lift
 from rotorid.spec import AeroSpec, LiftSpec, RotorSpec
 
 __all__ = [
@@ -62,6 +77,7 @@ __all__ = [
     "moving_mean",
     "rotating_positions",
     "velocity_model_error",
+    "kinematic_periodic_covariance",
     "model_error_covariance",
     "body_edges",
     "body_integrated_lift",
@@ -69,6 +85,10 @@ __all__ = [
     "revolution_samples",
     "lag_balance_angle",
     "flap_balance_error",
+    "lag_dynamics",
+    "turn_about_hinges",
+    "rotate_about_lag_hinge",
+    "forward_model_error",
     "integrated_autocorrelation_time",
     "steady_band",
     "BandedLift",
@@ -203,6 +223,48 @@ def velocity_model_error(position_rot: np.ndarray, velocity_rot: np.ndarray, ome
     bias = moving_mean(rel, window)
     d_kin = -np.concatenate([bias[..., 1], bias[..., 2]], axis=-1)
     return {"section_frame": d_frame, "kinematics": d_kin}
+
+
+def kinematic_periodic_covariance(time: np.ndarray, position_rot: np.ndarray,
+                                  velocity_rot: np.ndarray, omega: float, window: int
+                                  ) -> np.ndarray:
+    """Forward flight: the kinematic-consistency term along the azimuth (m^2/s^2).
+
+    At every instant the velocity states should be the hub's rotation of the position
+    states plus their rate of change on the rotating axes,
+    ``v = Omega e_z x r + dr/dt``; the filter corrects both independently, and in forward
+    flight their disagreement ``e = v - Omega e_z x r - dr/dt`` (``dr/dt`` by central
+    differences) has 1-2/rev parts. Its one-revolution mean is the hover term of
+    :func:`velocity_model_error`; its periodic part ``e - mean(e)`` enters here, as the
+    one-revolution moving mean of its square (an envelope: the truth's error need not
+    share its phase), each body's ``i2`` and ``i3`` components, bodies uncorrelated
+    (:func:`model_error_covariance`).
+
+    Parameters
+    ----------
+    time : ndarray, shape (n_t,), s
+    position_rot, velocity_rot : ndarray, shape (n_t, n_bl, n_b, 3), m and m/s
+    omega : float, rad/s
+    window : int
+        Samples in one revolution.
+
+    Returns
+    -------
+    ndarray, shape (n_t, n_bl, 2 n_b, 2 n_b)
+    """
+    t = np.asarray(time, dtype=float)
+    p = np.asarray(position_rot, dtype=float)
+    v = np.asarray(velocity_rot, dtype=float)
+    n_b = p.shape[2]
+    if t.size < 3:
+        return np.zeros(p.shape[:2] + (2 * n_b, 2 * n_b))
+    dp = np.gradient(p, t, axis=0)
+    e = np.concatenate([v[..., 1] - omega * p[..., 0] - dp[..., 1],
+                        v[..., 2] - dp[..., 2]], axis=-1)
+    per = e - moving_mean(e, window)
+    outer = per[..., :, None] * per[..., None, :]
+    body = np.arange(2 * n_b) % n_b
+    return moving_mean(outer * (body[:, None] == body[None, :]), window)
 
 
 def model_error_covariance(differences: dict[str, np.ndarray],
@@ -392,6 +454,74 @@ def flap_balance_error(rotor: RotorSpec, r: np.ndarray, lift: np.ndarray,
     return (have - required) / inertia
 
 
+def lag_dynamics(rotor: RotorSpec, time: np.ndarray, r: np.ndarray,
+                      inplane_force: np.ndarray, r_bodies: np.ndarray,
+                 z_bodies: np.ndarray, vz_bodies: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Lag motion that the reconstructed in-plane loads drive through the lag hinge.
+
+    The forward-flight generalisation of :func:`lag_balance_angle`: a rigid blade on the
+    lag hinge at ``e`` (the user's blade mass, hinge offset and damper), forced by the
+    reconstructed in-plane aerodynamic moment and by the Coriolis moment of the estimated
+    flapping, integrated from rest at ``t = 0`` (the loads ramp in from zero):
+
+    .. math:: I \\ddot\\zeta + c \\dot\\zeta + \\Omega^2 e S \\zeta
+              = \\int f (r - e)\\,dr + 2 \\Omega \\sum_b m_b z_b \\dot z_b
+              \\frac{r_b - e}{r_b},
+
+    ``I = int m (r - e)^2 dr``, ``S = int m (r - e) dr`` (``m`` the blade's mass per length,
+    ``m_b`` the bodies' masses from it), ``f`` the in-plane force along ``i2``, ``z_b``
+    and ``dz_b/dt`` the estimated body heights and vertical velocities in the rotating
+    frame (a body flapping up moves towards the shaft and leads: the Coriolis force
+    ``2 Omega m z zdot / r`` along ``i2``).
+
+    Parameters
+    ----------
+    rotor : RotorSpec
+    time : ndarray, shape (n_t,), s
+    r : ndarray, shape (n_s,), m
+        Stations of ``inplane_force``.
+    inplane_force : ndarray, shape (n_t, n_bl, n_s), N/m
+    r_bodies : ndarray, shape (n_b,), m
+    z_bodies, vz_bodies : ndarray, shape (n_t, n_bl, n_b), m and m/s
+
+    Returns
+    -------
+    (zeta, zeta_dot) : ndarray, shape (n_t, n_bl), rad and rad/s, or None
+        The lag angle and rate (positive = lead); None without a lag hinge outboard of
+        the shaft. In steady rotation without forcing variation ``zeta`` tends to
+        :func:`lag_balance_angle` (small angles).
+    """
+    from scipy.signal import lsim
+
+    lag = [h for h in rotor.hinges if h.kind == "lag"]
+    if not lag or lag[0].offset <= 0.0 or rotor.omega <= 0.0:
+        return None
+    e, c, om = lag[0].offset, lag[0].damping, rotor.omega
+    s = np.linspace(0.0, rotor.blade.length, 400)
+    rr = rotor.root_radius + s
+    m = np.asarray(rotor.blade.at("mass_per_length", s), dtype=float)
+    inertia = np.trapezoid(m * (rr - e) ** 2, rr)
+    stiff = om**2 * e * np.trapezoid(m * (rr - e), rr)
+    w = np.zeros_like(r)
+    d = np.diff(r)
+    w[:-1] += 0.5 * d
+    w[1:] += 0.5 * d
+    moment = np.asarray(inplane_force, dtype=float) @ (w * (r - e))
+    rb = np.asarray(r_bodies, dtype=float)
+    m_b = body_integrated_lift(rr, m, body_edges(rb, rotor.root_radius, rotor.radius))
+    moment = moment + 2.0 * om * (np.asarray(z_bodies) * np.asarray(vz_bodies)) @ (
+        m_b * (rb - e) / rb)
+    t = np.asarray(time, dtype=float)
+    a = np.array([[0.0, 1.0], [-stiff / inertia, -c / inertia]])
+    b = np.array([[0.0], [1.0 / inertia]])
+    zeta, rate = np.empty(moment.shape), np.empty(moment.shape)
+    for j in range(moment.shape[1]):
+        _, _, x = lsim((a, b, np.eye(2), np.zeros((2, 1))), moment[:, j], t - t[0])
+        zeta[:, j], rate[:, j] = x[:, 0], x[:, 1]
+    return zeta, rate
+
+
 def integrated_autocorrelation_time(x: np.ndarray) -> np.ndarray:
     """Integrated autocorrelation time along axis 0, in samples (Sokal's window).
 
@@ -446,6 +576,135 @@ def steady_band(time: np.ndarray, omega: float, lift: np.ndarray, std_filter: np
     return np.sqrt(kappa * s_f**2 + s_m**2)
 
 
+#: Samples per revolution on which the lag alternative's lift is reconstructed (its error
+#: is a one-revolution envelope of a 1-2/rev difference).
+ALTERNATIVE_SAMPLES_PER_REV = 120
+
+
+def turn_about_hinges(position_rot: np.ndarray, velocity_rot: np.ndarray,
+                      dzeta: np.ndarray, dbeta: np.ndarray, lag_offset: float,
+                      flap_offset: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """The estimated blade turned rigidly about its flap hinge, then its lag hinge.
+
+    Parameters
+    ----------
+    position_rot, velocity_rot : ndarray, shape (n_t, n_bl, n_b, 3), m and m/s
+        Body positions and (absolute) velocities on the hub-rotating axes.
+    dzeta, dbeta : ndarray, shape (n_t, n_bl), rad
+        Rotation about ``e_z`` through the lag hinge ``(lag_offset, 0, 0)`` (positive:
+        lead) and about ``-e_y`` through the flap hinge ``(flap_offset, 0, 0)`` (positive:
+        up).
+    lag_offset, flap_offset : float, m
+    omega : float, rad/s
+
+    Returns
+    -------
+    position, velocity : ndarray, shape (n_t, n_bl, n_b, 3)
+        ``x' = T(x)`` with ``T`` the two rigid turns; ``v' = Omega e_z x x' + R v_rel``,
+        ``v_rel = v - Omega e_z x x`` the velocity relative to the hub's rotation turned
+        with the blade (``R`` the turns' rotation).
+    """
+    p = np.asarray(position_rot, dtype=float)
+    v = np.asarray(velocity_rot, dtype=float)
+    spin = lambda x: np.stack([-omega * x[..., 1], omega * x[..., 0],  # noqa: E731
+                               np.zeros_like(x[..., 0])], axis=-1)
+    rel = v - spin(p)
+    cb, sb = np.cos(dbeta)[..., None], np.sin(dbeta)[..., None]
+    cz, sz = np.cos(dzeta)[..., None], np.sin(dzeta)[..., None]
+
+    def flap(x, about):
+        return np.stack([about + cb * (x[..., 0] - about) - sb * x[..., 2], x[..., 1],
+                         sb * (x[..., 0] - about) + cb * x[..., 2]], axis=-1)
+
+    def lag(x, about):
+        return np.stack([about + cz * (x[..., 0] - about) - sz * x[..., 1],
+                         sz * (x[..., 0] - about) + cz * x[..., 1], x[..., 2]], axis=-1)
+
+    x2 = lag(flap(p, flap_offset), lag_offset)
+    rel2 = lag(flap(rel, 0.0), 0.0)
+    return x2, spin(x2) + rel2
+
+
+def rotate_about_lag_hinge(position_rot: np.ndarray, velocity_rot: np.ndarray,
+                           dzeta: np.ndarray, offset: float, omega: float
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`turn_about_hinges` about the lag hinge only."""
+    return turn_about_hinges(position_rot, velocity_rot, dzeta, np.zeros_like(dzeta), offset,
+                             0.0, omega)
+
+
+def forward_model_error(rotor: RotorSpec, aero: AeroSpec, lift_spec: LiftSpec,
+                        time: np.ndarray, r_bodies: np.ndarray, velocity_rot: np.ndarray,
+                        flight: FlightInputs, lift: np.ndarray, dzeta: np.ndarray,
+                        dbeta: np.ndarray, cov_periodic: np.ndarray,
+                        load_scale: np.ndarray | None, window: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward flight: the model-error terms of the azimuthally varying lift (N/m).
+
+    One more reconstruction of the lift, on :data:`ALTERNATIVE_SAMPLES_PER_REV` steps per
+    revolution (the terms are one-revolution envelopes), from the estimated blade turned
+    about its hinges to where their balances put it (:func:`turn_about_hinges`): about
+    the lag hinge by ``dzeta``, the angle of :func:`lag_dynamics` minus the estimated lag
+    angle, and about the flap hinge by ``dbeta``, minus the one-revolution mean of
+    :func:`flap_balance_error` (a steady balance: the flap's 1/rev dynamics are near
+    resonance, so only its mean is used). It carries the periodic kinematic-consistency
+    covariance (:func:`kinematic_periodic_covariance`) through the linearised lift formula
+    at the same time (linearised about the turned blade: the sensitivities of a blade
+    turned by a few degrees differ from the estimate's by that order). Every term is
+    interpolated linearly in time to every step.
+
+    In forward flight the free stream's components at a section depend on the direction
+    of the span line: a lag angle off by ``d zeta`` changes the section's tangential
+    velocity by about ``mu Omega R d zeta cos psi``, a flap angle off by ``d beta`` its
+    normal velocity by about ``mu Omega R d beta cos psi``: 1/rev lift errors (in hover
+    they are invisible: the rotation's velocity does not depend on these angles). A layout
+    that does not observe the lag motion keeps the filter model's lag angle, e.g. -8.8 deg
+    against the balance's -1.7 deg on ``configs/forward.yaml`` ``table2``
+    (docs/results.md).
+
+    Parameters
+    ----------
+    lift : ndarray, shape (n_t, n_bl, n_s), N/m
+        The reconstruction (the seed's kinematics).
+    dzeta, dbeta : ndarray, shape (n_t, n_bl), rad
+        The turns (:func:`turn_about_hinges`); zeros without hinges.
+    cov_periodic : ndarray, shape (n_t, n_bl, 2 n_b, 2 n_b), m^2/s^2
+    window : int
+        Samples in one revolution.
+
+    Returns
+    -------
+    s_periodic, s_hinge, s_hinge_mean : ndarray, shape (n_t, n_bl, n_s), N/m
+        The propagated ``cov_periodic``; the one-revolution moving RMS of the turned
+        blade's lift minus ``lift``; the absolute value of its one-revolution moving mean
+        (the part that does not average out of the revolution-mean lift).
+    """
+    from scipy.interpolate import interp1d
+
+    t = np.asarray(time, dtype=float)
+    k = max(1, window // ALTERNATIVE_SAMPLES_PER_REV)
+    idx = np.arange(0, t.size, k)
+    if idx[-1] != t.size - 1:
+        idx = np.append(idx, t.size - 1)
+    off = {h.kind: h.offset for h in rotor.hinges}
+    pos, vel = turn_about_hinges(np.asarray(flight.position_rot)[idx],
+                                 np.asarray(velocity_rot)[idx], np.asarray(dzeta)[idx],
+                                 np.asarray(dbeta)[idx], off.get("lag", 0.0),
+                                 off.get("flap", 0.0), rotor.omega)
+    sub = replace(flight, time=t[idx], hub_azimuth=np.asarray(flight.hub_azimuth)[idx],
+                  controls=np.asarray(flight.controls)[idx], position_rot=pos)
+    alt = reconstruct_lift(rotor, aero, r_bodies, vel, np.asarray(cov_periodic)[idx],
+                           lift_spec.n_stations, None,
+                           load_scale=None if load_scale is None else np.asarray(load_scale)[idx],
+                           flight=sub)
+    d = alt.lift - np.asarray(lift)[idx]
+    w = max(1, int(round(window / k)))
+    out = (alt.lift_std, np.sqrt(moving_mean(d * d, w)), np.abs(moving_mean(d, w)))
+    if idx.size == t.size:
+        return out
+    return tuple(interp1d(t[idx], a, axis=0, assume_sorted=True)(t) for a in out)
+
+
 def revolution_samples(time: np.ndarray, omega: float) -> int:
     """Samples in one revolution at the record's median step (at least 1)."""
     t = np.asarray(time, dtype=float)
@@ -480,6 +739,9 @@ class BandedLift:
     hinge_angles_std : ndarray, shape (n_t, n_bl, n_h), rad or None
         ``sqrt(kappa) *`` the filter's hinge-angle standard deviation; for the lag hinge,
         with the model-error term ``hinge_angles_std_model`` added in quadrature.
+    steady_lift_std_model : ndarray, shape (n_bl, n_s), N/m, or None
+        The model-error term of ``steady_lift_std`` (its last-revolution mean): in forward
+        flight without the 1-2/rev envelopes, which average out of the mean.
     hinge_angles_std_model : ndarray, shape (n_t, n_bl, n_h), rad or None
         One-revolution moving RMS of the estimated lag angle minus
         :func:`lag_balance_angle` of the reconstructed in-plane loads, and of
@@ -496,6 +758,7 @@ class BandedLift:
     body_lift: np.ndarray
     hinge_angles_std: np.ndarray | None
     hinge_angles_std_model: np.ndarray | None = None
+    steady_lift_std_model: np.ndarray | None = None
 
 
 def reconstruct_with_band(
@@ -569,6 +832,29 @@ def reconstruct_with_band(
                            v_cov_model=cov_model, flight=flight)
     s_f = rec.lift_std
     s_m = rec.lift_std_model if rec.lift_std_model is not None else np.zeros_like(s_f)
+    s_m_steady = s_m
+    lag_motion = None
+    if flight is not None and lift_spec.band_model_error:
+        dzeta = dbeta = np.zeros(np.shape(hub_azimuth) + (rotor.n_blades,))
+        if hinge_angles is not None and "lag" in hinge_names and rec.inplane_force is not None:
+            v_rot = np.asarray(velocity_rot, dtype=float)
+            lag_motion = lag_dynamics(rotor, time, rec.r, rec.inplane_force, r_bodies,
+                                      flight.position_rot[..., 2], v_rot[..., 2])
+        if lag_motion is not None:
+            dzeta = lag_motion[0] - np.asarray(hinge_angles, dtype=float)[
+                ..., hinge_names.index("lag")]
+        if hinge_angles is not None and "flap" in hinge_names:
+            d_beta = flap_balance_error(rotor, rec.r, rec.lift, r_bodies,
+                                        np.asarray(position_fixed, dtype=float)[..., 2])
+            if d_beta is not None:
+                dbeta = -moving_mean(d_beta, win)
+        cov_per = kinematic_periodic_covariance(time, flight.position_rot, velocity_rot, om, win)
+        s_per, s_hinge, s_hinge_mean = forward_model_error(
+            rotor, aero, lift_spec, time, r_bodies, velocity_rot, flight, rec.lift, dzeta,
+            dbeta, cov_per, load_scale, win)
+        s_m = np.sqrt(s_m**2 + s_per**2 + s_hinge**2)
+        # the revolution mean: the 1-2/rev parts average out, the hinge turn's mean does not
+        s_m_steady = np.sqrt(s_m_steady**2 + s_hinge_mean**2)
     total = np.sqrt(kappa * s_f**2 + s_m**2)
     edges = body_edges(r_bodies, rotor.root_radius, rotor.radius)
     body = body_integrated_lift(rec.r, rec.lift, edges)[..., input_index]
@@ -581,7 +867,8 @@ def reconstruct_with_band(
         h_model = np.zeros_like(h_f)
         if (lift_spec.band_model_error and hinge_angles is not None and "lag" in hinge_names
                 and rec.inplane_force is not None):
-            zeta_eq = lag_balance_angle(rotor, rec.r, rec.inplane_force)
+            zeta_eq = (lag_balance_angle(rotor, rec.r, rec.inplane_force)
+                       if lag_motion is None else lag_motion[0])
             if zeta_eq is not None:
                 j = hinge_names.index("lag")
                 d = np.asarray(hinge_angles, dtype=float)[..., j] - zeta_eq
@@ -594,6 +881,7 @@ def reconstruct_with_band(
         h_std = np.sqrt(kappa * h_f**2 + h_model**2)
     return BandedLift(
         lift=replace(rec, lift_std=total), lift_std_filter=s_f, lift_std_model=s_m,
-        steady_lift_std=steady_band(time, om, rec.lift, s_f, s_m, kappa), nis_factor=kappa, p_std=np.sqrt(p_var + sp_m**2), p_std_model=sp_m, body_lift=body,
+        steady_lift_std=steady_band(time, om, rec.lift, s_f, s_m_steady, kappa), nis_factor=kappa, p_std=np.sqrt(p_var + sp_m**2), p_std_model=sp_m, body_lift=body,
         hinge_angles_std=h_std, hinge_angles_std_model=h_model,
+        steady_lift_std_model=last_revolution_mean(time, s_m_steady, om),
     )

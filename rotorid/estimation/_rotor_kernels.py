@@ -28,7 +28,7 @@ from numba import njit
 from rotorid.estimation._kernels import symmetrise_and_scan
 from rotorid.estimation.input_model import expand_columns, expand_inputs, harmonic_basis
 from rotorid.multibody.jacobian import blade_jacobian
-from rotorid.multibody.sensors import blade_measure, measure_with_dynamics
+from rotorid.multibody.sensors import measure_with_dynamics
 from rotorid.multibody.stepper import (
     generator_blade_vector,
     rotate_blade_vector,
@@ -281,7 +281,7 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
                z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev=0.0,
-               jac_free=False, g_x=0.0):  # pragma: no cover
+               jac_free=False, g_x=0.0, pred_err=None):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -335,6 +335,17 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         Newton matrix is reused as in hover, the predictor is first order in it and
         Newton converges to the tilted-gravity step. ``Gg`` is then ``dz/dg_eff`` with
         ``g_x / g_eff`` held (the gravity ramp scales both).
+    pred_err : (n,) in/out, optional
+        With ``use_pred``: a correction ``e`` added to the linearised prediction before
+        it is turned with the hub (``z ~ G(omega h) (z_prev + F_prev dx + ... + e)``);
+        on return this step's error of the linearised prediction (the converged state
+        minus the prediction without ``e``), zeros when there was no prediction. What
+        the linearisation leaves out and varies smoothly, the change of the blade pitch
+        with the cyclic over the step and the tilted gravity turning in the blade's
+        frame (forward flight: not equivariant under shaft rotations), is carried over
+        from step to step this way (:func:`filter_steps` passes the last two errors'
+        extrapolation, in forward flight only). Newton converges to the same root,
+        within its tolerance, from either start.
 
     The pitch controls (collective and cyclic, read by the chain at the blade azimuth
     ``psi_b``) are those in ``chain_par``: the caller writes the step's controls
@@ -376,7 +387,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     c = -a1 / h
     work = np.empty(n)
     dz = np.empty(n)
-    if use_pred and ref[1] != 0.0:
+    ref_valid = ref[1] != 0.0
+    if use_pred and ref_valid:
         # F_prev dx + G_prev dp + dz/dg dg, the q rows through the kinematic rows; the
         # linearisation is at hub angle ref[0] (equivariance: F(G x) = G F(x) G^T)
         dl = psi_prev - ref[0]
@@ -398,7 +410,15 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             work[:] = dxr
         for i in range(n):
             work[i] += z_prev[i]
-        rotate_blade_vector(work, nh, N, omega * h, z)
+        if pred_err is not None:
+            # the previous step's error carried over; pred_err then holds this step's
+            # linearised prediction (its error is taken after Newton)
+            for i in range(n):
+                dxr[i] = work[i] + pred_err[i]
+            rotate_blade_vector(dxr, nh, N, omega * h, z)
+            rotate_blade_vector(work, nh, N, omega * h, pred_err)
+        else:
+            rotate_blade_vector(work, nh, N, omega * h, z)
     else:
         rotate_blade_vector(x, nh, N, omega * h, z)  # x turned with the hub
     zdot = np.empty(n)
@@ -483,6 +503,12 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     ref[4] = rho
     if not ok:
         return False
+    if pred_err is not None:
+        if use_pred and ref_valid:
+            for i in range(n):
+                pred_err[i] = z[i] - pred_err[i]
+        else:
+            pred_err[:] = 0.0
     if jac_free and not refreshed:
         # the stored matrix and F, G stay those of the last exact Jacobian
         if keep:
@@ -704,13 +730,16 @@ def _whitened_rows(P, hi, hv, cnt, nu, r_diag):  # pragma: no cover
     :func:`joseph_update_sparse`); ``ok`` False if ``S`` is not positive definite."""
     m = hi.shape[0]
     n_a = P.shape[0]
-    Mt = np.empty((m, n_a))  # M^T = H P
+    # M^T = H P, row r the sum over its entries of hv P[hi, :]: whole rows of P (the
+    # inner loop contiguous and vectorised, no gather), each entry summed from zero in
+    # the order of the row's entries, so the same numbers as an entry-by-entry dot product
+    Mt = np.zeros((m, n_a))
     for r in range(m):
-        for j in range(n_a):
-            acc = 0.0
-            for c in range(cnt[r]):
-                acc += hv[r, c] * P[hi[r, c], j]
-            Mt[r, j] = acc
+        for c in range(cnt[r]):
+            a = hv[r, c]
+            row = hi[r, c]
+            for j in range(n_a):
+                Mt[r, j] += a * P[row, j]
     S = np.empty((m, m))
     for r in range(m):
         for q in range(m):
@@ -830,7 +859,8 @@ def joseph_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out):  # 
 
 
 @njit(cache=True, nogil=True)
-def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out):  # pragma: no cover
+def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out,
+                            want_gain=True):  # pragma: no cover
     """:func:`joseph_update_sparse` in the optimal gain's symmetric form, half the work.
 
     With ``U = L^{-1} H P`` and ``w = L^{-1} nu`` (``S = L L^T``): ``K = U^T L^{-1}``,
@@ -839,7 +869,8 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
     ``filter.gain: steady``; ``update_form: joseph`` keeps the Joseph form). One rank-m product with the ``n_a x n_a`` covariance instead of two and
     no ``W H^T``; the result is symmetrised and scanned as there (a variance below
     ``-1e-10`` of the largest stops the compiled loop, whose Python redo is Joseph's).
-    Same arguments and returns.
+    Same arguments and returns; ``want_gain`` False leaves ``L_out`` and ``Kt_out``
+    untouched (the full gain's steps keep no table: no ``L^{-T} U`` back substitution).
     """
     n_a = P.shape[0]
     Mt, L, X, ok = _whitened_rows(P, hi, hv, cnt, nu, r_diag)
@@ -851,9 +882,10 @@ def symmetric_update_sparse(P, hi, hv, cnt, nu, r_diag, n_real, L_out, Kt_out): 
     dxa = np.dot(U.T, w)
     Pn = P - np.dot(U.T, U)  # P+ = P - K S K^T = P - U^T U
     total, dmin, dmax = symmetrise_and_scan(Pn)
-    L_out[:, :] = L
-    _back_substitute(L, U)  # K^T = L^{-T} U
-    Kt_out[:, :] = U
+    if want_gain:
+        L_out[:, :] = L
+        _back_substitute(L, U)  # K^T = L^{-T} U
+        Kt_out[:, :] = U
     return Pn, dxa, nis, True, total, dmin, dmax
 
 
@@ -1046,7 +1078,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                  dummy_std, quat, vidx, n_tab, stride, n_agree, periodic, symmetric,
                  steady_tol, floor, n_check, Ktab, Ltab, Ptab, sst,
                  gain_err, rec_k0, rec_z, rec_Pf, rec_Pm, rec_F,
-                 rec_G, g_x, ctrl, use_ctrl, n_harm=-1):  # pragma: no cover
+                 rec_G, g_x, ctrl, use_ctrl, n_harm=-1,
+                 carry_error=-1):  # pragma: no cover
     """Filter steps ``k0 .. k1-1`` of one blade (predict, update, project, record).
 
     ``ys`` (n_t, n_s) are this blade's measurements; ``X .. Vc`` the records of
@@ -1106,7 +1139,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     ``use_ctrl`` the known pitch controls ``ctrl`` (n_t, 3) ``(theta_0, theta_1c,
     theta_1s)`` (rad) at ``t_k`` are written into ``chain_par`` (this blade's own copy)
     before step ``k``'s model step and measurement, so the blade pitch follows the
-    collective and cyclic at its azimuth.
+    collective and cyclic at its azimuth. There the Newton predictor also carries the
+    last two steps' prediction errors over (:func:`blade_step`'s ``pred_err``);
+    ``carry_error`` 1 forces this on, 0 off, -1 (default) in forward flight only (known
+    controls given or a tilted shaft).
     """
     n_x = X.shape[2]
     n_a = P.shape[0]
@@ -1135,6 +1171,21 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     z_prev = np.empty(n_x)
     dx = np.empty(n_x)
     dpv = np.empty(n_p)
+    # forward flight (the cyclic pitch, a tilted shaft): the predictor also carries the
+    # last steps' errors over (blade_step's pred_err; Newton iterations per step 1.32 ->
+    # 1.03 on configs/forward.yaml, table3); in hover the step is equivariant, the error
+    # is the Kalman correction's second-order term, not smooth, and carrying it over
+    # costs iterations (measured): the linearised prediction is left as it is
+    carry = use_ctrl
+    for k in range(k0, k1 + 1):
+        if g_x[k] != 0.0:
+            carry = True
+    if carry_error >= 0:  # forced on (1) or off (0), for the tests
+        carry = carry_error == 1
+    pred_err = np.zeros(n_x)  # in: the carried correction; out: this step's error
+    e_last = np.zeros(n_x)
+    e_old = np.zeros(n_x)  # the error of the step before
+    e_rot = np.empty(n_x)
     # H in the sparse form of joseph_update_sparse; the dummy rows are pseudo-sensors
     # of the table (multibody.sensors.dummy_table) measured as 0
     K = n_a
@@ -1229,11 +1280,28 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 dpv[j] = pf[j] - p_prev[j]
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
-        ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
-                        a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
-                        hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
-                        keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1])
+        if carry:
+            # the predictor's error extrapolated from the last two steps' (second order,
+            # the older turned with the hub): e_k + (e_k - G(omega h) e_{k-1})
+            e_last[:] = pred_err
+            if have_pred:
+                rotate_blade_vector(e_old, nh, N, omega * h, e_rot)
+                for i in range(n_x):
+                    pred_err[i] = 2.0 * pred_err[i] - e_rot[i]
+            ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
+                            a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                            hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
+                            z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                            z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast,
+                            g_x[k + 1], pred_err)
+            e_old[:] = e_last
+        else:
+            ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
+                            a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
+                            hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
+                            z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                            z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast,
+                            g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -1332,8 +1400,9 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                             cc += 1
                 cnt[i] = cc
             if symmetric:
+                # the gain and the factor of S only for the steady table's entries
                 Pu, dxa_u, nis_b, ok2, total, dmin, dmax = symmetric_update_sparse(
-                    Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
+                    Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt, entry)
             else:
                 Pu, dxa_u, nis_b, ok2, total, dmin, dmax = joseph_update_sparse(
                     Pn, hi, hv, cnt, nu, r_diag, n_s, L, Kt)
@@ -1406,25 +1475,3 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         nis[k + 1] = nis_b
     status[0] = STOP_NONE
     status[1] = k1
-
-
-@njit(cache=True, nogil=True)
-def measure_series_controls(X, Pin, psi, omega, ctrl, nh, mass, inertia, c_in, c_out, kst,
-                            beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints,
-                            floats, out):  # pragma: no cover
-    """:func:`rotorid.multibody.sensors.measure_series` with the pitch controls of each
-    sample: ``ctrl`` (n_t, 3) rad written into ``chain_par`` (a copy, changed in place)
-    before ``out[k] = h(X[k], Pin[k])``; the other arguments are ``measure_series``'s."""
-    N = mass.shape[0]
-    n_s = kinds.shape[0]
-    P_body = np.zeros(N)
-    y = np.empty(n_s)
-    H = np.zeros((1, 1))
-    for k in range(X.shape[0]):
-        set_pitch_controls(chain_par, ctrl[k])
-        for j in range(input_bodies.shape[0]):
-            P_body[input_bodies[j]] = Pin[k, j]
-        blade_measure(X[k], P_body, psi[k], omega[k], nh, mass, inertia, c_in, c_out, kst,
-                      beta, chain_par, hinge_damp, c_ac, input_bodies, kinds, ints, floats,
-                      y, H, False)
-        out[k] = y

@@ -36,9 +36,11 @@ from rotorid.report.style import ReportStyle, blade_style, plt
 
 __all__ = [
     "AIRLOAD_STATIONS",
+    "FORWARD_BAND_NOTE",
     "HARMONIC_STATION",
     "FORWARD_METRIC_KEYS",
     "disk_lift",
+    "disk_band",
     "forward_metrics",
     "lift_disk_rms_error_pct",
     "lift_harmonics_error_pct",
@@ -58,9 +60,21 @@ AIRLOAD_STATIONS = (0.675, 0.865, 0.965)
 HARMONIC_STATION = 0.865
 #: Metric keys added to ``metrics.json`` when a layout is in forward flight.
 FORWARD_METRIC_KEYS = ("lift_disk_rms_error_pct", "lift_harmonics_error_pct",
-                       "input_harmonics_error_pct", "input_harmonics_lag_deg")
+                       "input_harmonics_error_pct", "input_harmonics_lag_deg",
+                       "lift_band_coverage_mean", "lift_band_sharpness_mean")
 #: Half-width of the drawn bands in standard deviations (nominal 95 %).
 _Z95 = 1.959963984540054
+#: What the forward-flight band holds, in words (the azimuth figure and its caption).
+FORWARD_BAND_NOTE = (
+    "the band is the nominal 95 % band (±1.96σ) of the lift at every azimuth: the filter "
+    "covariance of the body velocities scaled by its NIS excess, plus the model error of "
+    "alternatives computed from the estimate alone (section-frame velocity components; "
+    "velocity states against the rotation and rate of the position states, mean and "
+    "1-2/rev parts; the blade turned to the angles its lag dynamics and flap balance give, "
+    "whose free-stream velocity differs at 1/rev), a one-revolution envelope. It does not "
+    "hold errors common to every alternative: the aerodynamic and inflow models, a bias "
+    "of the sensors (docs/metrics.md, 'What the bands hold'); metrics lift_band_coverage "
+    "and lift_band_sharpness grade it over the disk")
 
 
 def _interp(r_new: np.ndarray, r: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -105,6 +119,35 @@ def disk_lift(inputs: ReportInputs, lift: LiftData, omega: float
                          "station range")
     sel = last_revolution_mask(lift.time, omega)
     return r, sel, _interp(r, r_ref, ref.lift[sel]), lift.lift[sel][..., inside]
+
+
+def disk_band(inputs: ReportInputs, lift: LiftData, omega: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference lift, reconstruction and band over the disk at the reference's stations.
+
+    The last revolution, every blade, the reference's own aero stations inside the
+    reconstruction's range (as the hover band metrics: the smooth reconstruction and its
+    band are interpolated there, not the reference's piecewise-linear profile to the
+    reconstruction's stations, which adds a zigzag of its own).
+
+    Returns
+    -------
+    reference, reconstructed, std : ndarray, shape (n_sel, n_bl, n_in), N/m
+        ``aero/lift``, ``lift`` and ``lift_std`` (the total one-sigma band).
+    """
+    ref = inputs.reference
+    if ref.time.shape != lift.time.shape or not np.allclose(ref.time, lift.time, rtol=0,
+                                                            atol=1e-9):
+        raise ValueError(f"lift_{lift.layout}.h5 and reference.h5 have different time grids")
+    r = ref.station_radius
+    inside = (r >= lift.station_radius[0] - 1e-12) & (r <= lift.station_radius[-1] + 1e-12)
+    if not np.any(inside):
+        raise ValueError(f"lift_{lift.layout}.h5 has no reference aero station inside its "
+                         "station range")
+    sel = last_revolution_mask(lift.time, omega)
+    r = r[inside]
+    return (ref.lift[sel][..., inside], _interp(r, lift.station_radius, lift.lift[sel]),
+            _interp(r, lift.station_radius, lift.lift_std[sel]))
 
 
 def lift_disk_rms_error_pct(reference: np.ndarray, reconstructed: np.ndarray) -> float:
@@ -258,6 +301,10 @@ def azimuth_figure(inputs: ReportInputs, lift: LiftData, omega: float,
         ax.legend(fontsize=6, loc="lower right", ncol=3)
     axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
     axes[-1, 0].set_xticks(np.arange(0, 361, 45))
+    fig.text(0.01, 0.002, "Band: ±1.96σ at every azimuth; σ² = κ σ_filter² + σ_model² "
+             "(alternatives from the estimate: section frame, kinematic consistency incl. "
+             "1-2/rev, blade at its hinge balances).\nNot in it: the aerodynamic and inflow "
+             "models themselves, sensor bias.", fontsize=6, va="bottom")
     return fig
 
 
@@ -290,6 +337,10 @@ def inputs_azimuth_figure(inputs: ReportInputs, est: EstimateData, omega: float,
         ax.legend(fontsize=6, loc="lower right", ncol=2)
     axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
     axes[-1, 0].set_xticks(np.arange(0, 361, 45))
+    fig.text(0.01, 0.002, "Band: ±1.96σ at every azimuth; σ² = κ σ_filter² + σ_model² "
+             "(alternatives from the estimate: section frame, kinematic consistency incl. "
+             "1-2/rev, blade at its hinge balances).\nNot in it: the aerodynamic and inflow "
+             "models themselves, sensor bias.", fontsize=6, va="bottom")
     return fig
 
 

@@ -271,3 +271,157 @@ def test_model_error_covariance_keeps_each_bodys_block_only():
             np.testing.assert_array_equal(blk[..., i, j], full[..., i, j] if same else 0.0)
     with pytest.raises(ValueError, match="4 bodies"):
         model_error_covariance(d, n_bodies=4)
+
+
+# ----------------------------------------------------------------------------- forward flight
+
+
+def test_turning_about_the_lag_hinge_keeps_a_rigid_rotation(problem):
+    """A straight blade at lag angle z0 turning with the hub (absolute velocity
+    Omega e_z x x on the rotating axes) turned by dz about the hinge is the straight blade
+    at z0 + dz, still turning with the hub (closed form)."""
+    from rotorid.band import rotate_about_lag_hinge
+
+    om, e = 6.0, 0.3
+    r = np.linspace(1.0, 7.0, 4)
+    z0 = np.array([[-0.1, 0.05]])  # (n_t = 1, n_bl = 2)
+    dz = np.array([[0.12, -0.03]])
+
+    def blade(z):
+        x = np.stack([e + (r - e)[None, None] * np.cos(z)[..., None],
+                      (r - e)[None, None] * np.sin(z)[..., None],
+                      np.full((1, 2, r.size), 0.02)], axis=-1)
+        v = np.stack([-om * x[..., 1], om * x[..., 0], np.zeros_like(x[..., 0])], axis=-1)
+        return x, v
+
+    x, v = blade(z0)
+    x2, v2 = rotate_about_lag_hinge(x, v, dz, e, om)
+    xe, ve = blade(z0 + dz)
+    np.testing.assert_allclose(x2, xe, atol=1e-12)
+    np.testing.assert_allclose(v2, ve, atol=1e-12)
+
+
+def test_lag_dynamics_are_the_closed_forms_of_a_rigid_lagging_blade(problem):
+    """Uniform blade, uniform in-plane force f0 plus a 1/rev part f1 cos(Omega t): the
+    lag angle tends to M0 / (Omega^2 e S) (the small-angle lag_balance_angle) plus the
+    1/rev response of I z'' + c z' + K z = M1 cos(Omega t), amplitude
+    M1 / |K - I Omega^2 + i c Omega|, with I = m int (r - e)^2, S = m int (r - e)."""
+    from rotorid.band import lag_balance_angle, lag_dynamics
+
+    rotor = problem.rotor
+    om = rotor.omega
+    hinge = next(h for h in rotor.hinges if h.kind == "lag")
+    e, c = hinge.offset, hinge.damping
+    m = float(rotor.blade.at("mass_per_length", 0.0))
+    r0, R = rotor.root_radius, rotor.radius
+    inertia = m * ((R - e) ** 3 - (r0 - e) ** 3) / 3.0
+    first = m * ((R - e) ** 2 - (r0 - e) ** 2) / 2.0
+    K = om**2 * e * first
+    r = np.linspace(r0, R, 200)
+    t = np.arange(0.0, 40.0, 2e-3)  # 40 revolutions: the slow lag mode (about 2 s) settles
+    f0, f1 = -0.5, 0.4  # N/m
+    f = (f0 + f1 * np.cos(om * t))[:, None, None] * np.ones((1, 1, r.size))
+    lever = ((R - e) ** 2 - (r0 - e) ** 2) / 2.0  # int (r - e) dr
+    zeta, rate = lag_dynamics(rotor, t, r, f, np.array([3.0]), np.zeros((t.size, 1, 1)),
+                              np.zeros((t.size, 1, 1)))
+    late = t > t[-1] - 2.0 * np.pi / om
+    closed = (f0 * lever / K
+              + np.real(f1 * lever / (K - inertia * om**2 + 1j * c * om)
+                        * np.exp(1j * om * t[late])))
+    np.testing.assert_allclose(zeta[late, 0], closed, rtol=0, atol=2e-3 * np.max(np.abs(closed)))
+    np.testing.assert_allclose(rate[late, 0], np.gradient(closed, t[late]), rtol=0,
+                               atol=5e-3 * np.max(np.abs(np.gradient(closed, t[late]))))
+    steady = lag_balance_angle(rotor, r, np.full((1, r.size), f0))
+    assert float(steady[0]) == pytest.approx(f0 * lever / K, rel=1e-4)
+
+
+@pytest.fixture(scope="module")
+def forward_problem():
+    return load_problem(ROOT / "configs" / "forward.yaml")
+
+
+def _rigid_blade(rotor, r_b, n_t, zeta, beta):
+    """A straight rigid blade on its hinges at (zeta, beta) turning with the hub:
+    positions and absolute velocities (n_t, n_bl, n_b, 3) on the hub-rotating axes."""
+    from rotorid.band import turn_about_hinges
+
+    off = {h.kind: h.offset for h in rotor.hinges}
+    n_bl = rotor.n_blades
+    x = np.zeros((n_t, n_bl, r_b.size, 3))
+    x[..., 0] = r_b
+    v = np.zeros_like(x)
+    v[..., 1] = rotor.omega * r_b
+    shape = (n_t, n_bl)
+    return turn_about_hinges(x, v, np.broadcast_to(zeta, shape), np.broadcast_to(beta, shape),
+                             off["lag"], off["flap"], rotor.omega)
+
+
+def test_forward_band_holds_hinge_angles_the_sensors_do_not_see(forward_problem):
+    """Forward flight (mu = 0.2, Drees): the truth is a rigid blade in its own lag and flap
+    balance; the estimate has its lag angle 6 deg and its flap angle 1.5 deg off (what a
+    layout without in-plane sensors gives, docs/results.md) plus velocity noise that the
+    filter's covariance knows. Over the last revolution, every blade and station, on 8
+    seeds, the 95 % band holds the truth's lift at >= 0.90 and is sharp (<= 3); without the
+    hinges (no balance alternative) it holds it at < 0.5; hinge angles near the truth's
+    (a right user model) give a band a fraction as wide."""
+    from rotorid.band import flap_balance_error, lag_balance_angle
+    from rotorid.lift import FlightInputs, reconstruct_lift
+
+    pb = forward_problem
+    rotor, aero = pb.rotor, pb.aero
+    lift_spec = replace(pb.lift, n_stations=16)
+    n_b, dt = 4, 0.02
+    t = np.arange(0.0, 12.0, dt)  # the lag's slow mode (2.3 s) settles from rest
+    n_t, n_bl = t.size, rotor.n_blades
+    r_b = rotor.root_radius + (np.arange(n_b) + 0.5) * rotor.blade.length / n_b
+    psi = rotor.omega * t
+    controls = np.tile([rotor.collective, rotor.cyclic_cos, rotor.cyclic_sin], (n_t, 1))
+    C = np.broadcast_to(np.diag(np.full(2 * n_b, 0.02**2)), (n_t, n_bl, 2 * n_b, 2 * n_b))
+
+    def lift_of(x, v, cov=None):
+        return reconstruct_lift(rotor, aero, r_b, v, cov, lift_spec.n_stations, None,
+                                flight=FlightInputs(t, psi, controls, x))
+
+    zeta, beta = 0.0, 0.0
+    for _ in range(3):  # the truth in its own balance (a fixed point)
+        x, v = _rigid_blade(rotor, r_b, n_t, zeta, beta)
+        rec = lift_of(x, v)
+        zeta = float(np.mean(lag_balance_angle(rotor, rec.r, rec.inplane_force)))
+        beta -= float(np.mean(flap_balance_error(rotor, rec.r, rec.lift, r_b, x[..., 2])))
+    x, v = _rigid_blade(rotor, r_b, n_t, zeta, beta)
+    truth = lift_of(x, v).lift
+    last = t > t[-1] - 2.0 * np.pi / rotor.omega
+    psi_b = psi[:, None] + 2.0 * np.pi * np.arange(n_bl) / n_bl
+    c, s = np.cos(psi_b)[..., None], np.sin(psi_b)[..., None]
+
+    def to_fixed(xr):
+        return np.stack([c * xr[..., 0] - s * xr[..., 1], s * xr[..., 0] + c * xr[..., 1],
+                         xr[..., 2]], axis=-1)
+
+    def band(dzeta, seed, hinges=True, dbeta=0.0261799387799):  # 1.5 deg
+        rng = np.random.default_rng(seed)
+        xe, ve = _rigid_blade(rotor, r_b, n_t, zeta + dzeta, beta + dbeta)
+        noise = 0.02 * rng.standard_normal((n_t, n_bl, 2 * n_b))
+        ve = ve.copy()
+        ve[..., 1] += noise[..., :n_b]
+        ve[..., 2] += noise[..., n_b:]
+        ang = np.stack([np.full((n_t, n_bl), zeta + dzeta),
+                        np.full((n_t, n_bl), beta + dbeta)], axis=-1)
+        res = reconstruct_with_band(
+            rotor, aero, lift_spec, t, r_b, to_fixed(xe), psi, ve, C, np.zeros((n_t, n_bl, 1)),
+            np.ones((n_t, n_bl, 1, 1)), [2], rng.chisquare(8 * n_bl, n_t), 8 * n_bl,
+            hinge_angles_std=np.full((n_t, n_bl, 2), 1e-3),
+            hinge_angles=ang if hinges else None, hinge_names=("lag", "flap"),
+            controls=controls)
+        err = (res.lift.lift - truth)[last]
+        sd = res.lift.lift_std[last]
+        return (float(np.mean(np.abs(err) <= 1.96 * sd)),
+                1.96 * float(np.mean(sd)) / float(np.sqrt(np.mean(err**2))), float(np.mean(sd)))
+
+    runs = [band(np.radians(-6.0), seed) for seed in range(8)]
+    cover, sharp, width = np.mean(runs, axis=0)
+    assert cover >= 0.90
+    assert sharp <= 3.0
+    assert band(np.radians(-6.0), 0, hinges=False)[0] < 0.5
+    # the estimate's hinge angles near the truth's: a band a fraction as wide
+    assert band(np.radians(-0.5), 0, dbeta=np.radians(0.1))[2] < 0.3 * width
