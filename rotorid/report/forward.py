@@ -296,10 +296,11 @@ def azimuth_figure(inputs: ReportInputs, lift: LiftData, omega: float,
         ax.legend(fontsize=6, loc="lower right", ncol=3)
     axes[-1, 0].set_xlabel("blade azimuth ψ [deg] (90: advancing side)")
     axes[-1, 0].set_xticks(np.arange(0, 361, 45))
-    fig.text(0.01, 0.002, "Band: ±1.96σ at every azimuth; σ² = κ σ_filter² + σ_model² "
-             "(alternatives from the estimate: section frame, kinematic consistency incl. "
-             "1-2/rev, blade at its hinge balances).\nNot in it: the aerodynamic and inflow "
-             "models themselves, sensor bias.", fontsize=6, va="bottom")
+    fig.text(0.01, 0.002, "Band: ±1.96σ at every azimuth, σ² = κ σ_filter² + σ_model²; "
+             "the model error from alternatives computed from the estimate alone\n(section "
+             "frame; kinematic consistency incl. 1-2/rev; the blade at its hinge balances). "
+             "Not in it: the aerodynamic and inflow models themselves, sensor bias.",
+             fontsize=6, va="bottom")
     return fig
 
 
