@@ -165,8 +165,21 @@ def interp_along(r_new: np.ndarray, r: np.ndarray, values: np.ndarray) -> np.nda
     r = np.asarray(r, dtype=float)
     order = np.argsort(r, kind="stable")
     r, v = r[order], np.asarray(values, dtype=float)[..., order]
-    flat = v.reshape(-1, v.shape[-1])
-    out = np.stack([np.interp(r_new, r, row) for row in flat])
+    x = np.asarray(r_new, dtype=float).ravel()
+    if r.size < 2 or np.any(np.diff(r) <= 0.0) or not np.all(np.isfinite(v)):
+        flat = v.reshape(-1, v.shape[-1])  # the general case: numpy's own, row by row
+        out = np.stack([np.interp(x, r, row) for row in flat])
+        return out.reshape(v.shape[:-1] + np.shape(r_new))
+    # np.interp's arithmetic on every row at once (bit for bit: the same slope and the same
+    # end and node cases), instead of one call per row of a (time x blade x ...) history
+    n = r.size
+    j = np.clip(np.searchsorted(r, x, side="right") - 1, 0, n - 2)
+    slope = (v[..., j + 1] - v[..., j]) / (r[j + 1] - r[j])
+    out = slope * (x - r[j]) + v[..., j]
+    on_node = x == r[j]
+    out = np.where(on_node, v[..., j], out)
+    out = np.where(x >= r[-1], v[..., -1:], out)
+    out = np.where(x < r[0], v[..., :1], out)
     return out.reshape(v.shape[:-1] + np.shape(r_new))
 
 
@@ -450,6 +463,7 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
             raise MetricError(f"lift_direct_rel_error_pct: estimate_{lay}.h5 has no input")
         m["lift_direct_rel_error_pct"][lay] = max(errs)
 
+    band_mean: dict[str, tuple[float, float]] = {}
     for lay, lift in inputs.lifts.items():
         mask, ref_lift = reference_lift_at(inputs, lift.station_radius)
         if not np.any(mask):
@@ -464,6 +478,17 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
         if ref_at.size == 0:
             raise MetricError(f"lift_band_coverage: lift_{lay}.h5 has no reference aero "
                               "station inside its station range")
+        if lift.forward:
+            # forward flight: the band over the disk (r x psi, last revolution); the
+            # revolution-mean figures are kept as lift_band_{coverage,sharpness}_mean
+            from rotorid.report.forward import disk_band
+
+            band_mean[lay] = (band_coverage(ref_at, est_at, sd_at),
+                              band_sharpness(ref_at, est_at, sd_at))
+            try:
+                ref_at, est_at, sd_at = disk_band(inputs, lift, omega)
+            except ValueError as exc:
+                raise MetricError(f"lift_band_coverage: {exc}") from None
         m["lift_band_coverage"][lay] = band_coverage(ref_at, est_at, sd_at)
         m["lift_band_sharpness"][lay] = band_sharpness(ref_at, est_at, sd_at)
         cov = m["coverage"]
@@ -509,6 +534,9 @@ def compute_metrics(inputs: ReportInputs, omega: float) -> dict[str, dict[str, f
             m.update(forward_metrics(inputs, omega))
         except ValueError as exc:
             raise MetricError(f"lift_disk_rms_error_pct: {exc}") from None
+        for lay, (c, sh) in band_mean.items():
+            m["lift_band_coverage_mean"][lay] = c
+            m["lift_band_sharpness_mean"][lay] = sh
     return check_finite(m)
 
 

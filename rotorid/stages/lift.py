@@ -17,7 +17,7 @@ import numpy as np
 
 from rotorid import artefacts
 from rotorid.band import reconstruct_with_band
-from rotorid.lift import last_revolution_mean
+from rotorid.lift import FlightInputs, last_revolution_mean
 from rotorid.progress import markup, progress_bar
 from rotorid.spec import c1_ramp, forward_flight_features, user_aero
 from rotorid.stages.base import (
@@ -39,7 +39,11 @@ from rotorid.stages.estimate import estimate_output
 #: 7: forward flight (issue 14): ``forward/`` (inflow, hub coefficients, blade pitch).
 #: 8: same layout; the bands' model error uncorrelated between bodies and the NIS factor
 #: allowed below 1 (rotorid/band.py): every band changes, so old artefacts are stale.
-SCHEMA_VERSION = 8
+#: 9: same layout; in forward flight the bodies' in-plane velocity from the estimated
+#: positions' kinematics (rotorid.lift.kinematic_velocity, ``extra.inplane_velocity``).
+#: 10: same layout; forward flight: the band holds the azimuthally varying model error
+#: (rotorid/band.py, issue 15): forward-flight bands change, so old artefacts are stale.
+SCHEMA_VERSION = 10
 
 #: Datasets a summary store leaves out (``output.store: summary``, docs/artefacts.md).
 SUMMARY_DROP = ("fit/*", "filtered/fit/*")
@@ -157,7 +161,9 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                 "lift_std_model": (res.lift_std_model, "N/m", tbs, {
                     "long_name": "model-error term of the reconstruction"}),
                 "steady_lift_std_filter": (steady(res.lift_std_filter), "N/m", bs),
-                "steady_lift_std_model": (steady(res.lift_std_model), "N/m", bs),
+                "steady_lift_std_model": (steady(res.lift_std_model)
+                                          if res.steady_lift_std_model is None
+                                          else res.steady_lift_std_model, "N/m", bs),
                 "hinge_angles": (d[f"{first}hinge_angles"], "rad", ("time", "blade", "hinge")),
                 "hinge_angles_std": (res.hinge_angles_std, "rad", ("time", "blade", "hinge"),
                                      {"long_name": "hinge-angle band, one sigma (filter "
@@ -214,7 +220,8 @@ def reconstruct_lift_stage(ctx: StageContext, layout: str) -> StageOutcome:
                           "nis_factor": res.nis_factor,
                           "band_nis_calibration": pb.lift.band_nis_calibration,
                           "band_model_error": pb.lift.band_model_error,
-                          "estimate": "smoothed" if smoothed else "filtered"}
+                          "estimate": "smoothed" if smoothed else "filtered",
+                          **({"inplane_velocity": FlightInputs.inplane_velocity} if forward else {})}
 
     return run_cached(
         ctx, stage="reconstruct-lift", schema_version=SCHEMA_VERSION,
