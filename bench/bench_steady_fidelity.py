@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from rotorid.config import load_problem
+from rotorid.estimation import rotor_filter as rf
 from rotorid.estimation.rotor_filter import run_rotor_filter
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.sensors import sample_sensors
@@ -43,7 +44,11 @@ def main() -> None:
     ap.add_argument("--layout", nargs="+", default=["gauges_accel", "table3"])
     ap.add_argument("--tolerance", nargs="+", type=float, default=[0.1, 0.3])
     ap.add_argument("--duration", type=float, default=None, help="s (default the config's)")
+    ap.add_argument("--engage", choices=["converged", "settled"], default="converged",
+                    help="rotor_filter.STEADY_ENGAGE: also wait for the full covariance to "
+                         "reach the Riccati solution, or engage with P := P_inf once settled")
     args = ap.parse_args()
+    rf.STEADY_ENGAGE = args.engage
     pb = load_problem(args.config)
     sim = pb.simulation
     if args.duration is not None:

@@ -1130,6 +1130,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     P_body = np.zeros(N)
     # the predictor's history: previous posterior, inputs and converged state
     have_pred = False
+    # Phi, Gb, Gg hold a linearisation made in this call (a table step without a fresh
+    # Jacobian writes none: a chunk that starts on the table must not read them
+    # uninitialised, which made gain: steady depend on the heap's contents)
+    lin_ok = False
     x_prev = np.empty(n_x)
     p_prev = np.empty(n_p)
     z_prev = np.empty(n_x)
@@ -1229,10 +1233,12 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 dpv[j] = pf[j] - p_prev[j]
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
+        n_jac = ref[3]
         ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                        Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
+                        Phi, Gb, Gg, have_pred and lin_ok, dx, dpv,
+                        g_eff[k + 1] - g_eff[k], z_prev,
                         keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
@@ -1243,6 +1249,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         p_prev[:] = pf
         z_prev[:] = z
         have_pred = True
+        if not fast or ref[3] != n_jac:  # blade_step wrote Phi, Gb, Gg (its docstring)
+            lin_ok = True
         if harm:
             expand_columns(Gb, tb_h, Gc)  # G_c = G T(psi_{k+1})
         Gs = Gc if harm else Gb

@@ -105,6 +105,34 @@ def compose(first: RiccatiMap, second: RiccatiMap) -> RiccatiMap:
     return RiccatiMap(A, _sym(G), _sym(W))
 
 
+def doubling(mp: RiccatiMap, max_doublings: int = MAX_DOUBLING, rtol: float = 1e-12
+             ) -> tuple[np.ndarray, bool, int]:
+    """``Phi^(2^j)(0)`` of ``mp`` by doubling until it stops changing (module docstring).
+
+    The one doubling solver of the package (also :mod:`rotorid.estimation.sensor_design`).
+
+    Returns
+    -------
+    W : ndarray, shape (n, n)
+        The prior covariance after ``2^j`` steps from ``P = 0`` (the last finite one).
+    converged : bool
+        ``max |W_j - W_{j-1}| <= rtol max diag W_j`` was reached.
+    j : int
+        Doublings made.
+    """
+    W_prev = mp.W
+    for j in range(1, int(max_doublings) + 1):
+        with np.errstate(over="ignore", invalid="ignore"):  # a growing mode: caught below
+            mp = compose(mp, mp)
+        if not np.all(np.isfinite(mp.W)):
+            return W_prev, False, j
+        scale = max(float(np.abs(np.diagonal(mp.W)).max()), np.finfo(float).tiny)
+        if np.abs(mp.W - W_prev).max() <= rtol * scale:
+            return mp.W, True, j
+        W_prev = mp.W
+    return W_prev, False, int(max_doublings)
+
+
 def fixed_point(mp: RiccatiMap, rtol: float = 1e-12) -> np.ndarray:
     """The stabilising fixed point of ``mp`` (prior covariance) by doubling from 0.
 
@@ -114,18 +142,11 @@ def fixed_point(mp: RiccatiMap, rtol: float = 1e-12) -> np.ndarray:
         If the doubling has not converged after ``MAX_DOUBLING`` steps (an undetectable
         mode on the unit circle: no steady state).
     """
-    W_prev = mp.W
-    for _ in range(MAX_DOUBLING):
-        with np.errstate(over="ignore", invalid="ignore"):  # a growing mode: caught below
-            mp = compose(mp, mp)
-        scale = max(float(np.abs(np.diagonal(mp.W)).max()), np.finfo(float).tiny)
-        if not np.all(np.isfinite(mp.W)):
-            break
-        if np.abs(mp.W - W_prev).max() <= rtol * scale:
-            return mp.W
-        W_prev = mp.W
-    raise ValueError("the Riccati doubling did not converge: a mode is neither observable "
-                     "nor stable (no steady-state covariance)")
+    W, converged, _ = doubling(mp, MAX_DOUBLING, rtol)
+    if not converged:
+        raise ValueError("the Riccati doubling did not converge: a mode is neither "
+                         "observable nor stable (no steady-state covariance)")
+    return W
 
 
 def _sym(M: np.ndarray) -> np.ndarray:

@@ -1002,6 +1002,12 @@ STEADY_RESOLVE = 2
 STEADY_PERIODIC_RESOLVE = 10
 #: Failed check steps after which a stationary stretch stays on full steps.
 STEADY_MAX_FAILED = 2
+#: What engages the table once the operating point has settled (two successive Riccati
+#: solutions agree): ``"converged"`` also needs the full filter's covariance within
+#: ``filter.steady_tolerance`` of the solution (the default); ``"settled"`` engages with
+#: ``P := P_inf`` at once (the steady-state filter of practice; measured in
+#: ``bench/bench_steady_fidelity.py --engage settled``, docs/filter.md).
+STEADY_ENGAGE = "converged"
 
 
 @dataclass
@@ -1128,7 +1134,7 @@ def _engage_riccati(tab, cache: RiccatiCache, model: BladeFilterModel, x: np.nda
     rk.rotate_covariance(P, -psi_k, um.n_hinges, um.n_bodies, model.n_x, Pt)
     ref = cache.gains[(count - 1) % n_tab]
     cache.error = covariance_distance(Pt, ref[2], floor)
-    if not cache.error <= tol:
+    if STEADY_ENGAGE == "converged" and not cache.error <= tol:
         return
     for j, (Kt, L, Pp) in enumerate(cache.gains):
         Ktab[j], Ltab[j], Ptab[j] = Kt, L, Pp

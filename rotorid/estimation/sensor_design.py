@@ -116,50 +116,27 @@ def doubling(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray,
     r"""Predicted covariance of the Kalman filter by the structured doubling algorithm.
 
     The filtering Riccati recursion ``P <- F P (I + G P)^{-1} F^T + Q``,
-    ``G = H^T R^{-1} H`` (seed eq. 3's filter without its state), is doubled: after
-    ``j`` doublings ``X_j`` is the predicted covariance after ``2^j`` steps from ``P = 0``
-    (Chu, Fan, Lin & Wang 2004, SDA-1):
-
-    .. math:: A' = A (I + G X)^{-1} A,\quad G' = G + A (I + G X)^{-1} G A^T,\quad
-              X' = X + A^T X (I + G X)^{-1} A,
-
-    with ``A_0 = F^T``, ``G_0 = G``, ``X_0 = Q``. It converges quadratically to the
-    stabilising DARE solution when ``(F, H)`` is detectable and ``(F, Q^{1/2})``
-    stabilisable; a few dozen small dense solves instead of a QZ decomposition.
+    ``G = H^T R^{-1} H`` (seed eq. 3's filter without its state), doubled from ``P = 0``
+    by :func:`rotorid.estimation.riccati.doubling` (the package's one solver): after
+    ``j`` doublings ``X_j`` is the predicted covariance after ``2^j`` steps (Chu, Fan,
+    Lin & Wang 2004). It converges quadratically to the stabilising DARE solution when
+    ``(F, H)`` is detectable and ``(F, Q^{1/2})`` stabilisable; a few dozen small dense
+    solves instead of a QZ decomposition.
 
     Returns
     -------
     P : ndarray, shape (n, n)
-        After convergence, or after ``max_doublings``.
+        After convergence, or after ``max_doublings`` (the last finite iterate).
     converged : bool
         ``|X' - X| <= rtol |X'|`` (max norms) was reached.
     doublings : int
     """
-    Rm = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
-    n = F.shape[0]
-    eye = np.eye(n)
-    A = F.T.copy()
-    G = H.T @ np.linalg.solve(Rm, H) if H.shape[0] else np.zeros((n, n))
-    X = np.asarray(Q, dtype=float).copy()
-    for j in range(1, max_doublings + 1):
-        W = eye + G @ X
-        try:
-            WA = np.linalg.solve(W, A)        # (I + G X)^{-1} A
-            WG = np.linalg.solve(W, G)        # (I + G X)^{-1} G
-        except np.linalg.LinAlgError:
-            return X, False, j
-        X_new = X + A.T @ X @ WA
-        G = G + A @ WG @ A.T
-        A = A @ WA
-        X_new = 0.5 * (X_new + X_new.T)
-        G = 0.5 * (G + G.T)
-        if not np.all(np.isfinite(X_new)):
-            return X, False, j
-        change = np.max(np.abs(X_new - X))
-        X = X_new
-        if change <= rtol * np.max(np.abs(X)):
-            return X, True, j
-    return X, False, max_doublings
+    from rotorid.estimation import riccati
+
+    try:
+        return riccati.doubling(riccati.RiccatiMap.step(F, H, Q, R), max_doublings, rtol)
+    except (np.linalg.LinAlgError, ValueError):
+        return np.asarray(Q, dtype=float), False, 0
 
 
 def _posterior(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -208,27 +185,6 @@ def steady_covariance(F: np.ndarray, H: np.ndarray, Q: np.ndarray,
     if np.max(np.abs(np.linalg.eigvals(A_cl))) >= 1.0 + 1e-9 or np.min(np.diagonal(P_post)) < 0:
         raise np.linalg.LinAlgError("the DARE solution is not stabilising")
     return P, P_post
-
-
-def riccati_steps(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                  P0: np.ndarray, n_steps: int) -> np.ndarray:
-    """The filtered covariance after ``n_steps`` Kalman steps (predict, update) from ``P0``.
-
-    Joseph form ``P = (I-KH) P (I-KH)^T + K R K^T`` (stays PSD under round-off).
-    """
-    R = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
-    n = F.shape[0]
-    P = np.asarray(P0, dtype=float).copy()
-    eye = np.eye(n)
-    for _ in range(int(n_steps)):
-        P = F @ P @ F.T + Q
-        if H.shape[0]:
-            S = H @ P @ H.T + R
-            K = np.linalg.solve(S, H @ P).T
-            A = eye - K @ H
-            P = A @ P @ A.T + K @ R @ K.T
-        P = 0.5 * (P + P.T)
-    return P
 
 
 def _value(P_pp: np.ndarray, criterion: Criterion) -> float:

@@ -129,3 +129,25 @@ def test_riccati_gain_leaves_on_a_speed_change_and_a_dropout():
     assert not on_table[2400:2600].any()  # the speed change, on both blades
     assert not np.all(full.P_input[1:] == full.P_input[:-1], axis=(2, 3)).any()
     _assert_within_tolerance(full, steady)
+
+
+def test_steady_gain_is_deterministic_across_runs_and_threads(monkeypatch):
+    """Three runs of one record in one process, with one thread per blade and with one
+    thread, give bit-identical estimates under ``gain: steady`` (a chunk that started
+    on the table used to read the predictor's linearisation uninitialised)."""
+    from rotorid.estimation import rotor_filter as rf
+
+    pb = _problem(True)
+    pb = dataclasses.replace(pb, filter=dataclasses.replace(pb.filter, gain="steady"))
+    tb = _uniform(pb)
+    ys = _measurements(pb, "table2", tb)
+    runs = []
+    for threads in (2, 2, 1):
+        monkeypatch.setattr(rf, "_usable_cores", lambda n=threads: n)
+        runs.append(run_rotor_filter(pb, pb.layout("table2"), ys, timebase=tb))
+    assert runs[0].steady_fraction > 0.1  # the table was used (the path under test)
+    for r in runs[1:]:
+        assert r.steady_fraction == runs[0].steady_fraction
+        np.testing.assert_array_equal(r.x, runs[0].x)
+        np.testing.assert_array_equal(r.p, runs[0].p)
+        np.testing.assert_array_equal(r.P_diag, runs[0].P_diag)

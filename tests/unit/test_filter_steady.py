@@ -139,17 +139,22 @@ def test_blade_step_is_equivariant_under_shaft_rotation(smoke):
     np.testing.assert_allclose(s1.G, G @ s0.G, rtol=0, atol=1e-7 * np.abs(s0.G).max())
 
 
-@pytest.mark.parametrize("corotating", [False, True], ids=["plain", "corot"])
-def test_steady_option_equals_full_filter_while_the_operating_point_moves(smoke, corotating):
+@pytest.mark.parametrize(("corotating", "form"),
+                         [(False, "symmetric"), (True, "symmetric"), (True, "joseph")],
+                         ids=["plain", "corot", "corot-joseph"])
+def test_steady_option_equals_full_filter_while_the_operating_point_moves(smoke, corotating,
+                                                                           form):
     """During the gravity ramp the operating point moves at every step: ``gain: steady``
-    never uses a stored gain, and its symmetric update form gives the full (Joseph)
-    filter's estimates and covariances to round-off (1e-8 of each quantity's scale)."""
+    never uses a stored gain, and its symmetric update form gives the full filter's
+    estimates and covariances, in the default (symmetric) and in the Joseph update form,
+    to round-off (1e-8 of each quantity's scale)."""
     from tests.unit.test_rotor_filter import _synthetic_measurements
 
     um = dataclasses.replace(smoke.user_model, corotating_bdf=corotating)
     pb = dataclasses.replace(smoke, user_model=um)
     ys = _synthetic_measurements(pb, "table3")
-    full = run(pb, "full", ys)
+    full = run(dataclasses.replace(pb, filter=dataclasses.replace(pb.filter, update_form=form)),
+               "full", ys)
     steady = run(pb, "steady", ys)
     assert steady.steady_fraction == 0.0 and full.steady_fraction == 0.0
     assert np.all(np.isnan(steady.steady_error))  # a new table at every ramp step
