@@ -2,14 +2,19 @@
 
 Plain script: prints one line per layout and tolerance, asserts nothing. Run
 ``.venv/bin/python bench/bench_steady_fidelity.py [--config configs/paper_corotating.yaml]
-[--layout gauges_accel table3] [--tolerance 0.1 0.3] [--duration 12]``. The measurements
+[--layout gauges_accel table3] [--tolerance 0.1 0.3] [--duration 12]
+[--engage converged settled]`` (``--engage``: ``rotor_filter.STEADY_ENGAGE``, wait for
+the full covariance to reach the Riccati solution or engage with ``P := P_inf`` once the
+operating point has settled). The measurements
 come from an Exudyn reference run of the config (its time is not counted; seed of the
 config's noise). Per line: CPU time of the steady and of the full run (process time,
 whole ``run_rotor_filter``), the fraction of blade steps on the Riccati table, check
 steps and failed checks, and the largest differences from the full filter over the
 record: estimates in the full filter's posterior standard deviations (all states, the
 lag angle, the inputs), reported variances (relative: all states, the inputs, the
-diagonal of the lift's rotating velocity covariance). See docs/filter.md,
+diagonal of the lift's rotating velocity covariance); then the RMS errors of the lag
+angle and of the inputs against the reference over the record's second half, steady
+and full (the truth is read here, in the bench, never by the filter). See docs/filter.md,
 "Steady-state gain".
 """
 
@@ -24,6 +29,7 @@ import numpy as np
 from rotorid.config import load_problem
 from rotorid.estimation import rotor_filter as rf
 from rotorid.estimation.rotor_filter import run_rotor_filter
+from rotorid.multibody.system import build_user_model
 from rotorid.reference.exudyn_model import simulate_reference
 from rotorid.reference.sensors import sample_sensors
 
@@ -44,11 +50,11 @@ def main() -> None:
     ap.add_argument("--layout", nargs="+", default=["gauges_accel", "table3"])
     ap.add_argument("--tolerance", nargs="+", type=float, default=[0.1, 0.3])
     ap.add_argument("--duration", type=float, default=None, help="s (default the config's)")
-    ap.add_argument("--engage", choices=["converged", "settled"], default="converged",
+    ap.add_argument("--engage", nargs="+", choices=["converged", "settled"],
+                    default=["converged"],
                     help="rotor_filter.STEADY_ENGAGE: also wait for the full covariance to "
                          "reach the Riccati solution, or engage with P := P_inf once settled")
     args = ap.parse_args()
-    rf.STEADY_ENGAGE = args.engage
     pb = load_problem(args.config)
     sim = pb.simulation
     if args.duration is not None:
@@ -73,18 +79,37 @@ def main() -> None:
         def vdiag(e):
             return np.diagonal(e.velocity_cov_rotating, axis1=-2, axis2=-1)[1:]
 
-        for tol in args.tolerance:
+        um = build_user_model(pb.rotor, pb.user_model, pb.filter.unknown_inputs)
+        late = ref.time >= 0.5 * sim.duration  # the settled half of the record
+
+        def truth_error(e):
+            """RMS errors against the reference over the settled half: lag angle (rad;
+            the estimate's first state, the reference's lead-positive lag) and inputs
+            (N, the reference's lift over each input body's span)."""
+            lag = e.x[late][..., 0] - ref.hinge_angles[late][..., 0]
+            dp = e.p[late] - ref.body_lift[late][..., np.asarray(um.input_bodies)]
+            return float(np.sqrt(np.mean(lag**2))), float(np.sqrt(np.mean(dp**2)))
+
+        tl_f, tp_f = truth_error(full)
+        print(f"{lay.name}: full filter against the reference (settled half): lag angle "
+              f"RMS {np.degrees(tl_f):.3g} deg, inputs RMS {tp_f:.3g} N", flush=True)
+        for engage, tol in [(e, t) for e in args.engage for t in args.tolerance]:
+            rf.STEADY_ENGAGE = engage
             st, c_st = _run(pb, lay, ys, "steady", tol)
             dx = np.abs(st.x - full.x) / sd[..., :n_x]
             dp = np.abs(st.p - full.p) / sd[..., n_x:]
             rv = np.abs(st.P_diag / full.P_diag - 1.0)
-            print(f"{args.config} {lay.name} {sim.duration:g} s tol {tol:g}: CPU {c_st:.2f} s "
+            print(f"{args.config} {lay.name} {sim.duration:g} s {engage} tol {tol:g}: CPU {c_st:.2f} s "
                   f"(full {c_full:.2f} s), on table {100 * st.steady_fraction:.1f} %, "
                   f"checks {st.steady_checks} / failed {st.steady_failed_checks} | "
                   f"dx/sd {dx.max():.3g} (lag angle {dx[..., 0].max():.3g}), inputs "
                   f"{dp.max():.3g} | variances {rv.max():.3g}, inputs {rv[..., n_x:].max():.3g}"
                   f", lift velocity cov. {np.abs(vdiag(st) / vdiag(full) - 1).max():.3g}",
                   flush=True)
+            tl, tp = truth_error(st)
+            print(f"    against the reference (settled half): lag angle RMS "
+                  f"{np.degrees(tl):.3g} deg (full {np.degrees(tl_f):.3g}), inputs RMS "
+                  f"{tp:.3g} N (full {tp_f:.3g})", flush=True)
 
 
 if __name__ == "__main__":
