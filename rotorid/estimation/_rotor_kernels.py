@@ -1234,11 +1234,13 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
         n_jac = ref[3]
+        # (a separate statement: a short-circuit inside the long call makes numba's
+        # bytecode analysis take minutes)
+        use_pred = have_pred and lin_ok
         ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
-                        Phi, Gb, Gg, have_pred and lin_ok, dx, dpv,
-                        g_eff[k + 1] - g_eff[k], z_prev,
+                        Phi, Gb, Gg, use_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
                         keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
