@@ -3,7 +3,7 @@
 Plain script: prints one line per layout and tolerance, asserts nothing. Run
 ``.venv/bin/python bench/bench_steady_fidelity.py [--config configs/paper_corotating.yaml]
 [--layout gauges_accel table3] [--tolerance 0.1 0.3] [--duration 12]
-[--engage converged settled]`` (``--engage``: ``rotor_filter.STEADY_ENGAGE``, wait for
+[--engage converged settled] [--seeds 1 2 3]`` (``--engage``: ``rotor_filter.STEADY_ENGAGE``, wait for
 the full covariance to reach the Riccati solution or engage with ``P := P_inf`` once the
 operating point has settled). The measurements
 come from an Exudyn reference run of the config (its time is not counted; seed of the
@@ -54,6 +54,8 @@ def main() -> None:
                     default=["converged"],
                     help="rotor_filter.STEADY_ENGAGE: also wait for the full covariance to "
                          "reach the Riccati solution, or engage with P := P_inf once settled")
+    ap.add_argument("--seeds", nargs="+", type=int, default=None,
+                    help="noise seeds of the measurements (default the config's)")
     args = ap.parse_args()
     pb = load_problem(args.config)
     sim = pb.simulation
@@ -66,9 +68,11 @@ def main() -> None:
     ref = simulate_reference(pb.rotor, pb.aero, pb.reference, sim, "aero",
                              bodies_per_blade=pb.user_model.bodies_per_blade, layouts=lays)
     assert pb.noise is not None
-    for lay in lays:
+    seeds = args.seeds if args.seeds else [pb.noise.seed]
+    for lay, seed in [(lay, seed) for lay in lays for seed in seeds]:
+        print(f"{lay.name}, noise seed {seed}:", flush=True)
         ch = sample_sensors(ref, [lay], pb.user_model.bodies_per_blade, pb.noise,
-                            np.random.default_rng(pb.noise.seed))
+                            np.random.default_rng(seed))
         names = [s.channel_name(b) for b in range(pb.rotor.n_blades) for s in lay.sensors]
         ys = np.stack([ch[n][1] for n in names], axis=1)
         run_rotor_filter(pb, lay, ys[:30])  # JIT warm-up
