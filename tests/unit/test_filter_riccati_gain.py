@@ -151,3 +151,23 @@ def test_steady_gain_is_deterministic_across_runs_and_threads(monkeypatch):
         np.testing.assert_array_equal(r.x, runs[0].x)
         np.testing.assert_array_equal(r.p, runs[0].p)
         np.testing.assert_array_equal(r.P_diag, runs[0].P_diag)
+
+
+def test_engaging_once_settled_does_not_wait_for_the_covariance(monkeypatch):
+    """``STEADY_ENGAGE = "settled"`` (``P := P_inf`` once two solutions agree) engages no
+    later than the default, which also waits for the full covariance to reach the
+    solution; on the settled smoke record it engages strictly earlier."""
+    from rotorid.estimation import rotor_filter as rf
+
+    pb = _problem(True)
+    pb = dataclasses.replace(pb, filter=dataclasses.replace(pb.filter, gain="steady"))
+    tb = _uniform(pb)
+    ys = _measurements(pb, "table2", tb)
+    first = {}
+    for engage in ("converged", "settled"):
+        monkeypatch.setattr(rf, "STEADY_ENGAGE", engage)
+        est = run_rotor_filter(pb, pb.layout("table2"), ys, timebase=tb)
+        on_table = np.all(est.P_input[1:] == est.P_input[:-1], axis=(2, 3))[:, 0]
+        assert on_table.any()
+        first[engage] = int(np.argmax(on_table))
+    assert first["settled"] < first["converged"]
