@@ -1166,6 +1166,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     P_body = np.zeros(N)
     # the predictor's history: previous posterior, inputs and converged state
     have_pred = False
+    # Phi, Gb, Gg hold a linearisation made in this call (a table step without a fresh
+    # Jacobian writes none: a chunk that starts on the table must not read them
+    # uninitialised, which made gain: steady depend on the heap's contents)
+    lin_ok = False
     x_prev = np.empty(n_x)
     p_prev = np.empty(n_p)
     z_prev = np.empty(n_x)
@@ -1280,6 +1284,10 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 dpv[j] = pf[j] - p_prev[j]
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
+        n_jac = ref[3]
+        # (a separate statement: a short-circuit inside the long call makes numba's
+        # bytecode analysis take minutes)
+        use_pred = have_pred and lin_ok
         if carry:
             # the predictor's error extrapolated from the last two steps' (second order,
             # the older turned with the hub): e_k + (e_k - G(omega h) e_{k-1})
@@ -1291,7 +1299,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
             ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                             a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                             hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
-                            z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                            z, Phi, Gb, Gg, use_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
                             z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast,
                             g_x[k + 1], pred_err)
             e_old[:] = e_last
@@ -1299,7 +1307,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
             ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                             a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                             hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
-                            z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
+                            z, Phi, Gb, Gg, use_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
                             z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast,
                             g_x[k + 1])
         if not ok or not np.isfinite(np.dot(z, z)):
@@ -1311,6 +1319,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
         p_prev[:] = pf
         z_prev[:] = z
         have_pred = True
+        if not fast or ref[3] != n_jac:  # blade_step wrote Phi, Gb, Gg (its docstring)
+            lin_ok = True
         if harm:
             expand_columns(Gb, tb_h, Gc)  # G_c = G T(psi_{k+1})
         Gs = Gc if harm else Gb
