@@ -147,8 +147,10 @@ def factor_newton(J, blocks):  # pragma: no cover
     coordinates ``q`` and the rest ``b = (v, mu)``, stores ``[A^{-1}, B, C A^{-1},
     S^{-1}]`` with the Schur complement ``S = D - C A^{-1} B``. ``A`` (the kinematic rows
     on ``q``) is block diagonal, one scalar per hinge and one 7 x 7 block per body, and is
-    inverted block by block; ``S`` by :func:`invert` up to ``_GJ_MAX`` unknowns, by LAPACK
-    above (faster from ~8 bodies per blade). Returns False if a block or ``S`` is singular.
+    inverted block by block; ``S`` by :func:`invert` up to ``_GJ_MAX`` unknowns; above,
+    ``blocks[3]`` holds instead the band LU factors of ``S`` in the chain order
+    (:func:`band_factor`; ``S`` of a chain is a band matrix, its inverse is dense).
+    Returns False if a block or ``S`` is singular.
     """
     m = blocks.shape[1]
     Ainv = blocks[0]
@@ -203,7 +205,7 @@ def factor_newton(J, blocks):  # pragma: no cover
                     S[i, j] -= a * Bm[k, j]
     if m <= _GJ_MAX:
         return invert(S, Sinv)
-    return _lapack_inverse(S, Sinv)
+    return band_factor(S, nh, (m - nh) // 7, Sinv)
 
 
 # Above this size the Schur complement is inverted by LAPACK (getrf + getri), below by
@@ -224,6 +226,155 @@ def _lapack_inverse(A, out):  # pragma: no cover
     return True
 
 
+# -- the chain's Schur complement as a band matrix (issue 20) --------------------------
+#
+# Above ``_GJ_MAX`` unknowns ``factor_newton`` stores in ``blocks[3]``, instead of the
+# dense ``S^{-1}``, the LU factors (partial pivoting) of ``S`` in the chain order
+# (:func:`_chain_order`: the hinge unknowns, then each body's six velocities followed by
+# its Euler-parameter multiplier), where ``S`` is a band matrix: a body's unknowns couple
+# only to its neighbours' (lower / upper bandwidth 12 / 13 for the blade of
+# ``rotorid.multibody``). Layout of ``blocks[3]`` (m, m), in the chain order:
+# ``[0, 0] = kl``, ``[0, 1] = ku``; ``[1, k]`` the row swapped with row ``k`` at
+# elimination step ``k``; ``[2 + r, k] = U[k, k + r]`` for ``r = 0 .. kl + ku``;
+# ``[3 + kl + ku + s - 1, k] = L[k + s, k]`` for ``s = 1 .. kl`` (LAPACK ``gbtrf``'s
+# factors in another packing). Solves cost ``O(m (2 kl + ku))`` a right-hand side
+# instead of ``O(m^2)``, and the factorisation ``O(m kl (kl + ku))`` instead of ``O(m^3)``.
+
+
+@njit(cache=True, nogil=True)
+def _chain_order(nh, N):  # pragma: no cover
+    """Index of the Schur-complement unknown (natural ``(v, mu)`` order) at each position
+    of the chain order: hinges, then per body its 6 velocities and its multiplier."""
+    m = nh + 7 * N
+    nv = nh + 6 * N
+    perm = np.empty(m, np.int64)
+    for i in range(nh):
+        perm[i] = i
+    for b in range(N):
+        o = nh + 7 * b
+        for a in range(6):
+            perm[o + a] = nh + 6 * b + a
+        perm[o + 6] = nv + b
+    return perm
+
+
+@njit(cache=True, nogil=True)
+def band_factor(S, nh, N, LB):  # pragma: no cover
+    """LU factors with partial pivoting of ``S`` (m, m) in the chain order, packed into
+    ``LB`` (r, m) (layout above; ``factor_newton`` passes ``blocks[3]``, r = m). False if
+    ``S`` is singular or not finite.
+
+    Raises ValueError if the band does not fit into ``LB`` (``2 kl + ku + 3 > r``; not
+    the case for a chain of bodies above ``_GJ_MAX`` unknowns, where ``2 kl + ku + 3``
+    is 40).
+    """
+    m = S.shape[0]
+    perm = _chain_order(nh, N)
+    A = np.empty((m, m))
+    kl = 0
+    ku = 0
+    for i in range(m):
+        pi = perm[i]
+        for j in range(m):
+            v = S[pi, perm[j]]
+            A[i, j] = v
+            if v != 0.0:
+                if i - j > kl:
+                    kl = i - j
+                if j - i > ku:
+                    ku = j - i
+    if 2 * kl + ku + 3 > LB.shape[0]:
+        raise ValueError("band_factor: the Schur complement's band does not fit")
+    uw = kl + ku  # U's bandwidth after the row interchanges
+    LB[:, :] = 0.0
+    LB[0, 0] = kl
+    LB[0, 1] = ku
+    for k in range(m):
+        p = k
+        best = abs(A[k, k])
+        for i in range(k + 1, min(k + kl + 1, m)):
+            v = abs(A[i, k])
+            if v > best:
+                best = v
+                p = i
+        if not (best > 0.0 and best < np.inf):
+            return False
+        LB[1, k] = p
+        jend = min(k + uw + 1, m)
+        if p != k:
+            for j in range(k, jend):
+                t = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = t
+        d = 1.0 / A[k, k]
+        for i in range(k + 1, min(k + kl + 1, m)):
+            f = A[i, k] * d
+            LB[2 + uw + (i - k), k] = f
+            if f != 0.0:
+                for j in range(k + 1, jend):
+                    A[i, j] -= f * A[k, j]
+        for j in range(k, jend):
+            LB[2 + j - k, k] = A[k, j]
+    for k in range(m):
+        if not np.isfinite(LB[2, k]):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _band_solve_ordered(LB, X):  # pragma: no cover
+    """``X <- S^{-1} X`` in place, ``X`` (m, k) already in the chain order."""
+    m = X.shape[0]
+    k_rhs = X.shape[1]
+    kl = int(LB[0, 0])
+    uw = kl + int(LB[0, 1])
+    for k in range(m):
+        p = int(LB[1, k])
+        if p != k:
+            for j in range(k_rhs):
+                t = X[k, j]
+                X[k, j] = X[p, j]
+                X[p, j] = t
+        for i in range(k + 1, min(k + kl + 1, m)):
+            f = LB[2 + uw + (i - k), k]
+            if f != 0.0:
+                for j in range(k_rhs):
+                    X[i, j] -= f * X[k, j]
+    for k in range(m - 1, -1, -1):
+        for r in range(k + 1, min(k + uw + 1, m)):
+            f = LB[2 + r - k, k]
+            if f != 0.0:
+                for j in range(k_rhs):
+                    X[k, j] -= f * X[r, j]
+        d = 1.0 / LB[2, k]
+        for j in range(k_rhs):
+            X[k, j] *= d
+
+
+@njit(cache=True, nogil=True)
+def band_solve(LB, nh, N, R, out):  # pragma: no cover
+    """``out = S^{-1} R`` from :func:`band_factor`'s ``LB``; ``R``, ``out`` (m, k) in the
+    natural ``(v, mu)`` order (may be the same array)."""
+    perm = _chain_order(nh, N)
+    m, k_rhs = R.shape
+    X = np.empty((m, k_rhs))
+    for i in range(m):
+        X[i, :] = R[perm[i], :]
+    _band_solve_ordered(LB, X)
+    for i in range(m):
+        out[perm[i], :] = X[i, :]
+
+
+@njit(cache=True, nogil=True)
+def band_solve_vector(LB, nh, N, r, out):  # pragma: no cover
+    """``out = S^{-1} r`` for one right-hand side ``r`` (m,) (natural order)."""
+    m = r.shape[0]
+    R = np.empty((m, 1))
+    R[:, 0] = r
+    band_solve(LB, nh, N, R, R)
+    out[:] = R[:, 0]
+
+
 @njit(cache=True, nogil=True)
 def solve_newton(blocks, r, out):  # pragma: no cover
     """``out = J^{-1} r`` from :func:`factor_newton`'s blocks (r, out: (n,), distinct)."""
@@ -233,7 +384,12 @@ def solve_newton(blocks, r, out):  # pragma: no cover
     CAi = blocks[2]
     Sinv = blocks[3]
     rb = r[m:] - np.dot(CAi, r[:m])
-    db = np.dot(Sinv, rb)
+    if m <= _GJ_MAX:
+        db = np.dot(Sinv, rb)
+    else:
+        nh = m % 7
+        db = np.empty(m)
+        band_solve_vector(Sinv, nh, (m - nh) // 7, rb, db)
     out[m:] = db
     out[:m] = np.dot(Ainv, r[:m] - np.dot(Bm, db))
 
@@ -503,6 +659,12 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         Jp_keep[:, :] = Jp
         _bdf_rate(z, hrot, a0, a1, h, w, nh, N, gen, zdot_keep)
     Sinv = blocks[3]
+    tilt = g_x / g_eff if g_x != 0.0 and g_eff != 0.0 else 0.0
+    if m > _GJ_MAX:
+        _step_rows_banded(blocks, blocks[3], c, E, Jp, input_bodies, mass, tilt, nh, N, Phi, Gb, Gg)
+        if w != 0.0:
+            _rotate_matrix_rows(Phi, -w * h, nh, N)
+        return True
     Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
     for i in range(m):
         for j in range(m):
@@ -518,7 +680,6 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     Gb[:, :] = -np.dot(Sinv, Jpb)
     # dz/dg_eff = -J^{-1} dr/dg: dr/dg is the body masses on the vertical force rows
     # (and, on a tilted shaft, g_x / g_eff of them on the -x rows)
-    tilt = g_x / g_eff if g_x != 0.0 and g_eff != 0.0 else 0.0
     for i in range(m):
         acc = 0.0
         for b in range(N):
@@ -528,6 +689,37 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                 acc += tilt * (Sinv[i, nh + 6 * b] * mass[b])
         Gg[i] = -acc
     return True
+
+
+@njit(cache=True, nogil=True)
+def _step_rows_banded(blocks, LB, c, E, Jp, input_bodies, mass, tilt, nh, N, Phi, Gb,
+                      Gg):  # pragma: no cover
+    """:func:`blade_step`'s ``F_b`` (before the turn by ``G(w h)``), ``G_b`` and
+    ``dz/dg_eff`` from the band factors ``LB`` of ``S`` (:func:`band_factor`;
+    ``blocks[3]`` above ``_GJ_MAX``):
+    one band solve with the right-hand sides ``[C A^{-1}, E_b, J_{p,b}, dr/dg]``
+    instead of products with a dense ``S^{-1}`` (equal to round-off)."""
+    m = blocks.shape[1]
+    n_p = input_bodies.shape[0]
+    n = 2 * m
+    R = np.zeros((m, n + n_p + 1))
+    R[:, :m] = blocks[2]
+    for i in range(m):
+        R[i, m + i] = E[m + i]
+        for j in range(n_p):
+            R[i, n + j] = Jp[m + i, input_bodies[j]]
+    for b in range(N):
+        R[nh + 6 * b + 2, n + n_p] = mass[b]
+        if tilt != 0.0:
+            R[nh + 6 * b, n + n_p] = tilt * mass[b]
+    band_solve(LB, nh, N, R, R)
+    for i in range(m):
+        for j in range(m):
+            Phi[i, j] = -c * R[i, j]
+            Phi[i, m + j] = c * R[i, m + j]
+        for j in range(n_p):
+            Gb[i, j] = -R[i, n + j]
+        Gg[i] = -R[i, n + n_p]
 
 
 @njit(cache=True, nogil=True)
@@ -665,6 +857,150 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
     Wt = np.empty((m, m))  # W^T: the rows of T_q are the columns of T_q^T
     _scaled_rotated_q(T[:m, :n].T, c, w * h, nh, N, Wt)
     W = np.ascontiguousarray(Wt.T)
+    for j in range(m):
+        for kk in range(bcnt[j]):
+            k = bcols[j, kk]
+            f = Bm[j, k]
+            for i in range(m):
+                W[i, j] -= Pxb[i, k] * f
+    for i in range(m):
+        for j in range(m):
+            acc = 0.0
+            for kk in range(acnt[j]):
+                k = acols[j, kk]
+                acc += W[i, k] * Ainv[j, k]
+            Pn[i, j] = acc
+    for i in range(n):
+        for j in range(m):
+            Pn[i, m + j] = Pxb[i, j]
+        for j in range(n_p):
+            Pn[i, n + j] = T[i, n + j]
+    for i in range(m):
+        for j in range(m):
+            Pn[m + i, j] = Pxb[j, i]
+    for i in range(n_p):
+        for j in range(n):
+            Pn[n + i, j] = T[j, n + i]
+        for j in range(n_p):
+            Pn[n + i, n + j] = P[n + i, n + j]
+    for i in range(n_a):
+        Pn[i, i] += q_diag[i]
+    total, dmin, dmax = symmetrise_and_scan(Pn)
+    return Pn, total, dmin, dmax
+
+
+@njit(cache=True, nogil=True)
+def _scaled_rotated_b(M, c, delta, nh, N, out):  # pragma: no cover
+    """``out[i, j] = c (G(delta) M[:, j])_{m + i}``, the ``b = (v, mu)`` rows of the turned
+    columns (``M`` (n, k), ``out`` (m, k)); each body's x, y velocity pair turns, as in
+    :func:`rotorid.multibody.stepper.rotate_blade_vector` (the same expressions)."""
+    m, k = out.shape
+    for i in range(m):
+        for j in range(k):
+            out[i, j] = c * M[m + i, j]
+    if delta == 0.0:
+        return
+    cd, sd = np.cos(delta), np.sin(delta)
+    for b in range(N):
+        v = nh + 6 * b
+        for j in range(k):
+            a, bb = M[m + v, j], M[m + v + 1, j]
+            out[v, j] = c * (cd * a - sd * bb)
+            out[v + 1, j] = c * (sd * a + cd * bb)
+
+
+@njit(cache=True, nogil=True)
+def _chain_rows_times(CAi, ccols, ccnt, Rq, E, Rb, m, out):  # pragma: no cover
+    """``out = -(C A^{-1}) Rq + E_b Rb`` (all (m, k); ``C A^{-1}`` by its row pattern)."""
+    k = out.shape[1]
+    for i in range(m):
+        e = E[m + i]
+        for j in range(k):
+            out[i, j] = e * Rb[i, j]
+        for kk in range(ccnt[i]):
+            q = ccols[i, kk]
+            f = CAi[i, q]
+            for j in range(k):
+                out[i, j] -= f * Rq[q, j]
+
+
+@njit(cache=True, nogil=True)
+def propagate_banded(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag, E,
+                     LB):  # pragma: no cover
+    """:func:`propagate_structured` with the band factors ``LB`` of ``S``
+    (:func:`band_factor`; ``blocks[3]`` of :func:`factor_newton` above ``_GJ_MAX``
+    unknowns): the two products with the dense ``Psi = [F_b, G_b]`` become band solves.
+
+    ``F_b = c S^{-1} [-C A^{-1}, E_b] G(w h)`` (:func:`blade_step`), so
+    ``T_b = Psi P = S^{-1} (c [-C A^{-1}, E_b] G(w h) P_x) + G_b P_p`` and
+    ``(T Psi^T)^T = S^{-1} (c [-C A^{-1}, E_b] G(w h) T_x^T) + G_b T_p^T``: products with
+    the sparse ``C A^{-1}`` (about 21 non-zeros a row) and two band solves with ``n_a``
+    and ``n`` right-hand sides, ``O(n_a^2 b)`` instead of ``O(n_a^2 m)``. ``Phi`` is
+    not read (kept for the signature of :func:`propagate_structured`); ``E`` (n,) is the
+    mass diagonal of the Newton matrix. Equal to :func:`propagate_structured` to
+    round-off. Returns the new covariance and the scan of ``symmetrise_and_scan``.
+    """
+    m = blocks.shape[1]
+    n = 2 * m
+    n_a = P.shape[0]
+    n_p = n_a - n
+    Ainv = blocks[0]
+    Bm = blocks[1]
+    CAi = blocks[2]
+    acols = np.empty((m, m), np.int64)
+    acnt = np.empty(m, np.int64)
+    bcols = np.empty((m, m), np.int64)
+    bcnt = np.empty(m, np.int64)
+    ccols = np.empty((m, m), np.int64)
+    ccnt = np.empty(m, np.int64)
+    _row_pattern(Ainv, acols, acnt)
+    _row_pattern(Bm, bcols, bcnt)
+    _row_pattern(CAi, ccols, ccnt)
+    wh = w * h
+    T = np.empty((n, n_a))
+    # T_b = S^{-1} (c [-C A^{-1}, E_b] G(w h) P_x) + G_b P_p
+    RP = np.empty((m, n_a))
+    _scaled_rotated_q(P[:n, :], c, wh, nh, N, RP)  # c (G(w h) P)_q
+    RB = np.empty((m, n_a))
+    _scaled_rotated_b(P[:n, :], c, wh, nh, N, RB)
+    X = np.empty((m, n_a))
+    _chain_rows_times(CAi, ccols, ccnt, RP, E, RB, m, X)
+    band_solve(LB, nh, N, X, X)
+    if n_p > 0:
+        X += np.dot(Gb, P[n:, :])
+    T[m:, :] = X
+    # T_q = A^{-1} (c (G(w h) P)_q - B T_b)
+    for i in range(m):
+        for kk in range(bcnt[i]):
+            k = bcols[i, kk]
+            f = Bm[i, k]
+            for j in range(n_a):
+                RP[i, j] -= f * T[m + k, j]
+    for i in range(m):
+        k = acols[i, 0]
+        f = Ainv[i, k]
+        for j in range(n_a):
+            T[i, j] = f * RP[k, j]
+        for kk in range(1, acnt[i]):
+            k = acols[i, kk]
+            f = Ainv[i, k]
+            for j in range(n_a):
+                T[i, j] += f * RP[k, j]
+    # Pxb^T = Psi T^T = S^{-1} (c [-C A^{-1}, E_b] G(w h) T_x^T) + G_b T_p^T
+    TxT = T[:, :n].T
+    Wq = np.empty((m, n))
+    _scaled_rotated_q(TxT, c, wh, nh, N, Wq)  # c (G(w h) T_x^T)_q; its first m columns
+    Wb = np.empty((m, n))
+    _scaled_rotated_b(TxT, c, wh, nh, N, Wb)
+    PxbT = np.empty((m, n))
+    _chain_rows_times(CAi, ccols, ccnt, Wq, E, Wb, m, PxbT)
+    band_solve(LB, nh, N, PxbT, PxbT)
+    if n_p > 0:
+        PxbT += np.dot(Gb, np.ascontiguousarray(T[:, n:].T))
+    Pxb = np.ascontiguousarray(PxbT.T)  # (n, m)
+    Pn = np.empty((n_a, n_a))
+    # P_qq = (c (T_q G(w h)^T)_q - P_qb B^T) A^{-T}; c (T_q G(w h)^T)_q^T = Wq[:, :m]
+    W = np.ascontiguousarray(Wq[:, :m].T)
     for j in range(m):
         for kk in range(bcnt[j]):
             k = bcols[j, kk]
@@ -1247,8 +1583,12 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
             expand_columns(Gb, tb_h, Gc)  # G_c = G T(psi_{k+1})
         Gs = Gc if harm else Gb
         if not fast:
-            Pn, total, dmin, dmax = propagate_structured(P, Phi, Gs, blocks, c_hist, w, h,
-                                                         nh, N, Qd)
+            if m_half > _GJ_MAX:  # blocks[3]: the band factors of S (factor_newton)
+                Pn, total, dmin, dmax = propagate_banded(P, Phi, Gs, blocks, c_hist, w, h,
+                                                         nh, N, Qd, E, blocks[3])
+            else:
+                Pn, total, dmin, dmax = propagate_structured(P, Phi, Gs, blocks, c_hist, w,
+                                                             h, nh, N, Qd)
             if rec_k0 >= 0:  # the smoother runs with the full gain: every step is full
                 j_rec = k - rec_k0
                 rec_Pf[j_rec] = P
