@@ -170,8 +170,12 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
         have_pred = True
         t2 = _rdtsc()
         acc[3] += t2 - t1
-        Pn, total, dmin, dmax = rk.propagate_structured(P, Phi, Gb, blocks, c_hist, w, h,
-                                                        nh, N, Qd)
+        if m_half > rk._GJ_MAX:  # blocks[3]: the band factors of S (as filter_steps)
+            Pn, total, dmin, dmax = rk.propagate_banded(P, Phi, Gb, blocks, c_hist, w, h,
+                                                        nh, N, Qd, E, blocks[3])
+        else:
+            Pn, total, dmin, dmax = rk.propagate_structured(P, Phi, Gb, blocks, c_hist, w,
+                                                            h, nh, N, Qd)
         if not (np.isfinite(np.dot(z, z) + np.dot(p, p)) and np.isfinite(total)) or (
             dmin < -rk._DIAG_RTOL * dmax
         ):
@@ -262,7 +266,8 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
 def _time_part(which, z, zdot, psi, omega, g, nh, mass, inertia, c_in, c_out, kst, beta,
                chain_par, hinge_damp, P_body, c_ac, blocks, Jn, n_rep):  # pragma: no cover
     """``n_rep`` calls of one of the model step's kernels: 0 the residual, 1 the exact
-    Jacobian, 2 the block factorisation, 3 the dense products of ``F_b``, ``G_b``."""
+    Jacobian, 2 the block factorisation, 3 the products (below ``_GJ_MAX``) or band solves
+    (above) of ``F_b``, ``G_b``."""
     n = z.shape[0]
     N = mass.shape[0]
     m = n // 2
@@ -284,6 +289,13 @@ def _time_part(which, z, zdot, psi, omega, g, nh, mass, inertia, c_in, c_out, ks
         elif which == 2:
             rk.factor_newton(Jn, b2)
             s += b2[3, 0, 0]
+        elif m > rk._GJ_MAX:  # band solves with the factors of S (blade_step)
+            Phi = np.empty((m, n))
+            Gb = np.empty((m, 2))
+            Gg = np.empty(m)
+            rk._step_rows_banded(b2, b2[3], 1.0, np.ones(n), Jp, np.array([0, N - 1]),
+                                 mass, 0.0, nh, N, Phi, Gb, Gg)
+            s += Phi[0, 0] + Gb[0, 0]
         else:
             Y = np.dot(b2[3], b2[2])
             G = np.dot(b2[3], np.ascontiguousarray(Jp[m:, :]))

@@ -1218,28 +1218,14 @@ def rotate_covariance(P, delta, nh, N, n_x, out):  # pragma: no cover
     (:func:`rotorid.multibody.stepper.rotate_blade_vector`) and the identity on the inputs.
 
     ``P``, ``out`` (n_a, n_a), distinct. The model is equivariant under ``G``, so a
-    covariance turned with the hub is the covariance of the turned state.
+    covariance turned with the hub is the covariance of the turned state. Both passes
+    are :func:`_rotate_matrix_rows` (the rows of ``P``, then those of ``out^T``: the same
+    expressions as ``rotate_blade_vector`` column by column, bit for bit); ``n_x`` is
+    implied by ``nh``, ``N`` and kept for the callers.
     """
-    n_a = P.shape[0]
-    tmp = np.empty((n_a, n_a))
-    col = np.empty(n_x)
-    rot = np.empty(n_x)
-    for i in range(n_a):  # tmp = P G^T, row by row
-        for j in range(n_x):
-            col[j] = P[i, j]
-        rotate_blade_vector(col, nh, N, delta, rot)
-        for j in range(n_x):
-            tmp[i, j] = rot[j]
-        for j in range(n_x, n_a):
-            tmp[i, j] = P[i, j]
-    for j in range(n_a):  # out = G tmp, column by column
-        for i in range(n_x):
-            col[i] = tmp[i, j]
-        rotate_blade_vector(col, nh, N, delta, rot)
-        for i in range(n_x):
-            out[i, j] = rot[i]
-        for i in range(n_x, n_a):
-            out[i, j] = tmp[i, j]
+    out[:, :] = P
+    _rotate_matrix_rows(out, delta, nh, N)  # P G^T: each row turned
+    _rotate_matrix_rows(out.T, delta, nh, N)  # G (P G^T): each column turned
 
 
 @njit(cache=True, nogil=True)

@@ -213,3 +213,28 @@ def test_banded_step_rows_and_prediction_equal_the_dense_ones(n_bodies):
     np.testing.assert_allclose(banded, dense, rtol=0, atol=1e-8 * np.abs(dense).max())
     assert np.array_equal(banded, banded.T)
     assert dmin == np.diag(banded).min() and dmax == np.diag(banded).max()
+
+
+def test_rotate_covariance_is_the_column_by_column_rotation_bitwise():
+    """``rotate_covariance`` (both passes by ``_rotate_matrix_rows``, duplicate D4) is
+    ``G_a P G_a^T`` by ``rotate_blade_vector`` row by row, then column by column: bit for
+    bit, the inputs' rows and columns untouched."""
+    nh, N = 2, 4
+    n_x = 2 * (nh + 7 * N)
+    n_a = n_x + 2
+    rng = np.random.default_rng(3)
+    P = rng.standard_normal((n_a, n_a))
+    delta = -1.3
+    tmp = P.copy()
+    rot = np.empty(n_x)
+    for i in range(n_a):
+        rotate_blade_vector(P[i, :n_x].copy(), nh, N, delta, rot)
+        tmp[i, :n_x] = rot
+    want = tmp.copy()
+    for j in range(n_a):
+        rotate_blade_vector(tmp[:n_x, j].copy(), nh, N, delta, rot)
+        want[:n_x, j] = rot
+    out = np.empty_like(P)
+    rk.rotate_covariance(P, delta, nh, N, n_x, out)
+    assert np.array_equal(out, want)
+    assert not np.array_equal(out, P)
