@@ -123,11 +123,18 @@ def _load(args) -> None:
             np.savez(Path(args.save_est) / f"nb{n_b}.npz", x=est.x, p=est.p,
                      Pdiag=est.P_diag)
         if args.check:
+            # x without the Euler-parameter multipliers (the state's last N_b entries per
+            # blade: Newton-tolerance noise about zero), each component to its own range
             ref = np.load(Path(args.check) / f"nb{n_b}.npz")
-            for key, val in (("x", est.x), ("p", est.p), ("Pdiag", est.P_diag)):
-                scale = np.abs(ref[key]).max(axis=0, keepdims=True) + 1e-300
-                print(f"    {key}: max |new - old| / scale = "
-                      f"{np.max(np.abs(val - ref[key]) / scale):.2e}")
+            keep = slice(0, est.x.shape[2] - n_b)
+            for key, val, old in (("x (no mu)", est.x[..., keep], ref["x"][..., keep]),
+                                  ("p", est.p, ref["p"]), ("Pdiag", est.P_diag, ref["Pdiag"])):
+                scale = np.abs(old).max(axis=0, keepdims=True) + 1e-300
+                print(f"    {key}: max |new - old| / max |old| (per component) = "
+                      f"{np.max(np.abs(val - old) / scale):.2e}")
+            mu_new, mu_old = est.x[..., -n_b:], ref["x"][..., -n_b:]
+            print(f"    mu: max |new - old| = {np.abs(mu_new - mu_old).max():.1e} "
+                  f"(max |mu| {np.abs(mu_old).max():.1e})", flush=True)
 
 
 def main() -> None:

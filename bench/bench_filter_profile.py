@@ -170,7 +170,7 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
         have_pred = True
         t2 = _rdtsc()
         acc[3] += t2 - t1
-        if m_half > rk._GJ_MAX:  # blocks[3]: the band factors of S (as filter_steps)
+        if m_half > rk._BANDED_PREDICTION_MIN:  # band solves (as filter_steps)
             Pn, total, dmin, dmax = rk.propagate_banded(P, Phi, Gb, blocks, c_hist, w, h,
                                                         nh, N, Qd, E, blocks[3])
         else:

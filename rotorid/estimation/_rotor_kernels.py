@@ -208,12 +208,20 @@ def factor_newton(J, blocks):  # pragma: no cover
     return band_factor(S, nh, (m - nh) // 7, Sinv)
 
 
-# Above this size the Schur complement is inverted by LAPACK (getrf + getri), below by
-# :func:`invert`: CPU time per inverse, one core, 2026-12-15
-# (``bench/bench_update_forms.py``, second table): m = 30 (4 bodies per blade) 10.1 µs
-# both; 58 (8 bodies) 68 against 41 µs; 114 (16) 504 against 217 µs; 226 (32) 3 968
-# against 1 279 µs. The paper's 4 bodies keep Gauss-Jordan (bit for bit as before).
+# Up to this size the Schur complement is inverted by :func:`invert` (the paper's 4
+# bodies, m = 30: bit for bit as before); above, band-factorised (:func:`band_factor`; it
+# was LAPACK's dense inverse before issue 20's chain work: CPU time per inverse, one core,
+# 2026-12-15, ``bench/bench_update_forms.py`` second table, m = 58 (8 bodies) 41 µs,
+# 114 (16) 217 µs, 226 (32) 1 279 µs, against a band factorisation of 10 / 26 / 60 µs).
 _GJ_MAX = 40
+
+
+# Above this many Schur-complement unknowns the covariance prediction uses the band
+# factors of S (:func:`propagate_banded`), below the products with the dense ``[F_b, G_b]``
+# (:func:`propagate_structured`, BLAS): CPU time per product, one core, 2026-12-15, load
+# ~7 (``docs/performance.md``, issue 20 "The chain's band structure"): m = 58 (8 bodies)
+# 24 µs BLAS against 26 µs band solve alone; m = 114 (16 bodies) 206 against 95 µs.
+_BANDED_PREDICTION_MIN = 80
 
 
 @njit(cache=True, nogil=True)
@@ -437,7 +445,8 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
                c_in, c_out, kst, beta, chain_par, hinge_damp, c_ac, input_bodies, E,
                tol, max_iter, blocks, ref, z, Phi, Gb, Gg, use_pred, dx, dp, dg,
                z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev=0.0,
-               jac_free=False, g_x=0.0):  # pragma: no cover
+               jac_free=False, g_x=0.0, lazy_rows=False,
+               c_prev=0.0):  # pragma: no cover
     """One BDF1 step of one blade from ``x`` (time ``t_new - h``) with inputs held.
 
     Parameters
@@ -491,6 +500,13 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
         Newton matrix is reused as in hover, the predictor is first order in it and
         Newton converges to the tilted-gravity step. ``Gg`` is then ``dz/dg_eff`` with
         ``g_x / g_eff`` held (the gravity ramp scales both).
+    lazy_rows : bool
+        Above ``_GJ_MAX`` unknowns (``blocks[3]`` the band factors of ``S``): do not form
+        the dense ``Phi`` (``F_b``, an ``(m, 2m)`` band solve); the predictor applies the
+        previous step's ``F_b`` by one band solve with the stored blocks instead
+        (:func:`_phi_times_banded`), with ``c_prev = -a1 / h_prev`` of the step that
+        factorised them. ``Phi`` is then not written (for :func:`propagate_banded`, which
+        does not read it). ``Gb`` and ``Gg`` are written as always.
 
     The pitch controls (collective and cyclic, read by the chain at the blade azimuth
     ``psi_b``) are those in ``chain_par``: the caller writes the step's controls
@@ -541,7 +557,11 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
             rotate_blade_vector(dx, nh, N, -dl, dxr)
         else:
             dxr[:] = dx
-        u = np.dot(Phi, dxr) + np.dot(Gb, dp)
+        if lazy_rows and m > _GJ_MAX:
+            h_prev = -a1 / c_prev  # the step that factorised blocks (its G(w h_prev))
+            u = _phi_times_banded(blocks, c_prev, E, w * h_prev, nh, N, dxr) + np.dot(Gb, dp)
+        else:
+            u = np.dot(Phi, dxr) + np.dot(Gb, dp)
         for i in range(m):
             u[i] += Gg[i] * dg
         rotate_blade_vector(dxr, nh, N, w * h, work)
@@ -661,8 +681,9 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
     Sinv = blocks[3]
     tilt = g_x / g_eff if g_x != 0.0 and g_eff != 0.0 else 0.0
     if m > _GJ_MAX:
-        _step_rows_banded(blocks, blocks[3], c, E, Jp, input_bodies, mass, tilt, nh, N, Phi, Gb, Gg)
-        if w != 0.0:
+        _step_rows_banded(blocks, blocks[3], c, E, Jp, input_bodies, mass, tilt, nh, N, Phi,
+                          Gb, Gg, not lazy_rows)
+        if w != 0.0 and not lazy_rows:
             _rotate_matrix_rows(Phi, -w * h, nh, N)
         return True
     Y = np.dot(Sinv, blocks[2])  # S^{-1} C A^{-1}
@@ -693,33 +714,59 @@ def blade_step(x, P_body, t_new, h, psi_b, g_eff, omega, w, a0, a1, nh, mass, in
 
 @njit(cache=True, nogil=True)
 def _step_rows_banded(blocks, LB, c, E, Jp, input_bodies, mass, tilt, nh, N, Phi, Gb,
-                      Gg):  # pragma: no cover
+                      Gg, with_phi=True):  # pragma: no cover
     """:func:`blade_step`'s ``F_b`` (before the turn by ``G(w h)``), ``G_b`` and
     ``dz/dg_eff`` from the band factors ``LB`` of ``S`` (:func:`band_factor`;
     ``blocks[3]`` above ``_GJ_MAX``):
     one band solve with the right-hand sides ``[C A^{-1}, E_b, J_{p,b}, dr/dg]``
-    instead of products with a dense ``S^{-1}`` (equal to round-off)."""
+    instead of products with a dense ``S^{-1}`` (equal to round-off). Without
+    ``with_phi`` only ``G_b`` and ``dz/dg_eff`` (``Phi`` not written)."""
     m = blocks.shape[1]
     n_p = input_bodies.shape[0]
     n = 2 * m
-    R = np.zeros((m, n + n_p + 1))
-    R[:, :m] = blocks[2]
+    o = n if with_phi else 0  # the column of G_b's right-hand sides
+    R = np.zeros((m, o + n_p + 1))
+    if with_phi:
+        R[:, :m] = blocks[2]
     for i in range(m):
-        R[i, m + i] = E[m + i]
+        if with_phi:
+            R[i, m + i] = E[m + i]
         for j in range(n_p):
-            R[i, n + j] = Jp[m + i, input_bodies[j]]
+            R[i, o + j] = Jp[m + i, input_bodies[j]]
     for b in range(N):
-        R[nh + 6 * b + 2, n + n_p] = mass[b]
+        R[nh + 6 * b + 2, o + n_p] = mass[b]
         if tilt != 0.0:
-            R[nh + 6 * b, n + n_p] = tilt * mass[b]
+            R[nh + 6 * b, o + n_p] = tilt * mass[b]
     band_solve(LB, nh, N, R, R)
     for i in range(m):
-        for j in range(m):
-            Phi[i, j] = -c * R[i, j]
-            Phi[i, m + j] = c * R[i, m + j]
+        if with_phi:
+            for j in range(m):
+                Phi[i, j] = -c * R[i, j]
+                Phi[i, m + j] = c * R[i, m + j]
         for j in range(n_p):
-            Gb[i, j] = -R[i, n + j]
-        Gg[i] = -R[i, n + n_p]
+            Gb[i, j] = -R[i, o + j]
+        Gg[i] = -R[i, o + n_p]
+
+
+@njit(cache=True, nogil=True)
+def _phi_times_banded(blocks, c, E, wh, nh, N, x):  # pragma: no cover
+    """``F_b x = c S^{-1} [-C A^{-1}, E_b] G(w h) x`` (m,) for one vector ``x`` (n,),
+    from the band factors in ``blocks[3]``: what the dense ``Phi`` of
+    :func:`_step_rows_banded` times ``x`` gives, to round-off."""
+    m = blocks.shape[1]
+    n = 2 * m
+    xr = np.empty(n)
+    rotate_blade_vector(x, nh, N, wh, xr)
+    CAi = blocks[2]
+    rhs = np.empty(m)
+    for i in range(m):
+        acc = E[m + i] * xr[m + i]
+        for j in range(m):
+            acc -= CAi[i, j] * xr[j]
+        rhs[i] = c * acc
+    out = np.empty(m)
+    band_solve_vector(blocks[3], nh, N, rhs, out)
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -1493,6 +1540,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
     dxa_u = np.zeros(n_a)
     Pn = P
     Pu = P
+    # no dense F_b where the prediction is by band solves and nothing records F
+    lazy = m_half > _BANDED_PREDICTION_MIN and rec_k0 < 0
     for k in range(k0, k1):
         status[1] = k
         blocks_save[:, :, :] = blocks
@@ -1555,7 +1604,8 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
                         Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
-                        keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1])
+                        keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1],
+                        lazy, -a1 / (tt[k] - tt[k - 1]) if k > 0 else c_hist)
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -1569,7 +1619,7 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
             expand_columns(Gb, tb_h, Gc)  # G_c = G T(psi_{k+1})
         Gs = Gc if harm else Gb
         if not fast:
-            if m_half > _GJ_MAX:  # blocks[3]: the band factors of S (factor_newton)
+            if m_half > _BANDED_PREDICTION_MIN:  # band solves with blocks[3] (factor_newton)
                 Pn, total, dmin, dmax = propagate_banded(P, Phi, Gs, blocks, c_hist, w, h,
                                                          nh, N, Qd, E, blocks[3])
             else:

@@ -204,6 +204,17 @@ def test_banded_step_rows_and_prediction_equal_the_dense_ones(n_bodies):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-8 * np.abs(want).max())
     wh = 0.7 * h
     rk._rotate_matrix_rows(Phi, -wh, nh, N)
+    if m > rk._GJ_MAX:  # the filter's predictor without the dense F_b (lazy_rows)
+        x = rng.standard_normal(n)
+        want = Phi @ x
+        np.testing.assert_allclose(rk._phi_times_banded(blocks, c, E, wh, nh, N, x), want,
+                                   rtol=0, atol=1e-8 * np.abs(want).max())
+        Gb2, Gg2 = np.empty_like(Gb), np.empty_like(Gg)
+        Phi2 = np.full_like(Phi, 7.0)
+        rk._step_rows_banded(blocks, LB, c, E, Jp, input_bodies, mass, tilt, nh, N, Phi2,
+                             Gb2, Gg2, False)
+        assert np.array_equal(Gb2, Gb) and np.array_equal(Gg2, Gg)
+        assert np.all(Phi2 == 7.0)
     n_a = n + 2
     A = rng.normal(size=(n_a, n_a)) * np.r_[np.full(n, 1e-3), np.full(2, 10.0)]
     P = A @ A.T

@@ -223,3 +223,37 @@ def test_station_sensors_on_a_record_compiled_equals_python_path(pb):
         np.testing.assert_allclose(est.x[-1, b], st.x, rtol=0, atol=1e-8)
         np.testing.assert_allclose(est.p[-1, b], st.p, rtol=1e-7, atol=1e-6)
     assert np.isnan(est.y_pred[-1, n_s + 1]) and np.isfinite(est.y_post[-1, n_s + 1])
+
+
+def test_compiled_loop_equals_python_path_at_12_bodies_banded(pb):
+    """Above ``_BANDED_PREDICTION_MIN`` Schur-complement unknowns (12 bodies per blade,
+    co-rotating: m = 86) the compiled loop factorises the chain's band (issue 20): no
+    dense ``F_b``, the predictor by band solves with the previous step's ``h`` (a
+    varying time base), the covariance by ``propagate_banded``; it still gives the
+    Python path's estimate (dense ``F``, ``akf.predict``/``update``)."""
+    from rotorid.estimation import _rotor_kernels as rk
+
+    um_spec = dataclasses.replace(pb.user_model, bodies_per_blade=12, corotating_bdf=True)
+    pb = dataclasses.replace(pb, user_model=um_spec)
+    um, exc = _parts(pb)
+    assert um.n_blade_state // 2 > rk._BANDED_PREDICTION_MIN
+    tb = _varying_timebase(pb, 25, seed=4)
+    lay = pb.layout("table3")
+    _, ys = _simulate(pb, "table3", tb)
+    est = run_rotor_filter(pb, lay, ys, timebase=tb)
+    n_s = len(lay.sensors)
+    n_x, n_p = um.n_blade_state, um.n_inputs_per_blade
+    Qd, P0, Rd = _covariances(pb, n_x, n_p, um.n_q, um.n_q + um.n_v, n_s, lay.sensors)
+    z0 = initial_state(um, azimuth=tb.psi[0], omega=tb.omega[0])
+    for b in range(pb.rotor.n_blades):
+        m = BladeFilterModel(um, b, lay.sensors, pb.simulation.dt, exc, timebase=tb)
+        st = FilterState(z0[blade_state_slices(um)[b]].copy(),
+                         np.full(n_p, pb.filter.initial_input), P0.copy())
+        for k in range(tb.time.size - 1):
+            st = predict(st, m, Qd, k)
+            st, _ = update(st, ys[k + 1, b * n_s:(b + 1) * n_s], m, Rd, k + 1)
+            st = FilterState(m.project(st.x), st.p, st.P)
+        np.testing.assert_allclose(est.x[-1, b], st.x, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(est.p[-1, b], st.p, rtol=1e-7, atol=1e-6)
+        np.testing.assert_allclose(est.P_diag[-1, b], np.diag(st.P), rtol=1e-7,
+                                   atol=1e-12 * np.abs(np.diag(st.P)).max())
