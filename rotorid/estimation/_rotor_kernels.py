@@ -1600,12 +1600,16 @@ def filter_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, status
                 dpv[j] = pf[j] - p_prev[j]
         if use_ctrl:
             set_pitch_controls(chain_par, ctrl[k + 1])
+        # c = -a1 / h of the step that factorised blocks (the predictor's, lazy_rows)
+        c_prev = c_hist
+        if k > 0:
+            c_prev = -a1 / (tt[k] - tt[k - 1])
         ok = blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
                         a0, a1, nh, mass, inertia, c_in, c_out, kst, beta, chain_par,
                         hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref, z,
                         Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k], z_prev,
                         keep, J_keep, Jp_keep, zdot_keep, psi_prev, fast, g_x[k + 1],
-                        lazy, -a1 / (tt[k] - tt[k - 1]) if k > 0 else c_hist)
+                        lazy, c_prev)
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
