@@ -97,6 +97,7 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
     Gg = np.empty(m_half)
     P_body = np.zeros(N)
     have_pred = False
+    lazy = m_half > rk._BANDED_PREDICTION_MIN  # no dense F_b (as filter_steps)
     x_prev = np.empty(n_x)
     p_prev = np.empty(n_p)
     z_prev = np.empty(n_x)
@@ -147,6 +148,9 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
         t_new = tt[k + 1]
         h = t_new - tt[k]
         c_hist = -a1 / h
+        c_prev = c_hist  # as filter_steps: c of the step that factorised blocks
+        if k > 0:
+            c_prev = -a1 / (tt[k] - tt[k - 1])
         omega = om[k + 1]
         psi_new = psi_hub[k + 1] + offset
         psi_prev = psi_hub[k] + offset
@@ -174,7 +178,7 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                                hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
                                z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
                                z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, False,
-                               g_x[k + 1], pred_err)
+                               g_x[k + 1], pred_err, lazy_rows=lazy, c_prev=c_prev)
             e_old[:] = e_last
         else:
             ok = rk.blade_step(x, P_body, t_new, h, psi_new, g_eff[k + 1], omega, w,
@@ -182,7 +186,7 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
                                hinge_damp, c_ac, input_bodies, E, tol, max_iter, blocks, ref,
                                z, Phi, Gb, Gg, have_pred, dx, dpv, g_eff[k + 1] - g_eff[k],
                                z_prev, keep, J_keep, Jp_keep, zdot_keep, psi_prev, False,
-                               g_x[k + 1])
+                               g_x[k + 1], lazy_rows=lazy, c_prev=c_prev)
         if not ok or not np.isfinite(np.dot(z, z)):
             blocks[:, :, :] = blocks_save
             ref[:] = ref_save
@@ -194,8 +198,12 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
         have_pred = True
         t2 = _rdtsc()
         acc[3] += t2 - t1
-        Pn, total, dmin, dmax = rk.propagate_structured(P, Phi, Gb, blocks, c_hist, w, h,
-                                                        nh, N, Qd)
+        if m_half > rk._BANDED_PREDICTION_MIN:  # band solves (as filter_steps)
+            Pn, total, dmin, dmax = rk.propagate_banded(P, Phi, Gb, blocks, c_hist, w, h,
+                                                        nh, N, Qd, E, blocks[3])
+        else:
+            Pn, total, dmin, dmax = rk.propagate_structured(P, Phi, Gb, blocks, c_hist, w,
+                                                            h, nh, N, Qd)
         if not (np.isfinite(np.dot(z, z) + np.dot(p, p)) and np.isfinite(total)) or (
             dmin < -rk._DIAG_RTOL * dmax
         ):
@@ -286,7 +294,8 @@ def profiled_steps(k0, k1, ys, X, Pp, Pdiag, Pin, Vc, ypred, innov, nis, P, stat
 def _time_part(which, z, zdot, psi, omega, g, nh, mass, inertia, c_in, c_out, kst, beta,
                chain_par, hinge_damp, P_body, c_ac, blocks, Jn, n_rep):  # pragma: no cover
     """``n_rep`` calls of one of the model step's kernels: 0 the residual, 1 the exact
-    Jacobian, 2 the block factorisation, 3 the dense products of ``F_b``, ``G_b``."""
+    Jacobian, 2 the block factorisation, 3 the products (below ``_GJ_MAX``) or band solves
+    (above) of ``F_b``, ``G_b``."""
     n = z.shape[0]
     N = mass.shape[0]
     m = n // 2
@@ -308,6 +317,13 @@ def _time_part(which, z, zdot, psi, omega, g, nh, mass, inertia, c_in, c_out, ks
         elif which == 2:
             rk.factor_newton(Jn, b2)
             s += b2[3, 0, 0]
+        elif m > rk._GJ_MAX:  # band solves with the factors of S (blade_step)
+            Phi = np.empty((m, n))
+            Gb = np.empty((m, 2))
+            Gg = np.empty(m)
+            rk._step_rows_banded(b2, b2[3], 1.0, np.ones(n), Jp, np.array([0, N - 1]),
+                                 mass, 0.0, nh, N, Phi, Gb, Gg)
+            s += Phi[0, 0] + Gb[0, 0]
         else:
             Y = np.dot(b2[3], b2[2])
             G = np.dot(b2[3], np.ascontiguousarray(Jp[m:, :]))
