@@ -311,7 +311,7 @@ class BladeFilterModel:
             psi_new, g_eff, om_new, *self._consts[1:], self._tol,
             self._max_iter, self._blocks, self._ref, z, Phi, Gb, np.zeros(m), False,
             np.zeros(n), np.zeros(self.n_p), 0.0, np.zeros(n), False, np.zeros((1, 1)),
-            np.zeros((1, 1)), np.zeros(1), 0.0, False, g_x,
+            np.zeros((1, 1)), np.zeros(1), 0.0, False, g_x, None, False, 0.0,
         )
         if not ok:
             raise FilterDiverged(f"user-model Newton did not converge (blade {self.blade})", step=k)
