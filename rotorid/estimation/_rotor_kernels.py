@@ -876,6 +876,49 @@ def _rotate_matrix_rows(M, delta, nh, N):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def _assemble_prediction(W, Pxb, T, P, Pn, Bm, bcols, bcnt, Ainv, acols, acnt, q_diag,
+                         n, m, n_p):  # pragma: no cover
+    """The prediction's blocks into ``Pn`` (shared by :func:`propagate_structured` and
+    :func:`propagate_banded`): ``P_qq = (W - P_qb B^T) A^{-T}`` from ``W = c (T_q
+    G(w h)^T)_q`` (changed in place), the cross blocks from ``Pxb`` (n, m) and ``T``
+    (n, n_a), the inputs' block from ``P``, plus ``Q``; symmetrised and scanned.
+
+    Returns ``(Pn, total, dmin, dmax)`` as :func:`propagate_structured`.
+    """
+    n_a = n + n_p
+    for j in range(m):
+        for kk in range(bcnt[j]):
+            k = bcols[j, kk]
+            f = Bm[j, k]
+            for i in range(m):
+                W[i, j] -= Pxb[i, k] * f
+    for i in range(m):
+        for j in range(m):
+            acc = 0.0
+            for kk in range(acnt[j]):
+                k = acols[j, kk]
+                acc += W[i, k] * Ainv[j, k]
+            Pn[i, j] = acc
+    for i in range(n):
+        for j in range(m):
+            Pn[i, m + j] = Pxb[i, j]
+        for j in range(n_p):
+            Pn[i, n + j] = T[i, n + j]
+    for i in range(m):
+        for j in range(m):
+            Pn[m + i, j] = Pxb[j, i]
+    for i in range(n_p):
+        for j in range(n):
+            Pn[n + i, j] = T[j, n + i]
+        for j in range(n_p):
+            Pn[n + i, n + j] = P[n + i, n + j]
+    for i in range(n_a):
+        Pn[i, i] += q_diag[i]
+    total, dmin, dmax = symmetrise_and_scan(Pn)
+    return Pn, total, dmin, dmax
+
+
+@njit(cache=True, nogil=True)
 def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma: no cover
     """``F_a P F_a^T + Q`` (as :func:`rotorid.estimation._kernels.propagate_covariance`)
     from the ``b`` rows of ``[F G]`` and the Newton blocks, without forming ``F_q``.
@@ -930,36 +973,8 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
     Wt = np.empty((m, m))  # W^T: the rows of T_q are the columns of T_q^T
     _scaled_rotated_q(T[:m, :n].T, c, w * h, nh, N, Wt)
     W = np.ascontiguousarray(Wt.T)
-    for j in range(m):
-        for kk in range(bcnt[j]):
-            k = bcols[j, kk]
-            f = Bm[j, k]
-            for i in range(m):
-                W[i, j] -= Pxb[i, k] * f
-    for i in range(m):
-        for j in range(m):
-            acc = 0.0
-            for kk in range(acnt[j]):
-                k = acols[j, kk]
-                acc += W[i, k] * Ainv[j, k]
-            Pn[i, j] = acc
-    for i in range(n):
-        for j in range(m):
-            Pn[i, m + j] = Pxb[i, j]
-        for j in range(n_p):
-            Pn[i, n + j] = T[i, n + j]
-    for i in range(m):
-        for j in range(m):
-            Pn[m + i, j] = Pxb[j, i]
-    for i in range(n_p):
-        for j in range(n):
-            Pn[n + i, j] = T[j, n + i]
-        for j in range(n_p):
-            Pn[n + i, n + j] = P[n + i, n + j]
-    for i in range(n_a):
-        Pn[i, i] += q_diag[i]
-    total, dmin, dmax = symmetrise_and_scan(Pn)
-    return Pn, total, dmin, dmax
+    return _assemble_prediction(W, Pxb, T, P, Pn, Bm, bcols, bcnt, Ainv, acols, acnt,
+                                q_diag, n, m, n_p)
 
 
 @njit(cache=True, nogil=True)
@@ -1074,36 +1089,8 @@ def propagate_banded(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag, E,
     Pn = np.empty((n_a, n_a))
     # P_qq = (c (T_q G(w h)^T)_q - P_qb B^T) A^{-T}; c (T_q G(w h)^T)_q^T = Wq[:, :m]
     W = np.ascontiguousarray(Wq[:, :m].T)
-    for j in range(m):
-        for kk in range(bcnt[j]):
-            k = bcols[j, kk]
-            f = Bm[j, k]
-            for i in range(m):
-                W[i, j] -= Pxb[i, k] * f
-    for i in range(m):
-        for j in range(m):
-            acc = 0.0
-            for kk in range(acnt[j]):
-                k = acols[j, kk]
-                acc += W[i, k] * Ainv[j, k]
-            Pn[i, j] = acc
-    for i in range(n):
-        for j in range(m):
-            Pn[i, m + j] = Pxb[i, j]
-        for j in range(n_p):
-            Pn[i, n + j] = T[i, n + j]
-    for i in range(m):
-        for j in range(m):
-            Pn[m + i, j] = Pxb[j, i]
-    for i in range(n_p):
-        for j in range(n):
-            Pn[n + i, j] = T[j, n + i]
-        for j in range(n_p):
-            Pn[n + i, n + j] = P[n + i, n + j]
-    for i in range(n_a):
-        Pn[i, i] += q_diag[i]
-    total, dmin, dmax = symmetrise_and_scan(Pn)
-    return Pn, total, dmin, dmax
+    return _assemble_prediction(W, Pxb, T, P, Pn, Bm, bcols, bcnt, Ainv, acols, acnt,
+                                q_diag, n, m, n_p)
 
 
 @njit(cache=True, nogil=True)
