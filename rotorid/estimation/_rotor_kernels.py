@@ -876,6 +876,30 @@ def _rotate_matrix_rows(M, delta, nh, N):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def _q_rows_of_prediction(RP, T, Bm, bcols, bcnt, Ainv, acols, acnt, m):  # pragma: no cover
+    """``T_q = A^{-1} (RP - B T_b)`` into ``T[:m]`` (shared by :func:`propagate_structured`
+    and :func:`propagate_banded`): ``RP`` (m, n_a) holds ``c (G(w h) P)_q`` and is changed
+    in place, ``T[m:]`` holds ``T_b``; ``A^{-1}`` and ``B`` by their row patterns."""
+    n_a = RP.shape[1]
+    for i in range(m):
+        for kk in range(bcnt[i]):
+            k = bcols[i, kk]
+            f = Bm[i, k]
+            for j in range(n_a):
+                RP[i, j] -= f * T[m + k, j]
+    for i in range(m):
+        k = acols[i, 0]
+        f = Ainv[i, k]
+        for j in range(n_a):
+            T[i, j] = f * RP[k, j]
+        for kk in range(1, acnt[i]):
+            k = acols[i, kk]
+            f = Ainv[i, k]
+            for j in range(n_a):
+                T[i, j] += f * RP[k, j]
+
+
+@njit(cache=True, nogil=True)
 def _assemble_prediction(W, Pxb, T, P, Pn, Bm, bcols, bcnt, Ainv, acols, acnt, q_diag,
                          n, m, n_p):  # pragma: no cover
     """The prediction's blocks into ``Pn`` (shared by :func:`propagate_structured` and
@@ -951,22 +975,7 @@ def propagate_structured(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag):  # pragma:
     # T_q = A^{-1} (c (G(w h) P)_q - B T_b)
     RP = np.empty((m, n_a))
     _scaled_rotated_q(P[:n, :], c, w * h, nh, N, RP)
-    for i in range(m):
-        for kk in range(bcnt[i]):
-            k = bcols[i, kk]
-            f = Bm[i, k]
-            for j in range(n_a):
-                RP[i, j] -= f * T[m + k, j]
-    for i in range(m):
-        k = acols[i, 0]
-        f = Ainv[i, k]
-        for j in range(n_a):
-            T[i, j] = f * RP[k, j]
-        for kk in range(1, acnt[i]):
-            k = acols[i, kk]
-            f = Ainv[i, k]
-            for j in range(n_a):
-                T[i, j] += f * RP[k, j]
+    _q_rows_of_prediction(RP, T, Bm, bcols, bcnt, Ainv, acols, acnt, m)
     Pxb = np.dot(T, np.ascontiguousarray(Psi.T))  # (n, m)
     Pn = np.empty((n_a, n_a))
     # P_qq = (c (T_q G(w h)^T)_q - P_qb B^T) A^{-T}
@@ -1058,22 +1067,7 @@ def propagate_banded(P, Phi, Gb, blocks, c, w, h, nh, N, q_diag, E,
         X += np.dot(Gb, P[n:, :])
     T[m:, :] = X
     # T_q = A^{-1} (c (G(w h) P)_q - B T_b)
-    for i in range(m):
-        for kk in range(bcnt[i]):
-            k = bcols[i, kk]
-            f = Bm[i, k]
-            for j in range(n_a):
-                RP[i, j] -= f * T[m + k, j]
-    for i in range(m):
-        k = acols[i, 0]
-        f = Ainv[i, k]
-        for j in range(n_a):
-            T[i, j] = f * RP[k, j]
-        for kk in range(1, acnt[i]):
-            k = acols[i, kk]
-            f = Ainv[i, k]
-            for j in range(n_a):
-                T[i, j] += f * RP[k, j]
+    _q_rows_of_prediction(RP, T, Bm, bcols, bcnt, Ainv, acols, acnt, m)
     # Pxb^T = Psi T^T = S^{-1} (c [-C A^{-1}, E_b] G(w h) T_x^T) + G_b T_p^T
     TxT = T[:, :n].T
     Wq = np.empty((m, n))
